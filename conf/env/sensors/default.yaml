@@ -1,0 +1,10 @@
+# @package env
+# LiDAR (Table 1: 10 m range) and the cane's angle sensors.
+lidar:
+  beams: 64            # [count] 360 degrees, beam 0 ahead, counter-clockwise
+  max_range: 10.0      # [m]
+  noise_std: 0.01      # [m]
+  max_iterations: 40   # [count] ray-march iterations (exact on the default maps)
+  compile: false       # torch.compile the ray march (a few seconds once, ~2x faster)
+cane_sensor:
+  noise_std: 0.01      # [rad] hitch-angle noise

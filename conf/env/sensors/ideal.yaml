@@ -1,0 +1,10 @@
+# @package env
+# Noise-free sensors.
+lidar:
+  beams: 64
+  max_range: 10.0      # [m]
+  noise_std: 0.0       # [m]
+  max_iterations: 40
+  compile: false
+cane_sensor:
+  noise_std: 0.0       # [rad]

@@ -1,0 +1,75 @@
+"""Building the environment from keyword arguments or from the Hydra config (``cfg.env``, ``cfg.reward``)."""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from typing import Any
+
+from torchrl.envs import CatFrames, EnvBase, TransformedEnv
+
+from gdrl.envs.guide_dog import GuideDogEnv
+
+__all__ = ["env_kwargs_from_config", "make_env", "stack_frames"]
+
+
+def _to_container(node: Any) -> Any:
+    try:
+        from omegaconf import DictConfig, ListConfig, OmegaConf
+    except ImportError:  # pragma: no cover - hydra-core is a dependency
+        return node
+    if isinstance(node, DictConfig | ListConfig):
+        return OmegaConf.to_container(node, resolve=True)
+    return node
+
+
+def _reward_kwargs(reward: Mapping[str, Any] | None) -> dict[str, Any] | None:
+    """The reward node with ``custom_terms`` instantiated (``_target_`` + ``_partial_``, or a dotted path)."""
+    if reward is None:
+        return None
+    reward = dict(reward)
+    custom = reward.pop("custom_terms", None) or {}
+    reward.pop("name", None)  # a label for logs and reports, not a parameter
+    terms = {}
+    for name, spec in custom.items():
+        from hydra.utils import get_method, instantiate
+
+        if isinstance(spec, str):
+            terms[name] = get_method(spec)
+        elif isinstance(spec, Mapping) and "_target_" in spec:
+            terms[name] = instantiate(spec)
+        else:
+            terms[name] = spec
+    reward["custom_terms"] = terms
+    return reward
+
+
+def env_kwargs_from_config(env_cfg: Mapping[str, Any], reward_cfg: Mapping[str, Any] | None = None) -> dict:
+    """``GuideDogEnv`` keyword arguments from the env (and reward) config nodes."""
+    kwargs = dict(_to_container(env_cfg))
+    kwargs.pop("_target_", None)
+    reward = _reward_kwargs(_to_container(reward_cfg))
+    if reward is not None:
+        kwargs["reward"] = reward
+    return kwargs
+
+
+def stack_frames(env: GuideDogEnv) -> EnvBase:
+    """Wraps a ``frames`` env in TorchRL's ``CatFrames`` (``env.frame_stack`` along the channel dim)."""
+    if env.observation_kind != "frames" or env.frame_stack == 1:
+        return env
+    return TransformedEnv(env, CatFrames(N=env.frame_stack, dim=-3, in_keys=["pixels"]))
+
+
+def make_env(cfg: Mapping[str, Any] | None = None, **overrides: Any) -> EnvBase:
+    """The environment of a Hydra config, with frame stacking for ``observation=frames``.
+
+    ``cfg`` is either the whole run config (with ``env`` and optionally ``reward`` nodes) or an env
+    node; ``overrides`` replace env keys. ``make_env(batch_size=[4])`` builds the defaults.
+    """
+    cfg = _to_container(cfg) if cfg is not None else {}
+    if "env" in cfg:
+        kwargs = env_kwargs_from_config(cfg["env"], cfg.get("reward"))
+    else:
+        kwargs = env_kwargs_from_config(cfg)
+    kwargs.update(overrides)
+    return stack_frames(GuideDogEnv(**kwargs))

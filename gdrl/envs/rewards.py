@@ -1,0 +1,164 @@
+"""Reward terms, HighwayEnv style: named terms, each times the config weight of the same name.
+
+The total reward is ``sum(weights[name] * term(ctx))``; every term (weighted or not) goes out with
+every step under ``("reward_terms", name)``, so an ablation is one weight set to zero and the
+evaluation can read, say, follower collisions from an agent that was never penalised for them.
+
+Built-in terms (all ``(B,)`` float tensors):
+
+====================  ======================================================  ==================
+ name                 value                                                   paper
+====================  ======================================================  ==================
+ speed                ``(v - v_min) / (v_max - v_min)`` in ``[0, 1]``          eq. 4, ``a1``
+ robot_collision      1 when the robot's footprint touches an obstacle          eq. 4, ``a2``
+ follower_collision   1 when the follower (and cane, if checked) touches one    eq. 4, ``a3``
+ heading              ``cos`` of the angle from the heading to the target:      §3.1
+                      +1 aligned, falling to -1 as the angle grows
+ target_reached       1 on the step a local target is reached                  §4 green stars
+ goal_reached         1 on the step the goal is reached
+ progress             metres gained towards the current target / ``v_max dt``
+====================  ======================================================  ==================
+
+Adding a term without editing gdrl: write ``fn(ctx: RewardContext) -> Tensor`` of shape ``(B,)``,
+then either decorate it with :func:`register_reward_term` (imported before the env is built) or
+name it in the reward config (``reward.custom_terms.NAME: {_target_: pkg.mod.fn, _partial_: true}``),
+and give it a weight, ``reward.weights.NAME``.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, field
+from typing import Any
+
+import torch
+from torch import Tensor
+
+__all__ = [
+    "REWARD_TERMS",
+    "RewardConfig",
+    "RewardContext",
+    "RewardFunction",
+    "register_reward_term",
+]
+
+
+@dataclass
+class RewardContext:
+    """What a reward term may read, for ``B`` worlds after the step. Shapes ``(B,)`` unless noted.
+
+    ``state`` is ``(B, 4)`` ``(x1, y1, theta1, theta2)``; ``follower_position`` ``(B, 2)``;
+    ``lidar_ranges`` ``(B, beams)`` [m]; ``extras`` holds anything an env subclass adds.
+    """
+
+    speed: Tensor  # [m/s]
+    turn_rate: Tensor  # [rad/s]
+    min_speed: float  # [m/s]
+    max_speed: float  # [m/s]
+    dt: float  # [s]
+    robot_collision: Tensor  # bool
+    follower_collision: Tensor  # bool
+    heading_error: Tensor  # [rad] in (-pi, pi]
+    target_reached: Tensor  # bool
+    goal_reached: Tensor  # bool
+    target_distance_before: Tensor  # [m] to the target that was current before the step
+    target_distance_after: Tensor  # [m] to that same target after the step
+    hitch_angle: Tensor  # [rad]
+    state: Tensor
+    follower_position: Tensor
+    lidar_ranges: Tensor
+    extras: dict[str, Any] = field(default_factory=dict)
+
+
+RewardFunction = Callable[[RewardContext], Tensor]
+REWARD_TERMS: dict[str, RewardFunction] = {}
+
+
+def register_reward_term(name: str) -> Callable[[RewardFunction], RewardFunction]:
+    """Decorator: makes ``fn`` available to every env as the reward term ``name``."""
+
+    def decorate(fn: RewardFunction) -> RewardFunction:
+        if name in REWARD_TERMS and REWARD_TERMS[name] is not fn:
+            raise ValueError(f"reward term {name!r} is already registered")
+        REWARD_TERMS[name] = fn
+        return fn
+
+    return decorate
+
+
+@register_reward_term("speed")
+def speed(ctx: RewardContext) -> Tensor:
+    span = max(ctx.max_speed - ctx.min_speed, 1e-9)
+    return ((ctx.speed - ctx.min_speed) / span).clamp(0.0, 1.0)
+
+
+@register_reward_term("robot_collision")
+def robot_collision(ctx: RewardContext) -> Tensor:
+    return ctx.robot_collision.float()
+
+
+@register_reward_term("follower_collision")
+def follower_collision(ctx: RewardContext) -> Tensor:
+    return ctx.follower_collision.float()
+
+
+@register_reward_term("heading")
+def heading(ctx: RewardContext) -> Tensor:
+    return torch.cos(ctx.heading_error)
+
+
+@register_reward_term("target_reached")
+def target_reached(ctx: RewardContext) -> Tensor:
+    return ctx.target_reached.float()
+
+
+@register_reward_term("goal_reached")
+def goal_reached(ctx: RewardContext) -> Tensor:
+    return ctx.goal_reached.float()
+
+
+@register_reward_term("progress")
+def progress(ctx: RewardContext) -> Tensor:
+    gained = ctx.target_distance_before - ctx.target_distance_after
+    return (gained / (ctx.max_speed * ctx.dt)).clamp(-1.0, 1.0)
+
+
+@dataclass(frozen=True)
+class RewardConfig:
+    """Weights by term name, and whether a follower collision ends the episode.
+
+    ``paper`` (robot + follower, eq. 4 with a3 > 0) is the default; ``robot_only`` sets the
+    follower weight to 0 and lets a follower collision pass (it is still recorded).
+    """
+
+    weights: Mapping[str, float] = field(
+        default_factory=lambda: {
+            "speed": 0.05,  # a1
+            "robot_collision": -1.0,  # -a2
+            "follower_collision": -1.0,  # -a3
+            "heading": 0.02,
+            "target_reached": 0.1,
+            "goal_reached": 1.0,
+            "progress": 0.1,
+        }
+    )
+    terminate_on_follower_collision: bool = True
+    custom_terms: Mapping[str, RewardFunction] = field(default_factory=dict)
+
+    def resolve(self) -> dict[str, RewardFunction]:
+        """All terms the env emits (built-in, registered, custom), checking every weight names one."""
+        terms = dict(REWARD_TERMS)
+        for name, fn in self.custom_terms.items():
+            if not callable(fn):
+                raise ValueError(f"reward.custom_terms.{name} must be callable, got {fn!r}")
+            terms[name] = fn
+        unknown = sorted(set(self.weights) - set(terms))
+        if unknown:
+            raise ValueError(
+                f"reward.weights names unknown term(s) {unknown}; known terms are {sorted(terms)} "
+                "(add one with reward.custom_terms or gdrl.envs.rewards.register_reward_term)"
+            )
+        for name, weight in self.weights.items():
+            if isinstance(weight, bool) or not isinstance(weight, int | float):
+                raise ValueError(f"reward.weights.{name} must be a number, got {weight!r}")
+        return terms

@@ -1,0 +1,149 @@
+"""A 2D LiDAR: ray casting on occupancy grids, batched over worlds and beams.
+
+Beams are evenly spaced over 360 degrees, beam 0 straight ahead, counter-clockwise.
+
+The caster walks every ray through the grid cells it crosses (exact, like Amanatides-Woo DDA),
+but skips through open space by the cell's clearance, a lower bound on the distance to the nearest
+obstacle (see :mod:`gdrl.sim.grid`): a step is the larger of "to the next cell boundary" and "the
+clearance", so no obstacle cell can be jumped over and the hit is exact (to ``1e-4`` of a cell).
+All rays advance together for a fixed number of iterations, so there is no host sync; a ray that
+has not finished after ``max_iterations`` reports the distance it has proved free (a lower bound,
+see ``return_converged``). On the default maps 40 iterations finish every ray (tests, benchmark).
+
+The x and y parts of every ray are stacked in one ``(2, B, R)`` tensor so an iteration is about a
+dozen tensor ops; ``compile=True`` fuses an iteration into one kernel with ``torch.compile``
+(a few seconds of compilation once per process, ~2x faster scans on CPU).
+"""
+
+from __future__ import annotations
+
+import math
+from functools import cache
+
+import torch
+from torch import Tensor
+
+from gdrl.sim.grid import GridStack
+
+__all__ = ["beam_angles", "cast_rays", "lidar_scan"]
+
+_EPS_CELLS = 1e-4  # nudge past a cell boundary so the floor lands in the next cell
+
+
+def beam_angles(num_beams: int, *, device=None, dtype=torch.float32) -> Tensor:
+    """Beam angles in the sensor frame, ``(num_beams,)`` [rad]: 0 ahead, counter-clockwise."""
+    if num_beams < 1:
+        raise ValueError(f"num_beams must be >= 1, got {num_beams}")
+    return torch.arange(num_beams, device=device, dtype=dtype) * (2 * math.pi / num_beams)
+
+
+def _cell(position, positive, low, high):
+    """The cell a ray is in; on a boundary, the cell it is entering (the DDA convention)."""
+    return torch.where(positive, torch.floor(position), torch.ceil(position) - 1).clamp_(low, high)
+
+
+def _march(t, start, direction, positive, offset, inverse, low, high, base, field, row_stride: int):
+    """One iteration for all rays: ``t`` ``(B, R)`` in cells; the rest ``(2, B, R)`` or broadcastable."""
+    position = torch.addcmul(start, direction, t)
+    cell = _cell(position, positive, low, high)
+    value = field[(cell[1] * row_stride + cell[0] + base).long()]
+    to_boundary = ((cell + offset - position) * inverse).amin(0)
+    step = torch.maximum(to_boundary + _EPS_CELLS, value)
+    return t + step.masked_fill_(value < 0, 0.0)  # inside an obstacle (or off the map): stay
+
+
+@cache
+def _compiled_march():
+    return torch.compile(_march, dynamic=False)
+
+
+def cast_rays(
+    grids: GridStack,
+    map_index: Tensor,
+    origins: Tensor,
+    angles: Tensor,
+    max_range: float,
+    *,
+    max_iterations: int = 40,
+    compile: bool = False,
+    return_converged: bool = False,
+):
+    """Distance [m] from ``origins`` along world ``angles`` to the first occupied cell.
+
+    Args:
+        grids: the maps.
+        map_index: ``(B,)`` which map each world uses.
+        origins: ``(B, 2)`` ray origins [m].
+        angles: ``(B, R)`` ray directions in the world frame [rad].
+        max_range: rays that hit nothing within it return ``max_range`` [m].
+
+    Returns:
+        ``(B, R)`` ranges [m]; with ``return_converged``, also a ``(B, R)`` bool of the rays that
+        finished (hit, or passed ``max_range``) within ``max_iterations``.
+    """
+    if max_range <= 0:
+        raise ValueError(f"max_range must be > 0 [m], got {max_range}")
+    if max_iterations < 1:
+        raise ValueError(f"max_iterations must be >= 1, got {max_iterations}")
+    h, w = grids.shape
+    field = grids.march_field
+    row_stride = w + 2
+    start = grids.cell_coordinates(origins).T.unsqueeze(-1).expand(2, *angles.shape)
+    direction = torch.stack((torch.cos(angles), torch.sin(angles)))
+    # A point on a cell boundary belongs to the cell the ray enters, and a zero component counts
+    # as positive: the distance to the boundary the ray runs along (or nearly along) is then
+    # +huge, never 0. Otherwise such a ray crawled by _EPS_CELLS per iteration (a pinned bug).
+    positive = direction >= 0
+    offset = positive.to(direction.dtype)
+    inverse = torch.where(
+        positive, 1.0 / direction.clamp_min(1e-12), -1.0 / (-direction).clamp_min(1e-12)
+    )
+    low = torch.tensor(-1.0, device=angles.device)
+    high = torch.tensor([float(w), float(h)], device=angles.device).view(2, 1, 1)
+    # Flat index of cell (0, 0) of each world's map in the padded field.
+    base = (map_index * field[0].numel() + row_stride + 1).to(angles.dtype).unsqueeze(-1)
+    march = _compiled_march() if compile else _march
+    flat = field.reshape(-1)
+    t = torch.zeros_like(angles)
+    for _ in range(max_iterations):  # all rays of all worlds advance together
+        t = march(t, start, direction, positive, offset, inverse, low, high, base, flat, row_stride)
+    t_max = max_range / grids.resolution
+    ranges = t.clamp(max=t_max) * grids.resolution
+    if return_converged:
+        cell = _cell(torch.addcmul(start, direction, t), positive, low, high)
+        stopped = flat[(cell[1] * row_stride + cell[0] + base).long()] < 0
+        return ranges, stopped | (t >= t_max)
+    return ranges
+
+
+def lidar_scan(
+    grids: GridStack,
+    map_index: Tensor,
+    poses: Tensor,
+    beams: Tensor,
+    max_range: float,
+    *,
+    noise_std: float = 0.0,
+    generator: torch.Generator | None = None,
+    max_iterations: int = 40,
+    compile: bool = False,
+) -> Tensor:
+    """A scan from sensors at ``poses`` ``(B, 3)`` = ``(x, y, yaw)``, beams ``(R,)`` in the sensor frame.
+
+    Gaussian range noise of ``noise_std`` [m] is added, then ranges are clipped to ``[0, max_range]``.
+    Returns ``(B, R)`` [m].
+    """
+    angles = poses[:, 2:3] + beams
+    ranges = cast_rays(
+        grids,
+        map_index,
+        poses[:, :2],
+        angles,
+        max_range,
+        max_iterations=max_iterations,
+        compile=compile,
+    )
+    if noise_std > 0:
+        noise = torch.randn(ranges.shape, generator=generator, device=ranges.device)
+        ranges = (ranges + noise_std * noise).clamp(0.0, max_range)
+    return ranges

@@ -1,0 +1,115 @@
+"""The robot-cane-follower pair: its parameters (paper Table 1) and its bodies for collision checks."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import torch
+from torch import Tensor
+
+from gdrl.sim import kinematics
+from gdrl.sim.collision import (
+    collides,
+    disc_points,
+    rectangle_points,
+    segment_points,
+    transform_points,
+)
+from gdrl.sim.grid import GridStack
+
+__all__ = ["GuidePair", "RobotConfig"]
+
+
+@dataclass(frozen=True)
+class RobotConfig:
+    """Physical parameters; defaults from the paper's Table 1 where it gives them."""
+
+    length: float = 0.70  # [m] footprint along the heading (Table 1: 700 mm)
+    width: float = 0.50  # [m] footprint across (Table 1: 500 mm)
+    max_speed: float = 0.36  # [m/s] (Table 1)
+    max_accel: float = 0.5  # [m/s^2] speed changes are rate limited by this
+    cane_length: float = 1.5  # [m] hitch to follower (Table 1)
+    hitch_offset: float | None = None  # [m] behind the centre; None: the rear edge, length / 2
+    follower_radius: float = 0.25  # [m] the person, a disc
+
+    @property
+    def hitch(self) -> float:
+        return self.length / 2 if self.hitch_offset is None else self.hitch_offset
+
+    def validate(self, prefix: str = "robot") -> None:
+        for name in ("length", "width", "max_speed", "max_accel", "cane_length", "follower_radius"):
+            if not getattr(self, name) > 0:
+                raise ValueError(f"{prefix}.{name} must be > 0, got {getattr(self, name)}")
+        if self.hitch < 0:
+            raise ValueError(f"{prefix}.hitch_offset must be >= 0 [m], got {self.hitch_offset}")
+        # The follower's disc must clear the robot's footprint when the cane is straight.
+        reach = self.hitch - self.length / 2 + self.cane_length - self.follower_radius
+        if reach <= 0:
+            raise ValueError(
+                f"{prefix}.cane_length={self.cane_length} m is too short for the footprint: with "
+                f"hitch_offset={self.hitch} m and follower_radius={self.follower_radius} m the "
+                f"follower would stand inside the robot (needs cane_length > "
+                f"{self.length / 2 - self.hitch + self.follower_radius:.3f} m)"
+            )
+
+
+class GuidePair:
+    """Sample points of the robot's rectangle, the follower's disc and (optionally) the cane.
+
+    ``spacing`` is the lattice spacing of the points [m]; pass half the grid resolution or less.
+    """
+
+    def __init__(
+        self,
+        robot: RobotConfig,
+        *,
+        spacing: float,
+        collide_cane: bool = False,
+        device: torch.device | str = "cpu",
+    ) -> None:
+        robot.validate()
+        self.robot = robot
+        self.collide_cane = collide_cane
+        self.robot_points = rectangle_points(robot.length, robot.width, spacing).to(device)
+        self.follower_points = disc_points(robot.follower_radius, spacing).to(device)
+        # The cane from the hitch to the follower's rim, in the cane's own frame (hitch at 0).
+        cane_visible = max(robot.cane_length - robot.follower_radius, spacing)
+        self.cane_points = segment_points(cane_visible, spacing).to(device)
+
+    @property
+    def min_extent(self) -> float:
+        """The smallest body dimension [m]; a step must not exceed half of it (no tunnelling)."""
+        return min(self.robot.width, self.robot.length, 2 * self.robot.follower_radius)
+
+    def follower_pose(self, state: Tensor) -> Tensor:
+        """``(B, 3)`` follower ``(x, y, theta2)``."""
+        xy = kinematics.follower_position(
+            state, cane_length=self.robot.cane_length, hitch_offset=self.robot.hitch
+        )
+        return torch.cat((xy, state[..., 3:4]), dim=-1)
+
+    def collisions(self, grids: GridStack, map_index: Tensor, state: Tensor) -> tuple[Tensor, Tensor]:
+        """``(robot, follower)`` collision flags ``(B,)`` for states ``(B, 4)``.
+
+        The cane, when checked, counts as part of the follower: a person whose cane sweeps a
+        wall is being led into it.
+        """
+        robot = collides(grids, map_index, transform_points(self.robot_points, state[:, :3]))
+        follower_pose = self.follower_pose(state)
+        follower_world = transform_points(self.follower_points, follower_pose)
+        if self.collide_cane:
+            hitch = kinematics.hitch_position(state, hitch_offset=self.robot.hitch)
+            cane_pose = torch.cat((hitch, state[:, 3:4]), dim=-1)
+            cane_world = transform_points(self.cane_points, cane_pose)
+            follower_world = torch.cat((follower_world, cane_world), dim=1)
+        follower = collides(grids, map_index, follower_world)
+        return robot, follower
+
+    def straight_state(self, pose: Tensor) -> Tensor:
+        """The state ``(B, 4)`` of robot ``pose`` ``(B, 3)`` with the follower straight behind."""
+        return torch.cat((pose, pose[:, 2:3]), dim=-1)
+
+    def turn_radius_limit(self) -> float:
+        """The smallest robot turn radius [m] with a steady follower circle (no jackknife)."""
+        return math.sqrt(max(self.robot.cane_length**2 - self.robot.hitch**2, 0.0))

@@ -1,0 +1,1 @@
+"""Worlds: maps, scenarios, global paths and local targets (host-side, built once per environment)."""

@@ -1,0 +1,393 @@
+"""Scenarios: the maps, start poses, goals and local targets the worlds are drawn from.
+
+A scenario builds a :class:`ScenarioPool` once, on the host: ``E`` episodes (map, start pose,
+goal, global path, local targets) over ``K <= E`` maps. Worlds draw an episode from the pool at
+every reset, on the device and without a host sync, so resetting 1024 worlds costs one gather.
+The pool's seed fixes the set of maps: a training pool and a held-out pool differ by seed.
+
+* ``random``   -- axis-aligned rectangles on the map (the paper's 100 x 100 training map);
+* ``corridor`` -- a narrow corridor of straight segments with 90 degree turns (paper Fig. 5);
+* ``map``      -- a ROS map_server map (:mod:`gdrl.world.ros_map`), random or fixed start and goal.
+
+Every start pose is collision-free for the robot and for the follower standing straight behind it
+on the cane, and every goal is outside the inflated zone (or, if fixed, at least outside obstacles).
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+import torch
+from torch import Tensor
+
+from gdrl.sim.grid import GridStack
+from gdrl.sim.robot import GuidePair
+from gdrl.world.planning import GridPlanner, NoPathError, local_targets
+from gdrl.world.ros_map import load_ros_map
+
+__all__ = [
+    "SCENARIOS",
+    "CorridorConfig",
+    "RandomConfig",
+    "ScenarioError",
+    "ScenarioPool",
+    "build_pool",
+]
+
+log = logging.getLogger(__name__)
+
+SCENARIOS = ("random", "corridor", "map")
+
+
+class ScenarioError(ValueError):
+    """A scenario setting that cannot produce valid episodes; the message names the setting."""
+
+
+@dataclass(frozen=True)
+class RandomConfig:
+    num_obstacles: tuple[int, int] = (8, 16)  # [count] drawn uniformly per map
+    obstacle_size: tuple[float, float] = (0.6, 3.0)  # [m] side lengths, drawn per side
+    min_goal_distance: float = 8.0  # [m] shortest-path distance start -> goal
+
+
+@dataclass(frozen=True)
+class CorridorConfig:
+    width: tuple[float, float] = (1.8, 2.6)  # [m] free width, drawn per map
+    segments: tuple[int, int] = (3, 5)  # [count] straight pieces, 90 degree turns between
+    segment_length: tuple[float, float] = (4.0, 9.0)  # [m] centre-line length of a piece
+
+
+@dataclass
+class ScenarioPool:
+    """The episodes worlds draw from, as device tensors (``E`` episodes, ``K`` maps, ``T`` targets).
+
+    Attributes:
+        grids: the ``K`` maps.
+        map_index: ``(E,)`` map of each episode.
+        start: ``(E, 3)`` robot start pose ``(x, y, yaw)`` [m, rad]; the follower starts straight behind.
+        goal: ``(E, 2)`` [m].
+        targets: ``(E, T, 2)`` local targets [m], padded with the goal.
+        num_targets: ``(E,)`` how many of ``targets`` are real; the last real one is the goal.
+        path_length: ``(E,)`` length of the global path [m] (for SPL).
+        paths: the global paths, ``(P_e, 2)`` numpy arrays, for plots.
+    """
+
+    grids: GridStack
+    map_index: Tensor
+    start: Tensor
+    goal: Tensor
+    targets: Tensor
+    num_targets: Tensor
+    path_length: Tensor
+    paths: list[np.ndarray] = field(repr=False)
+
+    @property
+    def num_episodes(self) -> int:
+        return self.start.shape[0]
+
+
+@dataclass
+class _Episode:
+    map_id: int
+    start: np.ndarray
+    goal: np.ndarray
+    path: np.ndarray
+
+
+def _uniform(rng: np.random.Generator, bounds: Sequence[float], name: str) -> float:
+    low, high = bounds
+    if high < low:
+        raise ScenarioError(f"{name}: expected [low, high] with low <= high, got {list(bounds)}")
+    return float(rng.uniform(low, high))
+
+
+def random_map(rng: np.random.Generator, shape, resolution: float, cfg: RandomConfig) -> np.ndarray:
+    """A ``(H, W)`` grid of random axis-aligned rectangles inside a one-cell wall."""
+    h, w = shape
+    grid = np.zeros((h, w), dtype=bool)
+    grid[[0, -1], :] = True
+    grid[:, [0, -1]] = True
+    lo, hi = cfg.num_obstacles
+    if lo < 0 or hi < lo:
+        raise ScenarioError(f"env.random.num_obstacles: expected 0 <= low <= high, got {[lo, hi]}")
+    for _ in range(int(rng.integers(lo, hi + 1))):  # a handful of rectangles per map, at build time
+        sx = max(1, round(_uniform(rng, cfg.obstacle_size, "env.random.obstacle_size") / resolution))
+        sy = max(1, round(_uniform(rng, cfg.obstacle_size, "env.random.obstacle_size") / resolution))
+        c = int(rng.integers(1, max(2, w - sx)))
+        r = int(rng.integers(1, max(2, h - sy)))
+        grid[r : r + sy, c : c + sx] = True
+    return grid
+
+
+def corridor_map(
+    rng: np.random.Generator, shape, resolution: float, cfg: CorridorConfig
+) -> tuple[np.ndarray, np.ndarray, float]:
+    """A corridor carved into a full grid; returns ``(grid, centre_line (N, 2) [m], width [m])``."""
+    h, w = shape
+    size = np.array([w * resolution, h * resolution])
+    width = _uniform(rng, cfg.width, "env.corridor.width")
+    lo, hi = cfg.segments
+    if lo < 1 or hi < lo:
+        raise ScenarioError(f"env.corridor.segments: expected 1 <= low <= high, got {[lo, hi]}")
+    margin = width / 2 + 2 * resolution
+    directions = np.array([[1.0, 0.0], [0.0, 1.0], [-1.0, 0.0], [0.0, -1.0]])
+    for _attempt in range(200):  # rejection sampling of a polyline that stays on the map
+        count = int(rng.integers(lo, hi + 1))
+        point = rng.uniform(margin, size - margin)
+        heading = int(rng.integers(4))
+        line = [point]
+        for i in range(count):
+            if i:
+                heading = (heading + (1 if rng.random() < 0.5 else 3)) % 4
+            length = _uniform(rng, cfg.segment_length, "env.corridor.segment_length")
+            point = point + length * directions[heading]
+            line.append(point)
+        line = np.array(line)
+        if np.all(line >= margin) and np.all(line <= size - margin):
+            break
+    else:
+        raise ScenarioError(
+            f"env.corridor: cannot fit {list(cfg.segments)} segments of "
+            f"{list(cfg.segment_length)} m on a {size[0]:.1f} x {size[1]:.1f} m map"
+        )
+    # Carve: every cell whose centre is within width/2 of the centre line (square corners).
+    rows, cols = np.mgrid[0:h, 0:w]
+    centres = np.stack(((cols + 0.5) * resolution, (rows + 0.5) * resolution), axis=-1)
+    free = np.zeros((h, w), dtype=bool)
+    for a, b in zip(line[:-1], line[1:], strict=True):  # a few segments per map
+        low = np.minimum(a, b) - width / 2
+        high = np.maximum(a, b) + width / 2
+        free |= np.all((centres >= low) & (centres <= high), axis=-1)
+    grid = ~free
+    grid[[0, -1], :] = True
+    grid[:, [0, -1]] = True
+    return grid, line, width
+
+
+class _MapEpisodes:
+    """Draws valid episodes on one map."""
+
+    def __init__(self, occupied, grids: GridStack, pair: GuidePair):
+        self.occupied = occupied
+        self.grids = grids
+        self.map_id = 0  # index into `grids`, which holds this one map
+        self.pair = pair
+        self.inflated = grids.inflated[0].numpy()
+        self.planner = GridPlanner(
+            occupied, self.inflated, resolution=grids.resolution, origin=grids.origin
+        )
+
+    def pose_is_free(self, poses: np.ndarray) -> np.ndarray:
+        """Which robot poses ``(N, 3)`` leave robot and follower (straight behind) collision-free."""
+        state = self.pair.straight_state(torch.as_tensor(poses, dtype=torch.float32))
+        index = torch.full((len(poses),), self.map_id, dtype=torch.long)
+        robot, follower = self.pair.collisions(self.grids, index, state)
+        return (~robot & ~follower).numpy()
+
+    def heading_along(self, path: np.ndarray, lookahead: float = 1.0) -> float:
+        arc = np.concatenate(([0.0], np.cumsum(np.linalg.norm(np.diff(path, axis=0), axis=1))))
+        i = int(np.searchsorted(arc, min(lookahead, arc[-1])))
+        d = path[min(i, len(path) - 1)] - path[0]
+        return float(math.atan2(d[1], d[0]))
+
+    def free_cells(self) -> np.ndarray:
+        return np.argwhere(~self.inflated)
+
+    def episode(self, start_xy, goal_xy, yaw: float | None = None) -> _Episode | None:
+        """The episode from ``start_xy`` to ``goal_xy``; ``None`` if the start pose collides."""
+        path = self.planner.path(start_xy, goal_xy)
+        if yaw is None:
+            yaw = self.heading_along(path)
+        start = np.array([start_xy[0], start_xy[1], yaw])
+        if not self.pose_is_free(start[None])[0]:
+            return None
+        return _Episode(self.map_id, start, np.asarray(goal_xy[:2], dtype=np.float64), path)
+
+    def random_episode(self, rng, min_goal_distance: float, tries: int = 50, goal=None):
+        cells = self.free_cells()
+        if len(cells) == 0:
+            return None
+        for _ in range(tries):
+            start_cell = tuple(cells[rng.integers(len(cells))])
+            start_xy = self.planner.centre_of(np.array(start_cell))
+            if goal is None:
+                dist, _ = self.planner.distances_from(start_cell)
+                far = np.argwhere(np.isfinite(dist) & (dist >= min_goal_distance) & ~self.inflated)
+                if len(far) == 0:
+                    continue
+                goal_xy = self.planner.centre_of(far[rng.integers(len(far))])
+            else:
+                goal_xy = np.asarray(goal, dtype=np.float64)
+            try:
+                episode = self.episode(start_xy, goal_xy)
+            except NoPathError:
+                continue
+            if episode is not None:
+                return episode
+        return None
+
+
+def _validate_fixed(maps: _MapEpisodes, start, goal) -> None:
+    res, (x0, x1, y0, y1) = maps.grids.resolution, maps.grids.extent
+    for name, value, size in (("env.start", start, 3), ("env.goal", goal, 2)):
+        if value is None:
+            continue
+        if len(value) != size:
+            raise ScenarioError(f"{name}: expected {size} numbers, got {list(value)}")
+        if not (x0 <= value[0] < x1 and y0 <= value[1] < y1):
+            raise ScenarioError(
+                f"{name}={list(value)} is off the map (x in [{x0}, {x1}), y in [{y0}, {y1}) m)"
+            )
+    if goal is not None:
+        row, col = maps.planner.cell_of(goal)
+        if maps.occupied[row, col]:
+            raise ScenarioError(f"env.goal={list(goal)} is inside an obstacle")
+    if start is not None and not maps.pose_is_free(np.asarray([start], dtype=np.float64))[0]:
+        raise ScenarioError(
+            f"env.start={list(start)}: the robot, or the follower straight behind it on the "
+            f"cane, is inside an obstacle (cell size {res} m)"
+        )
+
+
+def build_pool(
+    scenario: str,
+    *,
+    pair: GuidePair,
+    pool_size: int,
+    seed: int,
+    map_size: Sequence[int] = (100, 100),
+    resolution: float = 0.2,
+    safety_margin: float = 0.3,
+    target_spacing: float = 2.0,
+    random: RandomConfig = RandomConfig(),
+    corridor: CorridorConfig = CorridorConfig(),
+    map_file: str | None = None,
+    start: Sequence[float] | None = None,
+    goal: Sequence[float] | None = None,
+    device: torch.device | str = "cpu",
+) -> ScenarioPool:
+    """Builds the episode pool of ``scenario`` (see the module docstring)."""
+    if scenario not in SCENARIOS:
+        raise ScenarioError(f"env.scenario: unknown scenario {scenario!r}; choose one of {SCENARIOS}")
+    if pool_size < 1:
+        raise ScenarioError(f"env.pool_size must be >= 1, got {pool_size}")
+    if scenario != "map" and (start is not None or goal is not None or map_file is not None):
+        raise ScenarioError(
+            "env.start, env.goal and env.map_file are used by env.scenario=map only, "
+            f"not by scenario={scenario!r}"
+        )
+    if len(map_size) != 2 or min(map_size) < 8:
+        raise ScenarioError(f"env.map_size: expected [rows, cols] of at least 8, got {list(map_size)}")
+    rng = np.random.default_rng(seed)
+    shape = (int(map_size[0]), int(map_size[1]))
+    episodes: list[_Episode] = []
+    maps: list[np.ndarray] = []
+
+    def map_episodes(occupied, origin=(0.0, 0.0), res=resolution) -> _MapEpisodes:
+        grids = GridStack.from_numpy(occupied, resolution=res, origin=origin, safety_margin=safety_margin)
+        return _MapEpisodes(occupied, grids, pair)
+
+    if scenario == "map":
+        if map_file is None:
+            raise ScenarioError("env.scenario=map needs env.map_file=PATH.yaml (a ROS map_server YAML)")
+        ros = load_ros_map(map_file)
+        maps.append(ros.occupied)
+        on_map = map_episodes(ros.occupied, ros.origin, ros.resolution)
+        _validate_fixed(on_map, start, goal)
+        if start is not None and goal is not None:
+            try:
+                episode = on_map.episode(start[:2], goal, yaw=float(start[2]))
+            except NoPathError as err:
+                raise ScenarioError(f"env.start -> env.goal on {map_file}: {err}") from err
+            episodes.append(episode)
+        else:
+            min_goal = 0.0 if goal is not None else random.min_goal_distance
+            for _ in range(pool_size):  # a few hundred plans at most, once per env
+                if start is not None:
+                    episode = _fixed_start_random_goal(on_map, rng, start, min_goal)
+                else:
+                    episode = on_map.random_episode(rng, min_goal, goal=goal)
+                if episode is None:
+                    what = "start pose" if start is None else "goal"
+                    raise ScenarioError(
+                        f"env.map_file={map_file}: no collision-free {what} with a path found "
+                        f"(robot {pair.robot.length} x {pair.robot.width} m, cane "
+                        f"{pair.robot.cane_length} m, safety_margin {safety_margin} m)"
+                    )
+                episodes.append(episode)
+        res, origin = ros.resolution, ros.origin
+    else:
+        res, origin = resolution, (0.0, 0.0)
+        attempts = 0
+        while len(episodes) < pool_size:  # one map per episode, built once per env
+            attempts += 1
+            if attempts > 20 * pool_size + 20:
+                raise ScenarioError(
+                    f"env.scenario={scenario}: could not build valid episodes (tried {attempts - 1} "
+                    f"maps); make the map larger or the obstacles fewer"
+                )
+            if scenario == "random":
+                occupied = random_map(rng, shape, resolution, random)
+                episode = map_episodes(occupied).random_episode(rng, random.min_goal_distance, tries=10)
+            else:
+                occupied, line, width = corridor_map(rng, shape, resolution, corridor)
+                episode = _corridor_episode(map_episodes(occupied), line, width, pair)
+            if episode is None:
+                continue
+            episode.map_id = len(maps)
+            maps.append(occupied)
+            episodes.append(episode)
+
+    grids = GridStack.from_numpy(
+        np.stack(maps), resolution=res, origin=origin, safety_margin=safety_margin, device=device
+    )
+    all_targets = [local_targets(e.path, target_spacing) for e in episodes]
+    t_max = max(len(t) for t in all_targets)
+    padded = np.stack([np.concatenate((t, np.repeat(t[-1:], t_max - len(t), 0))) for t in all_targets])
+
+    def as_tensor(values, dtype=torch.float32):
+        return torch.as_tensor(np.asarray(values), dtype=dtype, device=device)
+
+    return ScenarioPool(
+        grids=grids,
+        map_index=as_tensor([e.map_id for e in episodes], torch.long),
+        start=as_tensor([e.start for e in episodes]),
+        goal=as_tensor([e.goal for e in episodes]),
+        targets=as_tensor(padded),
+        num_targets=as_tensor([len(t) for t in all_targets], torch.long),
+        path_length=as_tensor([np.linalg.norm(np.diff(e.path, axis=0), axis=1).sum() for e in episodes]),
+        paths=[e.path for e in episodes],
+    )
+
+
+def _fixed_start_random_goal(on_map: _MapEpisodes, rng, start, min_goal: float):
+    cell = on_map.planner.cell_of(start)
+    dist, pred = on_map.planner.distances_from(cell)
+    far = np.argwhere(np.isfinite(dist) & (dist >= min_goal) & ~on_map.inflated)
+    if len(far) == 0:
+        return None
+    goal_xy = on_map.planner.centre_of(far[rng.integers(len(far))])
+    goal_cell = on_map.planner.cell_of(goal_xy)
+    path = on_map.planner.path_from_predecessors(pred, cell, goal_cell, start, goal_xy, dist)
+    return _Episode(0, np.asarray(start, dtype=np.float64), goal_xy, path)
+
+
+def _corridor_episode(on_map: _MapEpisodes, line: np.ndarray, width: float, pair: GuidePair):
+    """Start near one end of the corridor (room for the follower behind), goal at the other."""
+    robot = pair.robot
+    behind = robot.hitch + robot.cane_length + robot.follower_radius + 0.3
+    first = line[1] - line[0]
+    first_length = np.linalg.norm(first)
+    if first_length <= behind + robot.length:
+        return None
+    start_xy = line[0] + first / first_length * behind
+    last = line[-1] - line[-2]
+    goal_xy = line[-1] - last / np.linalg.norm(last) * min(width / 2, 1.0)
+    try:
+        return on_map.episode(start_xy, goal_xy, yaw=float(math.atan2(first[1], first[0])))
+    except NoPathError:
+        return None

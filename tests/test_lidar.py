@@ -1,0 +1,130 @@
+"""Ray casting: hit, inside and miss cases with known distances, and agreement with brute force."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+import torch
+
+from gdrl.sim.lidar import beam_angles, cast_rays, lidar_scan
+from tests.conftest import open_grid, stack
+
+
+def wall_at_x(x_m: float, res: float = 0.2, h: int = 100, w: int = 100):
+    grid = open_grid(h, w, wall=False)
+    grid[:, round(x_m / res):] = True
+    return grid
+
+
+def cast(grids, origins, angles, max_range=10.0, **kw):
+    origins = torch.as_tensor(origins, dtype=torch.float32)
+    angles = torch.as_tensor(angles, dtype=torch.float32)
+    index = torch.zeros(origins.shape[0], dtype=torch.long)
+    return cast_rays(grids, index, origins, angles, max_range, **kw)
+
+
+def test_ray_hits_wall_at_two_metres():
+    grids = stack(wall_at_x(12.0))
+    r = cast(grids, [[10.0, 7.3]], [[0.0]])
+    assert r.item() == pytest.approx(2.0, abs=1e-3)
+
+
+def test_oblique_ray_hits_wall_at_known_distance():
+    grids = stack(wall_at_x(12.0))
+    r = cast(grids, [[10.0, 7.3]], [[math.radians(60)]])
+    assert r.item() == pytest.approx(2.0 / math.cos(math.radians(60)), abs=1e-3)
+
+
+def test_axis_parallel_rays_on_cell_boundaries():
+    # Regression: a ray running exactly along a cell boundary used to crawl by 1e-4 cells.
+    grids = stack(wall_at_x(12.0))
+    # y exactly on a cell boundary, heading along x and along -y towards the map edge
+    r = cast(grids, [[10.0, 7.2], [10.0, 7.2]], [[0.0], [-math.pi / 2]])
+    assert r[0].item() == pytest.approx(2.0, abs=1e-3)
+    assert r[1].item() == pytest.approx(7.2, abs=1e-3)  # the outside of the map is a wall
+
+
+def test_inside_obstacle_is_zero_and_miss_is_max_range():
+    grids = stack(wall_at_x(12.0))
+    r = cast(grids, [[13.0, 5.0], [5.0, 10.0]], [[0.0], [math.pi]], max_range=3.0)
+    assert r[0].item() == 0.0
+    assert r[1].item() == pytest.approx(3.0)
+
+
+def test_beam_zero_ahead_counter_clockwise():
+    beams = beam_angles(8)
+    assert beams.tolist() == pytest.approx([i * math.pi / 4 for i in range(8)])
+    grid = open_grid(100, 100, wall=False)
+    grid[58:, :] = True  # wall from y = 11.6 m
+    grids = stack(grid)
+    # robot at (10, 10.1) facing +x: the wall is on its left, 1.5 m away, seen by beam 2 (90 deg)
+    pose = torch.tensor([[10.0, 10.1, 0.0]])
+    r = lidar_scan(grids, torch.zeros(1, dtype=torch.long), pose, beams, 10.0)
+    assert r[0, 2].item() == pytest.approx(1.5, abs=1e-3)
+    # rotate the robot by +90 deg: now the wall is ahead, beam 0
+    pose = torch.tensor([[10.0, 10.1, math.pi / 2]])
+    r = lidar_scan(grids, torch.zeros(1, dtype=torch.long), pose, beams, 10.0)
+    assert r[0, 0].item() == pytest.approx(1.5, abs=1e-3)
+
+
+def brute_force(occupied: np.ndarray, res: float, origin, angle, max_range, step=0.002):
+    ts = np.arange(0.0, max_range, step)
+    xs = origin[0] + ts * math.cos(angle)
+    ys = origin[1] + ts * math.sin(angle)
+    cols, rows = np.floor(xs / res).astype(int), np.floor(ys / res).astype(int)
+    h, w = occupied.shape
+    inside = (cols >= 0) & (cols < w) & (rows >= 0) & (rows < h)
+    hit = ~inside
+    hit[inside] = occupied[rows[inside], cols[inside]]
+    first = np.argmax(hit)
+    return ts[first] if hit.any() else max_range
+
+
+def test_agrees_with_brute_force_marching_on_random_maps():
+    rng = np.random.default_rng(1)
+    grid = open_grid(60, 60)
+    for _ in range(25):
+        r, c = rng.integers(1, 55, size=2)
+        grid[r : r + rng.integers(1, 6), c : c + rng.integers(1, 6)] = True
+    res = 0.2
+    grids = stack(grid, resolution=res)
+    free = np.argwhere(~grid)
+    picks = free[rng.choice(len(free), 40)]
+    origins = (picks[:, ::-1] + rng.uniform(0.05, 0.95, size=(40, 2))) * res
+    angles = rng.uniform(-math.pi, math.pi, size=(40, 6))
+    ranges, converged = cast(grids, origins, angles, max_range=8.0, return_converged=True)
+    assert converged.all()
+    expected = np.array([[brute_force(grid, res, o, a, 8.0) for a in row] for o, row in zip(origins, angles, strict=True)])
+    assert np.abs(ranges.numpy() - expected).max() < 0.005  # brute force steps 2 mm
+
+
+def test_too_few_iterations_report_a_lower_bound_and_not_converged():
+    grids = stack(wall_at_x(19.0), resolution=0.2)
+    full = cast(grids, [[1.0, 1.0]], [[0.05]], max_range=30.0)
+    short, converged = cast(grids, [[1.0, 1.0]], [[0.05]], max_range=30.0, max_iterations=3,
+                            return_converged=True)
+    assert not converged.item()
+    assert short.item() < full.item()
+
+
+@pytest.mark.slow
+def test_compiled_march_matches_eager():
+    grids = stack(wall_at_x(12.0))
+    g = torch.Generator().manual_seed(0)
+    origins = torch.rand(32, 2, generator=g) * 10 + 1
+    angles = torch.rand(32, 16, generator=g) * 2 * math.pi
+    eager = cast(grids, origins, angles)
+    compiled = cast(grids, origins, angles, compile=True)
+    assert torch.allclose(eager, compiled, atol=1e-4)
+
+
+def test_bad_input():
+    grids = stack(open_grid(10, 10))
+    with pytest.raises(ValueError, match="num_beams"):
+        beam_angles(0)
+    with pytest.raises(ValueError, match="max_range"):
+        cast(grids, [[1.0, 1.0]], [[0.0]], max_range=0.0)
+    with pytest.raises(ValueError, match="max_iterations"):
+        cast(grids, [[1.0, 1.0]], [[0.0]], max_iterations=0)
