@@ -1,0 +1,73 @@
+"""The Hydra configs compose, every group option builds, overrides reach the env."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+from hydra import compose, initialize_config_dir
+
+import gdrl
+
+CONF = str(Path(__file__).resolve().parents[1] / "conf")
+
+
+def composed(*overrides):
+    with initialize_config_dir(config_dir=CONF, version_base="1.3"):
+        return compose(config_name="demo", overrides=["env.pool_size=4", *overrides])
+
+
+@pytest.mark.parametrize("actions, n", [("meta", 5), ("lattice", 9)])
+def test_action_groups_set_the_action_count(actions, n):
+    env = gdrl.make_env(composed(f"env/actions={actions}"))
+    assert env.action_spec.space.n == n
+
+
+@pytest.mark.parametrize("sensors", ["default", "ideal"])
+def test_sensor_groups(sensors):
+    env = gdrl.make_env(composed(f"env/sensors={sensors}"))
+    assert env.lidar.beams == 64
+    assert (env.lidar.noise_std == 0.0) == (sensors == "ideal")
+
+
+def test_reward_groups_are_the_ablation():
+    paper = gdrl.make_env(composed("reward=paper"))
+    robot_only = gdrl.make_env(composed("reward=robot_only"))
+    assert paper.reward_config.weights["follower_collision"] < 0
+    assert paper.reward_config.terminate_on_follower_collision
+    assert robot_only.reward_config.weights["follower_collision"] == 0
+    assert not robot_only.reward_config.terminate_on_follower_collision
+    same = {k: v for k, v in paper.reward_config.weights.items() if k != "follower_collision"}
+    assert all(robot_only.reward_config.weights[k] == v for k, v in same.items())
+
+
+def test_overrides_reach_the_env():
+    env = gdrl.make_env(composed("env.scenario=corridor", "env.observation=frames", "env.frame_stack=2",
+                                 "env.batch_size=[3]", "env.robot.cane_length=1.2", "seed=5",
+                                 "reward.weights.heading=0.5"))
+    base = env.base_env
+    assert base.scenario == "corridor" and base.batch_size == (3,)
+    assert base.robot.cane_length == 1.2
+    assert base.reward_config.weights["heading"] == 0.5
+    assert env.reset()["pixels"].shape == (3, 2, 64, 64)
+
+
+def test_misspelt_key_is_an_error_naming_it():
+    with pytest.raises(Exception, match="cane_lenght"):
+        gdrl.make_env(composed("+env.robot.cane_lenght=1.2"))
+    with pytest.raises(Exception, match="maze"):
+        composed("env/actions=maze")
+
+
+def test_demo_writes_the_picture(tmp_path):
+    out = tmp_path / "run"
+    result = subprocess.run(
+        [sys.executable, "-m", "gdrl.demo", f"hydra.run.dir={out}", "episodes=2", "max_steps=60",
+         "env.pool_size=4", "env.scenario=corridor"],
+        capture_output=True, text=True, timeout=120,
+    )
+    assert result.returncode == 0, result.stderr[-2000:]
+    assert (out / "trajectories.png").stat().st_size > 10_000
+    assert (out / "demo.json").exists()
