@@ -149,7 +149,8 @@ def test_frames_show_follower_behind_and_obstacles():
     td = env.reset()
     img = td["pixels"][0, 0]
     # the follower straight behind: 1.85 m (9.25 px of 0.2 m) below the centre row 32
-    assert (img[40:42, 31:33] == 128).all()
+    assert (img[40:43, 30:34] == 128).sum() >= 5  # a disc of radius 0.25 m = 1.25 px
+    assert (img == 128).sum() == (img[40:43, 30:34] == 128).sum()
     assert not (img[:32] == 128).any()  # and nowhere ahead
     assert (img == 255).any() and (img == 64).any()
 

@@ -109,6 +109,20 @@ def test_too_few_iterations_report_a_lower_bound_and_not_converged():
     assert short.item() < full.item()
 
 
+def test_compacted_and_fixed_size_marches_agree():
+    rng = np.random.default_rng(2)
+    grid = open_grid(80, 80)
+    for _ in range(30):
+        r, c = rng.integers(1, 75, size=2)
+        grid[r : r + rng.integers(1, 8), c : c + rng.integers(1, 8)] = True
+    grids = stack(grid)
+    origins = torch.rand(50, 2, generator=torch.Generator().manual_seed(0)) * 14 + 1
+    angles = torch.rand(50, 32, generator=torch.Generator().manual_seed(1)) * 2 * math.pi
+    fixed, conv_fixed = cast(grids, origins, angles, compact=False, return_converged=True)
+    compact, conv_compact = cast(grids, origins, angles, compact=True, return_converged=True)
+    assert torch.equal(fixed, compact) and torch.equal(conv_fixed, conv_compact)
+
+
 @pytest.mark.slow
 def test_compiled_march_matches_eager():
     grids = stack(wall_at_x(12.0))

@@ -10,9 +10,11 @@ All rays advance together for a fixed number of iterations, so there is no host 
 has not finished after ``max_iterations`` reports the distance it has proved free (a lower bound,
 see ``return_converged``). On the default maps 40 iterations finish every ray (tests, benchmark).
 
-The x and y parts of every ray are stacked in one ``(2, B, R)`` tensor so an iteration is about a
-dozen tensor ops; ``compile=True`` fuses an iteration into one kernel with ``torch.compile``
-(a few seconds of compilation once per process, ~2x faster scans on CPU).
+The x and y parts of every ray are stacked in one ``(2, N)`` tensor so an iteration is about a
+dozen tensor ops. On the CPU, finished rays are dropped every 8 iterations (most rays finish in a
+few; reading how many are left is free there, where on an accelerator it would be a host sync, so
+accelerators march every ray the full count). ``compile=True`` fuses an iteration into one kernel
+with ``torch.compile`` (about 5 s of compilation once per process, ~1.7x faster scans on CPU).
 """
 
 from __future__ import annotations
@@ -42,8 +44,8 @@ def _cell(position, positive, low, high):
     return torch.where(positive, torch.floor(position), torch.ceil(position) - 1).clamp_(low, high)
 
 
-def _march(t, start, direction, positive, offset, inverse, low, high, base, field, row_stride: int):
-    """One iteration for all rays: ``t`` ``(B, R)`` in cells; the rest ``(2, B, R)`` or broadcastable."""
+def _march(t, start, direction, positive, offset, inverse, base, low, high, field, row_stride: int):
+    """One iteration for all rays: ``t`` ``(N,)`` in cells; per-ray inputs ``(2, N)`` or ``(N,)``."""
     position = torch.addcmul(start, direction, t)
     cell = _cell(position, positive, low, high)
     value = field[(cell[1] * row_stride + cell[0] + base).long()]
@@ -54,7 +56,8 @@ def _march(t, start, direction, positive, offset, inverse, low, high, base, fiel
 
 @cache
 def _compiled_march():
-    return torch.compile(_march, dynamic=False)
+    # dynamic: the compacted march runs on fewer rays every chunk; one graph serves all sizes
+    return torch.compile(_march, dynamic=True)
 
 
 def cast_rays(
@@ -66,6 +69,7 @@ def cast_rays(
     *,
     max_iterations: int = 40,
     compile: bool = False,
+    compact: bool | None = None,
     return_converged: bool = False,
 ):
     """Distance [m] from ``origins`` along world ``angles`` to the first occupied cell.
@@ -76,6 +80,11 @@ def cast_rays(
         origins: ``(B, 2)`` ray origins [m].
         angles: ``(B, R)`` ray directions in the world frame [rad].
         max_range: rays that hit nothing within it return ``max_range`` [m].
+        max_iterations: the march's iteration budget per ray.
+        compile: fuse an iteration into one kernel with ``torch.compile``.
+        compact: drop finished rays every 8 iterations. It needs the count of unfinished rays on
+            the host, which is free on the CPU and a sync elsewhere, so ``None`` means "on the CPU
+            only". Results are identical either way.
 
     Returns:
         ``(B, R)`` ranges [m]; with ``return_converged``, also a ``(B, R)`` bool of the rays that
@@ -85,34 +94,57 @@ def cast_rays(
         raise ValueError(f"max_range must be > 0 [m], got {max_range}")
     if max_iterations < 1:
         raise ValueError(f"max_iterations must be >= 1, got {max_iterations}")
+    if compact is None:
+        compact = angles.device.type == "cpu"
     h, w = grids.shape
     field = grids.march_field
     row_stride = w + 2
-    start = grids.cell_coordinates(origins).T.unsqueeze(-1).expand(2, *angles.shape)
+    shape = angles.shape
+    angles = angles.reshape(-1)
+    start = grids.cell_coordinates(origins).T.repeat_interleave(shape[-1], dim=1)  # (2, N)
     direction = torch.stack((torch.cos(angles), torch.sin(angles)))
     # A point on a cell boundary belongs to the cell the ray enters, and a zero component counts
     # as positive: the distance to the boundary the ray runs along (or nearly along) is then
     # +huge, never 0. Otherwise such a ray crawled by _EPS_CELLS per iteration (a pinned bug).
     positive = direction >= 0
     offset = positive.to(direction.dtype)
-    inverse = torch.where(
-        positive, 1.0 / direction.clamp_min(1e-12), -1.0 / (-direction).clamp_min(1e-12)
-    )
+    inverse = torch.where(positive, direction.clamp_min(1e-12), direction.clamp_max(-1e-12)).reciprocal_()
     low = torch.tensor(-1.0, device=angles.device)
-    high = torch.tensor([float(w), float(h)], device=angles.device).view(2, 1, 1)
-    # Flat index of cell (0, 0) of each world's map in the padded field.
-    base = (map_index * field[0].numel() + row_stride + 1).to(angles.dtype).unsqueeze(-1)
-    march = _compiled_march() if compile else _march
+    high = torch.tensor([float(w), float(h)], device=angles.device).view(2, 1)
+    # Flat index of cell (0, 0) of each ray's map in the padded field.
+    base = (map_index * field[0].numel() + row_stride + 1).to(angles.dtype)
+    base = base.repeat_interleave(shape[-1])
     flat = field.reshape(-1)
-    t = torch.zeros_like(angles)
-    for _ in range(max_iterations):  # all rays of all worlds advance together
-        t = march(t, start, direction, positive, offset, inverse, low, high, base, flat, row_stride)
     t_max = max_range / grids.resolution
-    ranges = t.clamp(max=t_max) * grids.resolution
-    if return_converged:
+    rays = (start, direction, positive, offset, inverse, base)  # per ray, last dim N
+    shared = (low, high, flat, row_stride)
+
+    def finished(t, start, direction, positive, offset, inverse, base):
         cell = _cell(torch.addcmul(start, direction, t), positive, low, high)
-        stopped = flat[(cell[1] * row_stride + cell[0] + base).long()] < 0
-        return ranges, stopped | (t >= t_max)
+        return (flat[(cell[1] * row_stride + cell[0] + base).long()] < 0) | (t >= t_max)
+
+    march = _compiled_march() if compile else _march
+    t = torch.zeros_like(angles)
+    if compact:
+        chunk = 8
+        active = torch.arange(angles.numel(), device=angles.device)
+        sub, sub_t, done = rays, t, 0
+        while done < max_iterations:
+            for _ in range(min(chunk, max_iterations - done)):
+                sub_t = march(sub_t, *sub, *shared)
+            done += chunk
+            t[active] = sub_t
+            keep = ~finished(sub_t, *sub)
+            if not keep.any():  # a host read: free on the CPU, where this path runs by default
+                break
+            active, sub_t = active[keep], sub_t[keep]
+            sub = tuple(r[..., keep] for r in sub)
+    else:
+        for _ in range(max_iterations):  # all rays of all worlds advance together
+            t = march(t, *rays, *shared)
+    ranges = (t.clamp(max=t_max) * grids.resolution).reshape(shape)
+    if return_converged:
+        return ranges, finished(t, *rays).reshape(shape)
     return ranges
 
 

@@ -29,6 +29,14 @@ __all__ = ["EgocentricRaster"]
 UNSEEN, FREE, FOLLOWER, TARGET, OBSTACLE = 0, 64, 128, 192, 255
 
 
+def _disc_offsets(radius_px: float) -> Tensor:
+    """Integer pixel offsets ``(N, 2)`` (row, col) of a disc of ``radius_px`` around a pixel."""
+    r = max(int(math.ceil(radius_px)), 0)
+    axis = torch.arange(-r, r + 1)
+    offsets = torch.cartesian_prod(axis, axis)
+    return offsets[(offsets.float().norm(dim=-1) <= max(radius_px, 0.5))]
+
+
 class EgocentricRaster:
     """Renders ``(B, 1, size, size)`` uint8 frames covering ``extent`` x ``extent`` metres."""
 
@@ -50,36 +58,43 @@ class EgocentricRaster:
         self.size = size
         self.pixel = extent / size  # [m]
         self.max_range = max_range
-        self.follower_radius = max(follower_radius, self.pixel)
-        self.target_radius = max(target_radius, self.pixel)
-        half = extent / 2
+        self.half = extent / 2
         centres = (torch.arange(size, device=device, dtype=torch.float32) + 0.5) * self.pixel
-        ahead = (half - centres).view(size, 1).expand(size, size)  # row -> forward
-        left = (half - centres).view(1, size).expand(size, size)  # column -> left
-        self.ahead = ahead.reshape(-1)
-        self.left = left.reshape(-1)
-        self.distance = torch.hypot(self.ahead, self.left)
-        bearing = torch.remainder(torch.atan2(self.left, self.ahead), 2 * math.pi)
+        ahead = (self.half - centres).view(size, 1).expand(size, size)  # row -> forward
+        left = (self.half - centres).view(1, size).expand(size, size)  # column -> left
+        self.distance = torch.hypot(ahead, left).reshape(-1)
+        bearing = torch.remainder(torch.atan2(left, ahead), 2 * math.pi).reshape(-1)
         self.nearest_beam = torch.round(bearing / (2 * math.pi / num_beams)).long() % num_beams
-        self.half = half
+        # The follower and target are small discs: stamped as pixel kernels, not tested per pixel.
+        self.follower_kernel = _disc_offsets(follower_radius / self.pixel).to(device)
+        self.target_kernel = _disc_offsets(target_radius / self.pixel).to(device)
+
+    def _pixel_of(self, xy: Tensor) -> Tensor:
+        """Robot-frame points ``(B, 2)`` [m] to (row, col) of the pixel holding them, ``(B, 2)``."""
+        row = torch.floor((self.half - xy[:, 0]) / self.pixel)
+        col = torch.floor((self.half - xy[:, 1]) / self.pixel)
+        return torch.stack((row, col), dim=-1).long()
+
+    def _stamp(self, image: Tensor, centre: Tensor, kernel: Tensor, value: int) -> None:
+        """Writes ``value`` on the pixels of ``kernel`` around ``centre`` ``(B, 2)``, clipped to the image."""
+        pixels = centre.unsqueeze(1) + kernel  # (B, N, 2)
+        inside = ((pixels >= 0) & (pixels < self.size)).all(dim=-1)
+        flat = pixels[..., 0].clamp(0, self.size - 1) * self.size + pixels[..., 1].clamp(0, self.size - 1)
+        current = image.gather(1, flat)
+        image.scatter_(1, flat, torch.where(inside, value, current).to(image.dtype))
 
     def render(self, lidar_ranges: Tensor, follower_xy: Tensor, target_xy: Tensor) -> Tensor:
         """Frames from ranges ``(B, R)`` [m] and robot-frame follower and target ``(B, 2)`` [m]."""
         batch = lidar_ranges.shape[0]
-        ranges = lidar_ranges[:, self.nearest_beam]  # (B, P)
-        d = self.distance
-        image = torch.where(d < ranges, FREE, UNSEEN)
-        hit = ((d - ranges).abs() <= self.pixel) & (ranges < self.max_range)
+        per_pixel = lidar_ranges[:, self.nearest_beam]  # (B, P)
+        image = (self.distance < per_pixel).to(torch.uint8).mul_(FREE)
+        # a beam that saw nothing within range marks no obstacle pixel
+        hit = ((per_pixel - self.distance).abs_() <= self.pixel) & (per_pixel < self.max_range)
         # Targets beyond the frame are drawn on its border, in their direction.
         limit = self.half - self.pixel
         farthest = target_xy.abs().amax(dim=-1, keepdim=True).clamp_min(1e-6)
         target = target_xy * (limit / farthest).clamp(max=1.0)
-        for xy, radius, value in (
-            (follower_xy, self.follower_radius, FOLLOWER),
-            (target, self.target_radius, TARGET),
-        ):
-            dx = self.ahead - xy[:, 0:1]
-            dy = self.left - xy[:, 1:2]
-            image = torch.where(dx * dx + dy * dy <= radius * radius, value, image)
-        image = torch.where(hit, OBSTACLE, image)
-        return image.to(torch.uint8).view(batch, 1, self.size, self.size)
+        self._stamp(image, self._pixel_of(follower_xy), self.follower_kernel, FOLLOWER)
+        self._stamp(image, self._pixel_of(target), self.target_kernel, TARGET)
+        image.masked_fill_(hit, OBSTACLE)
+        return image.view(batch, 1, self.size, self.size)

@@ -1,0 +1,99 @@
+"""World-steps per second of GuideDogEnv with random actions, for several batch sizes.
+
+    python benchmarks/env_throughput.py --json outputs/bench/env_throughput.json
+    python benchmarks/env_throughput.py --observation vector --batch-sizes 1024 --compile
+
+Each record is ``{"observation", "batch_size", "world_steps_per_s", ...}``; the rate is the median
+over ``--repeats`` timed blocks of ``--steps`` steps (``step_and_maybe_reset``, so finished worlds
+reset as in training). Frames are timed with the ``CatFrames`` stack of ``make_env``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import platform
+import statistics
+import time
+from pathlib import Path
+
+import torch
+
+import gdrl
+
+
+def measure(observation: str, batch: int, *, steps: int, repeats: int, device: str, compile: bool,
+            beams: int) -> dict:
+    env = gdrl.make_env(batch_size=[batch], observation=observation, device=device, pool_size=64,
+                        lidar={"beams": beams, "compile": compile})
+    base = env.base_env if hasattr(env, "base_env") else env
+    td = env.reset()
+    generator = torch.Generator(device=device).manual_seed(0)
+
+    def run(n):
+        nonlocal td
+        for _ in range(n):
+            td["action"] = torch.randint(base.n_actions, (batch,), generator=generator, device=device)
+            _, td = env.step_and_maybe_reset(td)
+        if device.startswith("cuda"):
+            torch.cuda.synchronize()
+
+    run(max(3, steps // 4))  # warm-up (and compilation)
+    rates = []
+    for _ in range(repeats):
+        start = time.perf_counter()
+        run(steps)
+        rates.append(steps * batch / (time.perf_counter() - start))
+    return {
+        "observation": observation,
+        "batch_size": batch,
+        "world_steps_per_s": statistics.median(rates),
+        "min": min(rates),
+        "max": max(rates),
+        "beams": beams,
+        "compile": compile,
+        "device": device,
+    }
+
+
+def main(argv=None) -> list[dict]:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--json", type=Path, help="write the records here")
+    parser.add_argument("--observation", choices=["vector", "frames", "both"], default="both")
+    parser.add_argument("--batch-sizes", type=int, nargs="+", help="default: 1 16 64 256 1024 (vector), 1 16 64 256 (frames)")
+    parser.add_argument("--steps", type=int, default=50, help="steps per timed block")
+    parser.add_argument("--repeats", type=int, default=5)
+    parser.add_argument("--beams", type=int, default=64)
+    parser.add_argument("--device", default="cpu")
+    parser.add_argument("--compile", action="store_true", help="torch.compile the LiDAR ray march")
+    args = parser.parse_args(argv)
+    if args.steps < 1 or args.repeats < 1:
+        parser.error("--steps and --repeats must be >= 1")
+    if args.beams < 1:
+        parser.error("--beams must be >= 1")
+    if args.batch_sizes and min(args.batch_sizes) < 1:
+        parser.error("--batch-sizes must all be >= 1")
+    if args.device.startswith("cuda") and not torch.cuda.is_available():
+        parser.error("--device cuda, but CUDA is not available here")
+    torch.set_grad_enabled(False)
+    kinds = ["vector", "frames"] if args.observation == "both" else [args.observation]
+    records = []
+    print(f"{'observation':>11} {'B':>6} {'world-steps/s':>14} {'(min..max)':>22}")
+    for kind in kinds:
+        sizes = args.batch_sizes or ([1, 16, 64, 256, 1024] if kind == "vector" else [1, 16, 64, 256])
+        for batch in sizes:
+            rec = measure(kind, batch, steps=args.steps, repeats=args.repeats, device=args.device,
+                          compile=args.compile, beams=args.beams)
+            records.append(rec)
+            print(f"{kind:>11} {batch:>6} {rec['world_steps_per_s']:>14,.0f} "
+                  f"({rec['min']:>9,.0f}..{rec['max']:>9,.0f})", flush=True)
+    if args.json:
+        args.json.parent.mkdir(parents=True, exist_ok=True)
+        meta = {"machine": platform.processor() or platform.machine(), "cpus": torch.get_num_threads(),
+                "torch": torch.__version__}
+        args.json.write_text(json.dumps([{**r, **meta} for r in records], indent=2))
+    return records
+
+
+if __name__ == "__main__":
+    main()
