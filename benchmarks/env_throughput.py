@@ -22,10 +22,23 @@ import torch
 import gdrl
 
 
-def measure(observation: str, batch: int, *, steps: int, repeats: int, device: str, compile: bool,
-            beams: int) -> dict:
-    env = gdrl.make_env(batch_size=[batch], observation=observation, device=device, pool_size=64,
-                        lidar={"beams": beams, "compile": compile})
+def measure(
+    observation: str,
+    batch: int,
+    *,
+    steps: int,
+    repeats: int,
+    device: str,
+    compile: bool,
+    beams: int,
+) -> dict:
+    env = gdrl.make_env(
+        batch_size=[batch],
+        observation=observation,
+        device=device,
+        pool_size=64,
+        lidar={"beams": beams, "compile": compile},
+    )
     base = env.base_env if hasattr(env, "base_env") else env
     td = env.reset()
     generator = torch.Generator(device=device).manual_seed(0)
@@ -33,7 +46,9 @@ def measure(observation: str, batch: int, *, steps: int, repeats: int, device: s
     def run(n):
         nonlocal td
         for _ in range(n):
-            td["action"] = torch.randint(base.n_actions, (batch,), generator=generator, device=device)
+            td["action"] = torch.randint(
+                base.n_actions, (batch,), generator=generator, device=device
+            )
             _, td = env.step_and_maybe_reset(td)
         if device.startswith("cuda"):
             torch.cuda.synchronize()
@@ -57,10 +72,17 @@ def measure(observation: str, batch: int, *, steps: int, repeats: int, device: s
 
 
 def main(argv=None) -> list[dict]:
-    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser = argparse.ArgumentParser(
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
     parser.add_argument("--json", type=Path, help="write the records here")
     parser.add_argument("--observation", choices=["vector", "frames", "both"], default="both")
-    parser.add_argument("--batch-sizes", type=int, nargs="+", help="default: 1 16 64 256 1024 (vector), 1 16 64 256 (frames)")
+    parser.add_argument(
+        "--batch-sizes",
+        type=int,
+        nargs="+",
+        help="default: 1 16 64 256 1024 (vector), 1 16 64 256 (frames)",
+    )
     parser.add_argument("--steps", type=int, default=50, help="steps per timed block")
     parser.add_argument("--repeats", type=int, default=5)
     parser.add_argument("--beams", type=int, default=64)
@@ -80,17 +102,32 @@ def main(argv=None) -> list[dict]:
     records = []
     print(f"{'observation':>11} {'B':>6} {'world-steps/s':>14} {'(min..max)':>22}")
     for kind in kinds:
-        sizes = args.batch_sizes or ([1, 16, 64, 256, 1024] if kind == "vector" else [1, 16, 64, 256])
+        sizes = args.batch_sizes or (
+            [1, 16, 64, 256, 1024] if kind == "vector" else [1, 16, 64, 256]
+        )
         for batch in sizes:
-            rec = measure(kind, batch, steps=args.steps, repeats=args.repeats, device=args.device,
-                          compile=args.compile, beams=args.beams)
+            rec = measure(
+                kind,
+                batch,
+                steps=args.steps,
+                repeats=args.repeats,
+                device=args.device,
+                compile=args.compile,
+                beams=args.beams,
+            )
             records.append(rec)
-            print(f"{kind:>11} {batch:>6} {rec['world_steps_per_s']:>14,.0f} "
-                  f"({rec['min']:>9,.0f}..{rec['max']:>9,.0f})", flush=True)
+            print(
+                f"{kind:>11} {batch:>6} {rec['world_steps_per_s']:>14,.0f} "
+                f"({rec['min']:>9,.0f}..{rec['max']:>9,.0f})",
+                flush=True,
+            )
     if args.json:
         args.json.parent.mkdir(parents=True, exist_ok=True)
-        meta = {"machine": platform.processor() or platform.machine(), "cpus": torch.get_num_threads(),
-                "torch": torch.__version__}
+        meta = {
+            "machine": platform.processor() or platform.machine(),
+            "cpus": torch.get_num_threads(),
+            "torch": torch.__version__,
+        }
         args.json.write_text(json.dumps([{**r, **meta} for r in records], indent=2))
     return records
 

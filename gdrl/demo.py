@@ -50,7 +50,9 @@ def run_demo(cfg: DictConfig, out_dir: Path) -> dict:
         last = int(ends[0]) if len(ends) else rollout.shape[1] - 1
         steps = rollout[world, : last + 1]
         robot = torch.cat((steps[:1]["robot_pose"][:, :2], steps["next", "robot_pose"][:, :2]))
-        follower = torch.cat((steps[:1]["follower_pose"][:, :2], steps["next", "follower_pose"][:, :2]))
+        follower = torch.cat(
+            (steps[:1]["follower_pose"][:, :2], steps["next", "follower_pose"][:, :2])
+        )
         final = steps[-1]["next"]
         follower_hits = int(steps["next", "collision", "follower"].sum())
         outcome = outcome_of(final, follower_hits > 0)

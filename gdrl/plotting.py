@@ -9,10 +9,10 @@ from pathlib import Path
 import matplotlib
 
 matplotlib.use("Agg")  # files only; no display is assumed
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
+import matplotlib.pyplot as plt
+import numpy as np
 
-from gdrl.world.scenarios import ScenarioPool  # noqa: E402
+from gdrl.world.scenarios import ScenarioPool
 
 __all__ = ["TrajectoryRecord", "plot_trajectories"]
 
@@ -20,7 +20,9 @@ __all__ = ["TrajectoryRecord", "plot_trajectories"]
 class TrajectoryRecord:
     """One episode to draw: its pool episode, robot and follower paths ``(T, 2)`` and how it ended."""
 
-    def __init__(self, episode: int, robot_xy, follower_xy, outcome: str = "", label: str = "") -> None:
+    def __init__(
+        self, episode: int, robot_xy, follower_xy, outcome: str = "", label: str = ""
+    ) -> None:
         self.episode = int(episode)
         self.robot_xy = np.asarray(robot_xy)
         self.follower_xy = np.asarray(follower_xy)
@@ -33,13 +35,27 @@ def _draw_map(ax, pool: ScenarioPool, map_id: int) -> None:
     x0, x1, y0, y1 = grids.extent
     occupied = grids.occupied[map_id].cpu().numpy()
     inflated = grids.inflated[map_id].cpu().numpy()
-    ax.imshow(occupied, origin="lower", extent=(x0, x1, y0, y1), cmap="Greys", vmin=0, vmax=1.6,
-              interpolation="nearest")
+    ax.imshow(
+        occupied,
+        origin="lower",
+        extent=(x0, x1, y0, y1),
+        cmap="Greys",
+        vmin=0,
+        vmax=1.6,
+        interpolation="nearest",
+    )
     h, w = occupied.shape
     xs = x0 + (np.arange(w) + 0.5) * grids.resolution
     ys = y0 + (np.arange(h) + 0.5) * grids.resolution
-    ax.contour(xs, ys, inflated.astype(float), levels=[0.5], colors="dimgray", linestyles=":",
-               linewidths=1.0)
+    ax.contour(
+        xs,
+        ys,
+        inflated.astype(float),
+        levels=[0.5],
+        colors="dimgray",
+        linestyles=":",
+        linewidths=1.0,
+    )
 
 
 def plot_trajectories(
@@ -55,8 +71,10 @@ def plot_trajectories(
         raise ValueError("plot_trajectories needs at least one record")
     rows = int(np.ceil(len(records) / columns))
     cols = min(columns, len(records))
-    fig, axes = plt.subplots(rows, cols, figsize=(5.2 * cols, 5.2 * rows), squeeze=False)
-    for ax in axes.flat[len(records):]:
+    x0, x1, y0, y1 = pool.grids.extent
+    panel_h = 5.2 * (y1 - y0) / (x1 - x0) + 0.6  # panels follow the map's aspect
+    fig, axes = plt.subplots(rows, cols, figsize=(5.2 * cols, panel_h * rows), squeeze=False)
+    for ax in axes.flat[len(records) :]:
         ax.axis("off")
     for ax, rec in zip(axes.flat, records, strict=False):
         map_id = int(pool.map_index[rec.episode])
@@ -65,16 +83,31 @@ def plot_trajectories(
         ax.plot(route[:, 0], route[:, 1], color="tab:green", lw=0.8, alpha=0.5, label="global path")
         n = int(pool.num_targets[rec.episode])
         targets = pool.targets[rec.episode, :n].cpu().numpy()
-        ax.scatter(targets[:, 0], targets[:, 1], marker="*", s=110, color="limegreen",
-                   edgecolors="darkgreen", linewidths=0.6, zorder=4, label="local targets")
+        ax.scatter(
+            targets[:, 0],
+            targets[:, 1],
+            marker="*",
+            s=110,
+            color="limegreen",
+            edgecolors="darkgreen",
+            linewidths=0.6,
+            zorder=4,
+            label="local targets",
+        )
         ax.plot(rec.follower_xy[:, 0], rec.follower_xy[:, 1], color="red", lw=1.8, label="follower")
         ax.plot(rec.robot_xy[:, 0], rec.robot_xy[:, 1], color="gold", lw=2.2, label="robot")
         ax.scatter(*rec.robot_xy[0], color="gold", edgecolors="k", s=40, zorder=5)
         if rec.outcome:
-            ax.scatter(*rec.robot_xy[-1], marker="X" if "collision" in rec.outcome else "o",
-                       color="k", s=50, zorder=5)
-        ax.set_title(" ".join(s for s in (rec.label, f"episode {rec.episode}", rec.outcome) if s),
-                     fontsize=9)
+            ax.scatter(
+                *rec.robot_xy[-1],
+                marker="X" if "collision" in rec.outcome else "o",
+                color="k",
+                s=50,
+                zorder=5,
+            )
+        ax.set_title(
+            " ".join(s for s in (rec.label, f"episode {rec.episode}", rec.outcome) if s), fontsize=9
+        )
         ax.set_aspect("equal")
         ax.set_xlabel("x [m]")
         ax.set_ylabel("y [m]")

@@ -30,8 +30,9 @@ class PursuitPolicy:
         error = wrap_angle(torch.atan2(delta[..., 1], delta[..., 0]) - pose[..., 2])
         wish_turn = torch.where(error.abs() > self.deadband, torch.sign(error), 0.0)
         wish_speed = torch.where(wish_turn == 0, 1, 0)
-        score = 2 * (self.turn == wish_turn.unsqueeze(-1)).float() + (
-            self.speed_change == wish_speed.unsqueeze(-1)
-        ).float()
+        score = (
+            2 * (self.turn == wish_turn.unsqueeze(-1)).float()
+            + (self.speed_change == wish_speed.unsqueeze(-1)).float()
+        )
         td.set("action", score.argmax(dim=-1))
         return td

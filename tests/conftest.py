@@ -30,14 +30,28 @@ def stack(*grids: np.ndarray, resolution: float = 0.2, **kw) -> GridStack:
     return GridStack.from_numpy(np.stack(grids), resolution=resolution, **kw)
 
 
-def write_ros_map(tmp_path, occupied_rows_top_first: np.ndarray, *, resolution=0.1, origin=(0.0, 0.0, 0.0),
-                  name="map", image_ext="pgm", **meta) -> str:
+def write_ros_map(
+    tmp_path,
+    occupied_rows_top_first: np.ndarray,
+    *,
+    resolution=0.1,
+    origin=(0.0, 0.0, 0.0),
+    name="map",
+    image_ext="pgm",
+    **meta,
+) -> str:
     """A map_server pair: occupied pixels black (0), free white (254), as map_saver writes them."""
     pixels = np.where(occupied_rows_top_first, 0, 254).astype(np.uint8)
     image_path = tmp_path / f"{name}.{image_ext}"
     Image.fromarray(pixels, mode="L").save(image_path)
-    data = {"image": image_path.name, "resolution": resolution, "origin": list(origin), "negate": 0,
-            "occupied_thresh": 0.65, "free_thresh": 0.196}
+    data = {
+        "image": image_path.name,
+        "resolution": resolution,
+        "origin": list(origin),
+        "negate": 0,
+        "occupied_thresh": 0.65,
+        "free_thresh": 0.196,
+    }
     data.update(meta)
     yaml_path = tmp_path / f"{name}.yaml"
     yaml_path.write_text(yaml.safe_dump(data))

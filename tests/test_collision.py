@@ -23,7 +23,9 @@ def test_off_the_map_is_occupied_and_cells_map_to_coordinates():
     grid[2, 3] = True  # x in [0.6, 0.8), y in [0.4, 0.6)
     grids = stack(grid)
     pts = torch.tensor([[[0.7, 0.5], [0.5, 0.5], [-0.1, 1.0], [1.0, 2.1]]])
-    assert grids.is_occupied(torch.zeros(1, dtype=torch.long), pts).tolist() == [[True, False, True, True]]
+    assert grids.is_occupied(torch.zeros(1, dtype=torch.long), pts).tolist() == [
+        [True, False, True, True]
+    ]
 
 
 def test_inflation_and_clearance_bounds():
@@ -86,7 +88,7 @@ def test_no_tunnelling_through_a_one_cell_wall_at_top_speed():
     state = torch.tensor([[10.0, 10.0, 0.0, 0.0]])
     idx = torch.zeros(1, dtype=torch.long)
     hit_at = None
-    for i in range(40):
+    for _ in range(40):
         state = kinematics.step(state, 0.36, 0.0, 0.5, cane_length=1.5, hitch_offset=0.35)
         robot, _ = p.collisions(grids, idx, state)
         if robot.item():

@@ -44,9 +44,17 @@ def test_reward_groups_are_the_ablation():
 
 
 def test_overrides_reach_the_env():
-    env = gdrl.make_env(composed("env.scenario=corridor", "env.observation=frames", "env.frame_stack=2",
-                                 "env.batch_size=[3]", "env.robot.cane_length=1.2", "seed=5",
-                                 "reward.weights.heading=0.5"))
+    env = gdrl.make_env(
+        composed(
+            "env.scenario=corridor",
+            "env.observation=frames",
+            "env.frame_stack=2",
+            "env.batch_size=[3]",
+            "env.robot.cane_length=1.2",
+            "seed=5",
+            "reward.weights.heading=0.5",
+        )
+    )
     base = env.base_env
     assert base.scenario == "corridor" and base.batch_size == (3,)
     assert base.robot.cane_length == 1.2
@@ -64,9 +72,19 @@ def test_misspelt_key_is_an_error_naming_it():
 def test_demo_writes_the_picture(tmp_path):
     out = tmp_path / "run"
     result = subprocess.run(
-        [sys.executable, "-m", "gdrl.demo", f"hydra.run.dir={out}", "episodes=2", "max_steps=60",
-         "env.pool_size=4", "env.scenario=corridor"],
-        capture_output=True, text=True, timeout=120,
+        [
+            sys.executable,
+            "-m",
+            "gdrl.demo",
+            f"hydra.run.dir={out}",
+            "episodes=2",
+            "max_steps=60",
+            "env.pool_size=4",
+            "env.scenario=corridor",
+        ],
+        capture_output=True,
+        text=True,
+        timeout=120,
     )
     assert result.returncode == 0, result.stderr[-2000:]
     assert (out / "trajectories.png").stat().st_size > 10_000

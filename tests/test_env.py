@@ -30,8 +30,15 @@ def test_specs_and_rollout_shapes(observation, batch):
     assert nxt["lidar_ranges"].shape == (batch, 7, 64)
     assert nxt["collision", "robot"].shape == (batch, 7, 1)
     assert nxt["collision", "follower"].dtype == torch.bool
-    assert set(nxt["reward_terms"].keys()) >= {"speed", "robot_collision", "follower_collision",
-                                               "heading", "target_reached", "goal_reached", "progress"}
+    assert set(nxt["reward_terms"].keys()) >= {
+        "speed",
+        "robot_collision",
+        "follower_collision",
+        "heading",
+        "target_reached",
+        "goal_reached",
+        "progress",
+    }
     if observation == "vector":
         assert nxt["observation"].shape == (batch, 7, 70)
         assert nxt["observation"].abs().max() <= 1.0
@@ -79,7 +86,9 @@ def test_only_finished_worlds_are_reset():
     reset = torch.tensor([[True], [False], [True], [False]])
     out = env.reset(stepped["next"].clone().set("_reset", reset))
     assert torch.allclose(out["robot_pose"][[1, 3]], before[[1, 3]])
-    assert torch.allclose(out["robot_pose"][[0, 2]], env.pool.start[out["episode_index"][[0, 2], 0]])
+    assert torch.allclose(
+        out["robot_pose"][[0, 2]], env.pool.start[out["episode_index"][[0, 2], 0]]
+    )
     # and the env's own state agrees: stepping world 1 continues from where it was
     assert torch.allclose(env._state[[1, 3], :3], before[[1, 3]])
 
@@ -117,7 +126,9 @@ def test_robot_only_records_follower_collisions_without_ending_paper_ends_them()
         if reward == "robot_only":
             cfg["weights"]["follower_collision"] = 0.0
             cfg["terminate_on_follower_collision"] = False
-        env = gdrl.GuideDogEnv(batch_size=[32], pool_size=32, scenario="corridor", seed=1, reward=cfg)
+        env = gdrl.GuideDogEnv(
+            batch_size=[32], pool_size=32, scenario="corridor", seed=1, reward=cfg
+        )
         td = env.rollout(200, PursuitPolicy(env.action_set), break_when_any_done=False)["next"]
         results[reward] = td
     paper, robot_only = results["paper"], results["robot_only"]
@@ -132,8 +143,9 @@ def test_robot_only_records_follower_collisions_without_ending_paper_ends_them()
 
 def test_goal_reached_is_success_and_terminates(tmp_path):
     path = write_ros_map(tmp_path, room(), resolution=0.1)
-    env = gdrl.GuideDogEnv(batch_size=[1], scenario="map", map_file=path, start=[3.0, 2.0, 0.0],
-                           goal=[8.0, 2.0])
+    env = gdrl.GuideDogEnv(
+        batch_size=[1], scenario="map", map_file=path, start=[3.0, 2.0, 0.0], goal=[8.0, 2.0]
+    )
     td = env.rollout(100, PursuitPolicy(env.action_set))
     last = td[0, -1]["next"]
     assert last["success"].item() and last["terminated"].item()
@@ -144,8 +156,9 @@ def test_goal_reached_is_success_and_terminates(tmp_path):
 
 
 def test_frames_show_follower_behind_and_obstacles():
-    env = gdrl.GuideDogEnv(batch_size=[2], observation="frames", frame_size=64, frame_extent=12.8,
-                           **SMALL)
+    env = gdrl.GuideDogEnv(
+        batch_size=[2], observation="frames", frame_size=64, frame_extent=12.8, **SMALL
+    )
     td = env.reset()
     img = td["pixels"][0, 0]
     # the follower straight behind: 1.85 m (9.25 px of 0.2 m) below the centre row 32
@@ -171,7 +184,9 @@ def test_custom_reward_term_by_registry_and_by_config():
         "env": {"batch_size": [2], **SMALL},
         "reward": {
             "weights": {"wiggle": 2.0},
-            "custom_terms": {"wiggle": {"_target_": "tests.test_env.wiggle_term", "_partial_": True}},
+            "custom_terms": {
+                "wiggle": {"_target_": "tests.test_env.wiggle_term", "_partial_": True}
+            },
         },
     }
     env = gdrl.make_env(cfg)

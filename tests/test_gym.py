@@ -26,7 +26,7 @@ def test_seeded_reset_is_deterministic_and_episode_runs_to_an_end():
     assert np.array_equal(first, again)
     ended = False
     for _ in range(40):
-        _, reward, terminated, truncated, info = env.step(env.action_space.sample())
+        _, reward, terminated, truncated, _ = env.step(env.action_space.sample())
         assert isinstance(reward, float)
         if terminated or truncated:
             ended = True

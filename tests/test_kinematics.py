@@ -15,13 +15,22 @@ L, H = 1.5, 0.35
 
 def run(state, v, omega, dt, n, **kw):
     for _ in range(n):
-        state = K.step(state, v, omega, dt, cane_length=kw.get("L", L), hitch_offset=kw.get("h", H),
-                       substeps=kw.get("substeps", 4))
+        state = K.step(
+            state,
+            v,
+            omega,
+            dt,
+            cane_length=kw.get("L", L),
+            hitch_offset=kw.get("h", H),
+            substeps=kw.get("substeps", 4),
+        )
     return state
 
 
 def test_wrap_angle_half_open_interval():
-    angles = torch.tensor([math.pi, -math.pi, 3 * math.pi, -3 * math.pi, 0.5, 2 * math.pi + 0.5], dtype=torch.float64)
+    angles = torch.tensor(
+        [math.pi, -math.pi, 3 * math.pi, -3 * math.pi, 0.5, 2 * math.pi + 0.5], dtype=torch.float64
+    )
     wrapped = K.wrap_angle(angles)
     assert wrapped.tolist() == pytest.approx([math.pi, math.pi, math.pi, math.pi, 0.5, 0.5])
     assert (wrapped > -math.pi).all() and (wrapped <= math.pi).all()
@@ -68,7 +77,9 @@ def test_constant_turn_converges_to_concentric_circles(h):
     omega = v / radius
     state = torch.tensor([0.0, 0.0, 0.0, 0.0], dtype=torch.float64)
     out = run(state, v, omega, 0.5, 1200, h=h)  # 600 s: many time constants L / v
-    centre = torch.tensor([0.0, radius], dtype=torch.float64)  # left turn from the origin heading +x
+    centre = torch.tensor(
+        [0.0, radius], dtype=torch.float64
+    )  # left turn from the origin heading +x
     f = K.follower_position(out, cane_length=L, hitch_offset=h)
     assert (out[:2] - centre).norm().item() == pytest.approx(radius, abs=1e-9)
     expected = K.steady_turn_follower_radius(radius, cane_length=L, hitch_offset=h)
@@ -80,14 +91,18 @@ def test_constant_turn_converges_to_concentric_circles(h):
 def test_hitch_offset_zero_matches_paper_hitch_angle_equation():
     # The paper's eq. 2 as an ODE of (x1, y1, theta1, phi) with phi' = omega - (v/L) sin(phi).
     v, omega = 0.3, -0.15
+
     def paper(_t, y):
         return [v * math.cos(y[2]), v * math.sin(y[2]), omega, omega - (v / L) * math.sin(y[3])]
+
     sol = solve_ivp(paper, (0, 20.0), [0.0, 0.0, 0.2, 0.5], rtol=1e-11, atol=1e-12)
     state = torch.tensor([0.0, 0.0, 0.2, 0.2 - 0.5], dtype=torch.float64)
     out = run(state, v, omega, 0.5, 40, h=0.0)
-    x, y, th, phi = sol.y[:, -1]
+    x, y, _, phi = sol.y[:, -1]
     assert out[:2].tolist() == pytest.approx([x, y], abs=1e-9)
-    assert float(K.hitch_angle(out)) == pytest.approx(float(K.wrap_angle(torch.tensor(phi))), abs=1e-7)
+    assert float(K.hitch_angle(out)) == pytest.approx(
+        float(K.wrap_angle(torch.tensor(phi))), abs=1e-7
+    )
 
 
 def test_follower_exactly_cane_length_from_hitch_and_no_drift_over_long_episodes():

@@ -14,7 +14,7 @@ from tests.conftest import open_grid, stack
 
 def wall_at_x(x_m: float, res: float = 0.2, h: int = 100, w: int = 100):
     grid = open_grid(h, w, wall=False)
-    grid[:, round(x_m / res):] = True
+    grid[:, round(x_m / res) :] = True
     return grid
 
 
@@ -96,15 +96,21 @@ def test_agrees_with_brute_force_marching_on_random_maps():
     angles = rng.uniform(-math.pi, math.pi, size=(40, 6))
     ranges, converged = cast(grids, origins, angles, max_range=8.0, return_converged=True)
     assert converged.all()
-    expected = np.array([[brute_force(grid, res, o, a, 8.0) for a in row] for o, row in zip(origins, angles, strict=True)])
+    expected = np.array(
+        [
+            [brute_force(grid, res, o, a, 8.0) for a in row]
+            for o, row in zip(origins, angles, strict=True)
+        ]
+    )
     assert np.abs(ranges.numpy() - expected).max() < 0.005  # brute force steps 2 mm
 
 
 def test_too_few_iterations_report_a_lower_bound_and_not_converged():
     grids = stack(wall_at_x(19.0), resolution=0.2)
     full = cast(grids, [[1.0, 1.0]], [[0.05]], max_range=30.0)
-    short, converged = cast(grids, [[1.0, 1.0]], [[0.05]], max_range=30.0, max_iterations=3,
-                            return_converged=True)
+    short, converged = cast(
+        grids, [[1.0, 1.0]], [[0.05]], max_range=30.0, max_iterations=3, return_converged=True
+    )
     assert not converged.item()
     assert short.item() < full.item()
 

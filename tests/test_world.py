@@ -36,13 +36,18 @@ def test_ros_map_resolution_origin_and_row_flip(tmp_path):
 def test_ros_map_negate_thresholds_unknown_and_png(tmp_path):
     pixels = np.array([[0, 100, 205, 254]] * 4, dtype=np.uint8)  # p = 1.0, 0.61, 0.196, 0.004
     from PIL import Image
+
     Image.fromarray(pixels, mode="L").save(tmp_path / "m.png")
-    (tmp_path / "m.yaml").write_text("image: m.png\nresolution: 0.1\norigin: [0, 0, 0]\nnegate: 0\n"
-                                     "occupied_thresh: 0.65\nfree_thresh: 0.196\n")
+    (tmp_path / "m.yaml").write_text(
+        "image: m.png\nresolution: 0.1\norigin: [0, 0, 0]\nnegate: 0\n"
+        "occupied_thresh: 0.65\nfree_thresh: 0.196\n"
+    )
     occ = load_ros_map(tmp_path / "m.yaml").occupied[0]
     assert occ.tolist() == [True, True, True, False]  # 0.61 and 0.196 are unknown: blocked
-    (tmp_path / "n.yaml").write_text("image: m.png\nresolution: 0.1\norigin: [0, 0, 0]\nnegate: 1\n"
-                                     "occupied_thresh: 0.65\nfree_thresh: 0.196\n")
+    (tmp_path / "n.yaml").write_text(
+        "image: m.png\nresolution: 0.1\norigin: [0, 0, 0]\nnegate: 1\n"
+        "occupied_thresh: 0.65\nfree_thresh: 0.196\n"
+    )
     occ = load_ros_map(tmp_path / "n.yaml").occupied[0]
     assert occ.tolist() == [False, True, True, True]
 
@@ -51,18 +56,33 @@ def test_ros_map_negate_thresholds_unknown_and_png(tmp_path):
     "mutate, message",
     [
         (lambda d: d.unlink(), "does not exist"),
-        (lambda d: d.write_text("image: map.pgm\nresolution: 0\norigin: [0, 0, 0]\n"), "resolution"),
-        (lambda d: d.write_text("image: map.pgm\nresolution: fine\norigin: [0, 0, 0]\n"), "resolution"),
+        (
+            lambda d: d.write_text("image: map.pgm\nresolution: 0\norigin: [0, 0, 0]\n"),
+            "resolution",
+        ),
+        (
+            lambda d: d.write_text("image: map.pgm\nresolution: fine\norigin: [0, 0, 0]\n"),
+            "resolution",
+        ),
         (lambda d: d.write_text("resolution: 0.1\norigin: [0, 0, 0]\n"), "image"),
-        (lambda d: d.write_text("image: nope.pgm\nresolution: 0.1\norigin: [0, 0, 0]\n"), "nope.pgm"),
+        (
+            lambda d: d.write_text("image: nope.pgm\nresolution: 0.1\norigin: [0, 0, 0]\n"),
+            "nope.pgm",
+        ),
         (lambda d: d.write_text("image: map.pgm\nresolution: 0.1\norigin: [0, 0]\n"), "origin"),
-        (lambda d: d.write_text("image: map.pgm\nresolution: 0.1\norigin: [0, 0, 0]\nmode: fancy\n"), "mode"),
+        (
+            lambda d: d.write_text(
+                "image: map.pgm\nresolution: 0.1\norigin: [0, 0, 0]\nmode: fancy\n"
+            ),
+            "mode",
+        ),
         (lambda d: d.write_text("image: [unclosed\n"), "YAML"),
     ],
 )
 def test_malformed_map_files_name_the_file(tmp_path, mutate, message):
     path = write_ros_map(tmp_path, room())
     from pathlib import Path
+
     mutate(Path(path))
     with pytest.raises(MapFileError, match=message):
         load_ros_map(path)
@@ -109,7 +129,9 @@ def test_pools_start_collision_free_and_goals_clear(scenario):
     assert not pool.grids.is_occupied(maps, pool.goal.unsqueeze(1)).any()
     last = pool.targets[torch.arange(pool.num_episodes), pool.num_targets - 1]
     assert torch.allclose(last, pool.goal)
-    for path, m in zip(pool.paths, maps.tolist(), strict=True):  # the global path crosses no obstacle
+    for path, m in zip(
+        pool.paths, maps.tolist(), strict=True
+    ):  # the global path crosses no obstacle
         pts = torch.as_tensor(path, dtype=torch.float32).unsqueeze(0)
         assert not pool.grids.is_occupied(torch.tensor([m]), pts).any()
 
@@ -124,13 +146,24 @@ def test_same_seed_same_pool_other_seed_other_maps():
 
 def test_map_scenario_fixed_start_and_goal(tmp_path):
     path = write_ros_map(tmp_path, room(), resolution=0.1)
-    pool = build_pool("map", pair=PAIR, pool_size=8, seed=0, map_file=path, start=[3.0, 2.0, 0.0],
-                      goal=[13.0, 9.0])
+    pool = build_pool(
+        "map",
+        pair=PAIR,
+        pool_size=8,
+        seed=0,
+        map_file=path,
+        start=[3.0, 2.0, 0.0],
+        goal=[13.0, 9.0],
+    )
     assert pool.num_episodes == 1
     assert pool.start[0].tolist() == pytest.approx([3.0, 2.0, 0.0])
     assert pool.goal[0].tolist() == pytest.approx([13.0, 9.0])
-    random_goals = build_pool("map", pair=PAIR, pool_size=5, seed=0, map_file=path, start=[3.0, 2.0, 0.0])
-    assert random_goals.num_episodes == 5 and torch.allclose(random_goals.start[:, :2], torch.tensor([3.0, 2.0]))
+    random_goals = build_pool(
+        "map", pair=PAIR, pool_size=5, seed=0, map_file=path, start=[3.0, 2.0, 0.0]
+    )
+    assert random_goals.num_episodes == 5 and torch.allclose(
+        random_goals.start[:, :2], torch.tensor([3.0, 2.0])
+    )
 
 
 @pytest.mark.parametrize(

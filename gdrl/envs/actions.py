@@ -36,7 +36,11 @@ __all__ = ["ACTION_SETS", "ActionConfig", "ActionSet", "make_action_set"]
 @dataclass(frozen=True)
 class ActionConfig:
     kind: str = "meta"  # meta | lattice
-    target_speeds: Sequence[float] = (0.12, 0.24, 0.36)  # [m/s] the levels FASTER/SLOWER move between
+    target_speeds: Sequence[float] = (
+        0.12,
+        0.24,
+        0.36,
+    )  # [m/s] the levels FASTER/SLOWER move between
     turn_radius: float = 2.0  # [m] path radius of LEFT/RIGHT
     initial_speed_level: int = 0  # index into target_speeds at reset
 
@@ -79,5 +83,7 @@ ACTION_SETS = {"meta": _meta, "lattice": _lattice}
 
 def make_action_set(kind: str) -> ActionSet:
     if kind not in ACTION_SETS:
-        raise ValueError(f"actions.kind: unknown action set {kind!r}; choose one of {sorted(ACTION_SETS)}")
+        raise ValueError(
+            f"actions.kind: unknown action set {kind!r}; choose one of {sorted(ACTION_SETS)}"
+        )
     return ACTION_SETS[kind]()

@@ -43,7 +43,9 @@ def _reward_kwargs(reward: Mapping[str, Any] | None) -> dict[str, Any] | None:
     return reward
 
 
-def env_kwargs_from_config(env_cfg: Mapping[str, Any], reward_cfg: Mapping[str, Any] | None = None) -> dict:
+def env_kwargs_from_config(
+    env_cfg: Mapping[str, Any], reward_cfg: Mapping[str, Any] | None = None
+) -> dict:
     """``GuideDogEnv`` keyword arguments from the env (and reward) config nodes."""
     kwargs = dict(_to_container(env_cfg))
     kwargs.pop("_target_", None)

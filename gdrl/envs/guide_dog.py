@@ -48,7 +48,10 @@ def _dataclass_from(cls, value, prefix: str):
     unknown = sorted(set(value) - known)
     if unknown:
         raise ValueError(f"{prefix}: unknown key(s) {unknown}; known keys are {sorted(known)}")
-    converted = {k: tuple(v) if isinstance(v, Sequence) and not isinstance(v, str) else v for k, v in value.items()}
+    converted = {
+        k: tuple(v) if isinstance(v, Sequence) and not isinstance(v, str) else v
+        for k, v in value.items()
+    }
     return cls(**converted)
 
 
@@ -131,7 +134,9 @@ class GuideDogEnv(EnvBase):
         if len(batch_size) != 1 or batch_size[0] < 1:
             raise ValueError(f"env.batch_size must be [B] with B >= 1, got {list(batch_size)}")
         if observation not in ("vector", "frames"):
-            raise ValueError(f"env.observation: unknown observation {observation!r}; choose vector or frames")
+            raise ValueError(
+                f"env.observation: unknown observation {observation!r}; choose vector or frames"
+            )
         if frame_stack < 1:
             raise ValueError(f"env.frame_stack must be >= 1, got {frame_stack}")
         for name, value in (("dt", dt), ("target_radius", target_radius), ("max_steps", max_steps)):
@@ -145,9 +150,13 @@ class GuideDogEnv(EnvBase):
         self.reward_config = _dataclass_from(RewardConfig, reward, "reward")
         self.robot.validate("env.robot")
         if self.lidar.beams < 1 or not self.lidar.max_range > 0 or self.lidar.noise_std < 0:
-            raise ValueError(f"env.lidar: need beams >= 1, max_range > 0, noise_std >= 0; got {self.lidar}")
+            raise ValueError(
+                f"env.lidar: need beams >= 1, max_range > 0, noise_std >= 0; got {self.lidar}"
+            )
         if self.cane_sensor.noise_std < 0:
-            raise ValueError(f"env.cane_sensor.noise_std must be >= 0, got {self.cane_sensor.noise_std}")
+            raise ValueError(
+                f"env.cane_sensor.noise_std must be >= 0, got {self.cane_sensor.noise_std}"
+            )
         self.observation_kind = observation
         self.frame_stack = frame_stack
         self.scenario = scenario
@@ -206,13 +215,19 @@ class GuideDogEnv(EnvBase):
         cfg = self.action_config
         self.action_set = make_action_set(cfg.kind).to(self.device)
         speeds = list(cfg.target_speeds)
-        if not speeds or any(not 0 < s <= self.robot.max_speed for s in speeds) or speeds != sorted(speeds):
+        if (
+            not speeds
+            or any(not 0 < s <= self.robot.max_speed for s in speeds)
+            or speeds != sorted(speeds)
+        ):
             raise ValueError(
                 f"env.actions.target_speeds must be increasing, in (0, robot.max_speed="
                 f"{self.robot.max_speed}] m/s; got {speeds}"
             )
         if not 0 <= cfg.initial_speed_level < len(speeds):
-            raise ValueError(f"env.actions.initial_speed_level must index target_speeds, got {cfg.initial_speed_level}")
+            raise ValueError(
+                f"env.actions.initial_speed_level must index target_speeds, got {cfg.initial_speed_level}"
+            )
         limit = self.pair.turn_radius_limit()
         if cfg.turn_radius < limit:
             raise ValueError(
@@ -315,7 +330,9 @@ class GuideDogEnv(EnvBase):
             sensed = phi + self.cane_sensor.noise_std * noise
         # The follower in the robot frame from the sensed hitch angle (not from ground truth).
         h, length = self.robot.hitch, self.robot.cane_length
-        follower_rel = torch.stack((-h - length * torch.cos(sensed), length * torch.sin(sensed)), dim=-1)
+        follower_rel = torch.stack(
+            (-h - length * torch.cos(sensed), length * torch.sin(sensed)), dim=-1
+        )
         target = self._current_target()
         cos, sin = torch.cos(state[:, 2]), torch.sin(state[:, 2])
         delta = target - state[:, :2]
@@ -358,9 +375,7 @@ class GuideDogEnv(EnvBase):
             if reset is None
             else reset.reshape(n).to(self.device)
         )
-        drawn = torch.randint(
-            self.pool.num_episodes, (n,), generator=self.rng, device=self.device
-        )
+        drawn = torch.randint(self.pool.num_episodes, (n,), generator=self.rng, device=self.device)
         self._episode = torch.where(mask, drawn, self._episode)
         start = self.pool.start[self._episode]
         self._state = torch.where(mask.unsqueeze(-1), self.pair.straight_state(start), self._state)
@@ -381,7 +396,9 @@ class GuideDogEnv(EnvBase):
             truncated=false.clone(),
             success=false.clone(),
             collision={"robot": false.clone(), "follower": false.clone()},
-            reward_terms={name: torch.zeros(n, 1, device=self.device) for name in self.reward_terms},
+            reward_terms={
+                name: torch.zeros(n, 1, device=self.device) for name in self.reward_terms
+            },
         )
         return TensorDict(out, batch_size=self.batch_size, device=self.device)
 
@@ -391,7 +408,9 @@ class GuideDogEnv(EnvBase):
         levels = len(self.target_speeds) - 1
         self._speed_level = (self._speed_level + acts.speed_change[action]).clamp(0, levels)
         max_change = self.robot.max_accel * self.dt
-        change = (self.target_speeds[self._speed_level] - self._speed).clamp(-max_change, max_change)
+        change = (self.target_speeds[self._speed_level] - self._speed).clamp(
+            -max_change, max_change
+        )
         self._speed = self._speed + change
         self._turn_rate = acts.turn[action] * self._speed / self.action_config.turn_radius
 
@@ -416,7 +435,9 @@ class GuideDogEnv(EnvBase):
         reached = distance_after <= self.target_radius
         is_last = self._target_index >= self.pool.num_targets[self._episode] - 1
         goal = reached & is_last & ~robot_hit
-        self._target_index = torch.where(reached & ~is_last, self._target_index + 1, self._target_index)
+        self._target_index = torch.where(
+            reached & ~is_last, self._target_index + 1, self._target_index
+        )
         target = self._current_target()
         to_target = target - new_xy
         heading_error = kinematics.wrap_angle(
@@ -473,4 +494,3 @@ class GuideDogEnv(EnvBase):
             f"observation={self.observation_kind!r}, episodes={self.pool.num_episodes}, "
             f"actions={self.action_config.kind!r}, device={self.device})"
         )
-

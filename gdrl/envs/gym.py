@@ -7,7 +7,7 @@ with gymnasium's ``FrameStackObservation``). ``info`` carries the ground truth o
 
 from __future__ import annotations
 
-from typing import Any
+from typing import Any, ClassVar
 
 import gymnasium as gym
 import numpy as np
@@ -23,7 +23,7 @@ _INFO_KEYS = ("robot_pose", "follower_pose", "hitch_angle", "success", "local_ta
 class GuideDogGymEnv(gym.Env):
     """A single guide-dog world; keyword arguments are ``GuideDogEnv``'s (``batch_size`` excluded)."""
 
-    metadata = {"render_modes": []}
+    metadata: ClassVar[dict] = {"render_modes": []}
 
     def __init__(self, **kwargs: Any) -> None:
         if "batch_size" in kwargs:

@@ -21,11 +21,11 @@ from torch import Tensor
 from gdrl.sim.grid import GridStack
 
 __all__ = [
+    "collides",
     "disc_points",
     "rectangle_points",
     "segment_points",
     "transform_points",
-    "collides",
 ]
 
 

@@ -156,7 +156,9 @@ class GridStack:
         """Values of ``field`` ``(K, H, W)`` at ``points`` ``(B, ..., 2)``; ``outside`` off the map."""
         index, inside = self.flat_index(map_index, points)
         values = field.reshape(-1)[index]
-        return torch.where(inside, values, torch.as_tensor(outside, dtype=field.dtype, device=field.device))
+        return torch.where(
+            inside, values, torch.as_tensor(outside, dtype=field.dtype, device=field.device)
+        )
 
     def is_occupied(self, map_index: Tensor, points: Tensor, *, inflated: bool = False) -> Tensor:
         """Whether ``points`` ``(B, ..., 2)`` lie in an occupied (or inflated) cell; True off the map."""

@@ -37,8 +37,8 @@ __all__ = [
     "hitch_angle",
     "hitch_angle_rate",
     "hitch_position",
-    "step",
     "steady_turn_follower_radius",
+    "step",
     "wrap_angle",
 ]
 
@@ -149,6 +149,4 @@ def step(
         k4 = rate(phi + h * k3)
         phi = phi + (h / 6.0) * (k1 + 2 * k2 + 2 * k3 + k4)
     new_theta2 = new_theta1 - phi
-    return torch.stack(
-        (new_x, new_y, wrap_angle(new_theta1), wrap_angle(new_theta2)), dim=-1
-    )
+    return torch.stack((new_x, new_y, wrap_angle(new_theta1), wrap_angle(new_theta2)), dim=-1)

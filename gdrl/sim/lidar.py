@@ -54,10 +54,20 @@ def _march(t, start, direction, positive, offset, inverse, base, low, high, fiel
     return t + step.masked_fill_(value < 0, 0.0)  # inside an obstacle (or off the map): stay
 
 
+_CHUNK = 8  # iterations between compactions
+
+
+def _march_chunk(t, *args):
+    for _ in range(_CHUNK):
+        t = _march(t, *args)
+    return t
+
+
 @cache
-def _compiled_march():
-    # dynamic: the compacted march runs on fewer rays every chunk; one graph serves all sizes
-    return torch.compile(_march, dynamic=True)
+def _compiled_chunk():
+    # One graph per chunk keeps dynamo's per-call overhead (~0.1 ms) off every iteration; dynamic
+    # shapes: the compacted march runs on fewer rays every chunk and one graph serves all sizes.
+    return torch.compile(_march_chunk, dynamic=True)
 
 
 def cast_rays(
@@ -108,7 +118,9 @@ def cast_rays(
     # +huge, never 0. Otherwise such a ray crawled by _EPS_CELLS per iteration (a pinned bug).
     positive = direction >= 0
     offset = positive.to(direction.dtype)
-    inverse = torch.where(positive, direction.clamp_min(1e-12), direction.clamp_max(-1e-12)).reciprocal_()
+    inverse = torch.where(
+        positive, direction.clamp_min(1e-12), direction.clamp_max(-1e-12)
+    ).reciprocal_()
     low = torch.tensor(-1.0, device=angles.device)
     high = torch.tensor([float(w), float(h)], device=angles.device).view(2, 1)
     # Flat index of cell (0, 0) of each ray's map in the padded field.
@@ -123,16 +135,18 @@ def cast_rays(
         cell = _cell(torch.addcmul(start, direction, t), positive, low, high)
         return (flat[(cell[1] * row_stride + cell[0] + base).long()] < 0) | (t >= t_max)
 
-    march = _compiled_march() if compile else _march
+    chunk = _compiled_chunk() if compile else _march_chunk
     t = torch.zeros_like(angles)
+    full, rest = divmod(max_iterations, _CHUNK)
     if compact:
-        chunk = 8
         active = torch.arange(angles.numel(), device=angles.device)
-        sub, sub_t, done = rays, t, 0
-        while done < max_iterations:
-            for _ in range(min(chunk, max_iterations - done)):
-                sub_t = march(sub_t, *sub, *shared)
-            done += chunk
+        sub, sub_t = rays, t
+        for i in range(full + (rest > 0)):
+            if i < full:
+                sub_t = chunk(sub_t, *sub, *shared)
+            else:
+                for _ in range(rest):
+                    sub_t = _march(sub_t, *sub, *shared)
             t[active] = sub_t
             keep = ~finished(sub_t, *sub)
             if not keep.any():  # a host read: free on the CPU, where this path runs by default
@@ -140,8 +154,10 @@ def cast_rays(
             active, sub_t = active[keep], sub_t[keep]
             sub = tuple(r[..., keep] for r in sub)
     else:
-        for _ in range(max_iterations):  # all rays of all worlds advance together
-            t = march(t, *rays, *shared)
+        for _ in range(full):  # all rays of all worlds advance together
+            t = chunk(t, *rays, *shared)
+        for _ in range(rest):
+            t = _march(t, *rays, *shared)
     ranges = (t.clamp(max=t_max) * grids.resolution).reshape(shape)
     if return_converged:
         return ranges, finished(t, *rays).reshape(shape)

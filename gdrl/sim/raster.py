@@ -31,7 +31,7 @@ UNSEEN, FREE, FOLLOWER, TARGET, OBSTACLE = 0, 64, 128, 192, 255
 
 def _disc_offsets(radius_px: float) -> Tensor:
     """Integer pixel offsets ``(N, 2)`` (row, col) of a disc of ``radius_px`` around a pixel."""
-    r = max(int(math.ceil(radius_px)), 0)
+    r = max(math.ceil(radius_px), 0)
     axis = torch.arange(-r, r + 1)
     offsets = torch.cartesian_prod(axis, axis)
     return offsets[(offsets.float().norm(dim=-1) <= max(radius_px, 0.5))]
@@ -79,7 +79,9 @@ class EgocentricRaster:
         """Writes ``value`` on the pixels of ``kernel`` around ``centre`` ``(B, 2)``, clipped to the image."""
         pixels = centre.unsqueeze(1) + kernel  # (B, N, 2)
         inside = ((pixels >= 0) & (pixels < self.size)).all(dim=-1)
-        flat = pixels[..., 0].clamp(0, self.size - 1) * self.size + pixels[..., 1].clamp(0, self.size - 1)
+        flat = pixels[..., 0].clamp(0, self.size - 1) * self.size + pixels[..., 1].clamp(
+            0, self.size - 1
+        )
         current = image.gather(1, flat)
         image.scatter_(1, flat, torch.where(inside, value, current).to(image.dtype))
 

@@ -89,7 +89,9 @@ class GuidePair:
         )
         return torch.cat((xy, state[..., 3:4]), dim=-1)
 
-    def collisions(self, grids: GridStack, map_index: Tensor, state: Tensor) -> tuple[Tensor, Tensor]:
+    def collisions(
+        self, grids: GridStack, map_index: Tensor, state: Tensor
+    ) -> tuple[Tensor, Tensor]:
         """``(robot, follower)`` collision flags ``(B,)`` for states ``(B, 4)``.
 
         The cane, when checked, counts as part of the follower: a person whose cane sweeps a

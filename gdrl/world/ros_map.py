@@ -100,7 +100,9 @@ def load_ros_map(yaml_path: str | Path) -> RosMap:
     except (OSError, UnidentifiedImageError) as err:
         raise MapFileError(f"{image_path}: cannot read the map image ({err})") from err
     if pixels.ndim != 2 or min(pixels.shape) < 2:
-        raise MapFileError(f"{image_path}: expected a 2-D image of at least 2 x 2, got {pixels.shape}")
+        raise MapFileError(
+            f"{image_path}: expected a 2-D image of at least 2 x 2, got {pixels.shape}"
+        )
 
     values = pixels.astype(np.float64)
     if mode == "raw":

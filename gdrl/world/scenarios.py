@@ -15,6 +15,7 @@ on the cane, and every goal is outside the inflated zone (or, if fixed, at least
 
 from __future__ import annotations
 
+import itertools
 import logging
 import math
 from collections.abc import Sequence
@@ -115,8 +116,12 @@ def random_map(rng: np.random.Generator, shape, resolution: float, cfg: RandomCo
     if lo < 0 or hi < lo:
         raise ScenarioError(f"env.random.num_obstacles: expected 0 <= low <= high, got {[lo, hi]}")
     for _ in range(int(rng.integers(lo, hi + 1))):  # a handful of rectangles per map, at build time
-        sx = max(1, round(_uniform(rng, cfg.obstacle_size, "env.random.obstacle_size") / resolution))
-        sy = max(1, round(_uniform(rng, cfg.obstacle_size, "env.random.obstacle_size") / resolution))
+        sx = max(
+            1, round(_uniform(rng, cfg.obstacle_size, "env.random.obstacle_size") / resolution)
+        )
+        sy = max(
+            1, round(_uniform(rng, cfg.obstacle_size, "env.random.obstacle_size") / resolution)
+        )
         c = int(rng.integers(1, max(2, w - sx)))
         r = int(rng.integers(1, max(2, h - sy)))
         grid[r : r + sy, c : c + sx] = True
@@ -158,7 +163,7 @@ def corridor_map(
     rows, cols = np.mgrid[0:h, 0:w]
     centres = np.stack(((cols + 0.5) * resolution, (rows + 0.5) * resolution), axis=-1)
     free = np.zeros((h, w), dtype=bool)
-    for a, b in zip(line[:-1], line[1:], strict=True):  # a few segments per map
+    for a, b in itertools.pairwise(line):  # a few segments per map
         low = np.minimum(a, b) - width / 2
         high = np.maximum(a, b) + width / 2
         free |= np.all((centres >= low) & (centres <= high), axis=-1)
@@ -272,7 +277,9 @@ def build_pool(
 ) -> ScenarioPool:
     """Builds the episode pool of ``scenario`` (see the module docstring)."""
     if scenario not in SCENARIOS:
-        raise ScenarioError(f"env.scenario: unknown scenario {scenario!r}; choose one of {SCENARIOS}")
+        raise ScenarioError(
+            f"env.scenario: unknown scenario {scenario!r}; choose one of {SCENARIOS}"
+        )
     if pool_size < 1:
         raise ScenarioError(f"env.pool_size must be >= 1, got {pool_size}")
     if scenario != "map" and (start is not None or goal is not None or map_file is not None):
@@ -281,19 +288,25 @@ def build_pool(
             f"not by scenario={scenario!r}"
         )
     if len(map_size) != 2 or min(map_size) < 8:
-        raise ScenarioError(f"env.map_size: expected [rows, cols] of at least 8, got {list(map_size)}")
+        raise ScenarioError(
+            f"env.map_size: expected [rows, cols] of at least 8, got {list(map_size)}"
+        )
     rng = np.random.default_rng(seed)
     shape = (int(map_size[0]), int(map_size[1]))
     episodes: list[_Episode] = []
     maps: list[np.ndarray] = []
 
     def map_episodes(occupied, origin=(0.0, 0.0), res=resolution) -> _MapEpisodes:
-        grids = GridStack.from_numpy(occupied, resolution=res, origin=origin, safety_margin=safety_margin)
+        grids = GridStack.from_numpy(
+            occupied, resolution=res, origin=origin, safety_margin=safety_margin
+        )
         return _MapEpisodes(occupied, grids, pair)
 
     if scenario == "map":
         if map_file is None:
-            raise ScenarioError("env.scenario=map needs env.map_file=PATH.yaml (a ROS map_server YAML)")
+            raise ScenarioError(
+                "env.scenario=map needs env.map_file=PATH.yaml (a ROS map_server YAML)"
+            )
         ros = load_ros_map(map_file)
         maps.append(ros.occupied)
         on_map = map_episodes(ros.occupied, ros.origin, ros.resolution)
@@ -332,7 +345,9 @@ def build_pool(
                 )
             if scenario == "random":
                 occupied = random_map(rng, shape, resolution, random)
-                episode = map_episodes(occupied).random_episode(rng, random.min_goal_distance, tries=10)
+                episode = map_episodes(occupied).random_episode(
+                    rng, random.min_goal_distance, tries=10
+                )
             else:
                 occupied, line, width = corridor_map(rng, shape, resolution, corridor)
                 episode = _corridor_episode(map_episodes(occupied), line, width, pair)
@@ -347,7 +362,9 @@ def build_pool(
     )
     all_targets = [local_targets(e.path, target_spacing) for e in episodes]
     t_max = max(len(t) for t in all_targets)
-    padded = np.stack([np.concatenate((t, np.repeat(t[-1:], t_max - len(t), 0))) for t in all_targets])
+    padded = np.stack(
+        [np.concatenate((t, np.repeat(t[-1:], t_max - len(t), 0))) for t in all_targets]
+    )
 
     def as_tensor(values, dtype=torch.float32):
         return torch.as_tensor(np.asarray(values), dtype=dtype, device=device)
@@ -359,7 +376,9 @@ def build_pool(
         goal=as_tensor([e.goal for e in episodes]),
         targets=as_tensor(padded),
         num_targets=as_tensor([len(t) for t in all_targets], torch.long),
-        path_length=as_tensor([np.linalg.norm(np.diff(e.path, axis=0), axis=1).sum() for e in episodes]),
+        path_length=as_tensor(
+            [np.linalg.norm(np.diff(e.path, axis=0), axis=1).sum() for e in episodes]
+        ),
         paths=[e.path for e in episodes],
     )
 
