@@ -35,11 +35,13 @@ def test_sensor_groups(sensors):
 def test_reward_groups_are_the_ablation():
     paper = gdrl.make_env(composed("reward=paper"))
     robot_only = gdrl.make_env(composed("reward=robot_only"))
-    assert paper.reward_config.weights["follower_collision"] < 0
+    follower_terms = {"follower_collision", "follower_in_margin"}
+    for name in follower_terms:
+        assert paper.reward_config.weights[name] < 0
+        assert robot_only.reward_config.weights[name] == 0
     assert paper.reward_config.terminate_on_follower_collision
-    assert robot_only.reward_config.weights["follower_collision"] == 0
     assert not robot_only.reward_config.terminate_on_follower_collision
-    same = {k: v for k, v in paper.reward_config.weights.items() if k != "follower_collision"}
+    same = {k: v for k, v in paper.reward_config.weights.items() if k not in follower_terms}
     assert all(robot_only.reward_config.weights[k] == v for k, v in same.items())
 
 

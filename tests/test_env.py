@@ -125,6 +125,7 @@ def test_robot_only_records_follower_collisions_without_ending_paper_ends_them()
         cfg = {"weights": dict(gdrl.envs.rewards.RewardConfig().weights)}
         if reward == "robot_only":
             cfg["weights"]["follower_collision"] = 0.0
+            cfg["weights"]["follower_in_margin"] = 0.0
             cfg["terminate_on_follower_collision"] = False
         env = gdrl.GuideDogEnv(
             batch_size=[32], pool_size=32, scenario="corridor", seed=1, reward=cfg
@@ -139,6 +140,19 @@ def test_robot_only_records_follower_collisions_without_ending_paper_ends_them()
     assert robot_only["reward"][hit].max() > -0.5  # and costs nothing
     paper_hit = paper["collision", "follower"]
     assert paper_hit.any() and paper["terminated"][paper_hit].all()
+
+
+def test_margin_terms_follow_the_inflated_zone():
+    env = gdrl.GuideDogEnv(batch_size=[16], pool_size=16, scenario="corridor", seed=2)
+    td = env.rollout(60, PursuitPolicy(env.action_set), break_when_any_done=False)["next"]
+    grids, maps = env.pool.grids, td["map_index"][..., 0]
+    seen = 0.0
+    for name, key in (("robot_in_margin", "robot_pose"), ("follower_in_margin", "follower_pose")):
+        xy = td[key][..., :2].reshape(-1, 1, 2)
+        expected = grids.is_occupied(maps.reshape(-1), xy, inflated=True).float().reshape(16, 60, 1)
+        assert torch.equal(td["reward_terms", name], expected)
+        seen += expected.mean().item()
+    assert 0 < seen < 2  # the corridor pursuit enters the margins sometimes, not always
 
 
 def test_goal_reached_is_success_and_terminates(tmp_path):
@@ -215,6 +229,7 @@ def wiggle_term(ctx):
         (dict(reward={"weights": {"speeed": 1.0}}), "unknown term"),
         (dict(reward={"weights": {"speed": "high"}}), "reward.weights.speed"),
         (dict(map_file="x.yaml"), "scenario=map only"),
+        (dict(observation="frames", frame_extent=3.0), "too long for env.frame_extent"),
     ],
 )
 def test_bad_settings_name_the_setting(kwargs, message):

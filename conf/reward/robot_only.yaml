@@ -6,4 +6,5 @@ defaults:
 name: robot_only
 weights:
   follower_collision: 0.0
+  follower_in_margin: 0.0
 terminate_on_follower_collision: false

@@ -196,6 +196,13 @@ class GuideDogEnv(EnvBase):
         # The scan at each episode's start is a constant: cast once, so a partial reset is a gather.
         self._start_scans = self._scan(self.pool.start, self.pool.map_index, noise=False)
         if observation == "frames":
+            reach = self.robot.hitch + self.robot.cane_length + self.robot.follower_radius
+            if reach > frame_extent / 2:
+                raise ValueError(
+                    f"env.robot.cane_length={self.robot.cane_length} m is too long for "
+                    f"env.frame_extent={frame_extent} m: the follower ({reach:.2f} m behind the "
+                    f"robot) would be outside the frame; make frame_extent > {2 * reach:.2f} m"
+                )
             self.raster = EgocentricRaster(
                 size=frame_size,
                 extent=frame_extent,
@@ -445,6 +452,10 @@ class GuideDogEnv(EnvBase):
         )
         self._lidar_ranges = self._scan(self._state[:, :3], map_index)
 
+        follower_xy = self.pair.follower_pose(self._state)[:, :2]
+        in_margin = self.pool.grids.is_occupied(
+            map_index, torch.stack((new_xy, follower_xy), dim=1), inflated=True
+        )
         follower_ends = follower_hit & self.reward_config.terminate_on_follower_collision
         terminated = robot_hit | goal | follower_ends
         truncated = (self._steps >= self.max_steps) & ~terminated
@@ -462,8 +473,10 @@ class GuideDogEnv(EnvBase):
             target_distance_before=distance_before,
             target_distance_after=distance_after,
             hitch_angle=kinematics.hitch_angle(self._state),
+            robot_in_margin=in_margin[:, 0],
+            follower_in_margin=in_margin[:, 1],
             state=self._state,
-            follower_position=self.pair.follower_pose(self._state)[:, :2],
+            follower_position=follower_xy,
             lidar_ranges=self._lidar_ranges,
         )
         terms = {name: fn(ctx).reshape(-1, 1).float() for name, fn in self.reward_terms.items()}

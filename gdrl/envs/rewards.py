@@ -17,6 +17,9 @@ Built-in terms (all ``(B,)`` float tensors):
  target_reached       1 on the step a local target is reached                  §4 green stars
  goal_reached         1 on the step the goal is reached
  progress             metres gained towards the current target / ``v_max dt``
+ robot_in_margin      1 while the robot's centre is in the inflated zone        Fig. 6 dotted
+                      (within ``safety_margin`` of an obstacle)                 zones
+ follower_in_margin   1 while the follower's centre is in the inflated zone
 ====================  ======================================================  ==================
 
 Adding a term without editing gdrl: write ``fn(ctx: RewardContext) -> Tensor`` of shape ``(B,)``,
@@ -64,6 +67,8 @@ class RewardContext:
     target_distance_before: Tensor  # [m] to the target that was current before the step
     target_distance_after: Tensor  # [m] to that same target after the step
     hitch_angle: Tensor  # [rad]
+    robot_in_margin: Tensor  # bool, robot centre in the inflated zone
+    follower_in_margin: Tensor  # bool, follower centre in the inflated zone
     state: Tensor
     follower_position: Tensor
     lidar_ranges: Tensor
@@ -123,6 +128,16 @@ def progress(ctx: RewardContext) -> Tensor:
     return (gained / (ctx.max_speed * ctx.dt)).clamp(-1.0, 1.0)
 
 
+@register_reward_term("robot_in_margin")
+def robot_in_margin(ctx: RewardContext) -> Tensor:
+    return ctx.robot_in_margin.float()
+
+
+@register_reward_term("follower_in_margin")
+def follower_in_margin(ctx: RewardContext) -> Tensor:
+    return ctx.follower_in_margin.float()
+
+
 @dataclass(frozen=True)
 class RewardConfig:
     """Weights by term name, and whether a follower collision ends the episode.
@@ -140,6 +155,8 @@ class RewardConfig:
             "target_reached": 0.1,
             "goal_reached": 1.0,
             "progress": 0.1,
+            "robot_in_margin": -0.02,
+            "follower_in_margin": -0.02,
         }
     )
     terminate_on_follower_collision: bool = True
