@@ -82,12 +82,19 @@ def brute_force(occupied: np.ndarray, res: float, origin, angle, max_range, step
     return ts[first] if hit.any() else max_range
 
 
+def cluttered(size: int, blocks: int, largest: int, seed: int) -> np.ndarray:
+    """A walled square grid with random rectangular blocks."""
+    rng = np.random.default_rng(seed)
+    grid = open_grid(size, size)
+    for _ in range(blocks):
+        r, c = rng.integers(1, size - 5, size=2)
+        grid[r : r + rng.integers(1, largest), c : c + rng.integers(1, largest)] = True
+    return grid
+
+
 def test_agrees_with_brute_force_marching_on_random_maps():
     rng = np.random.default_rng(1)
-    grid = open_grid(60, 60)
-    for _ in range(25):
-        r, c = rng.integers(1, 55, size=2)
-        grid[r : r + rng.integers(1, 6), c : c + rng.integers(1, 6)] = True
+    grid = cluttered(60, 25, 6, seed=1)
     res = 0.2
     grids = stack(grid, resolution=res)
     free = np.argwhere(~grid)
@@ -116,12 +123,7 @@ def test_too_few_iterations_report_a_lower_bound_and_not_converged():
 
 
 def test_compacted_and_fixed_size_marches_agree():
-    rng = np.random.default_rng(2)
-    grid = open_grid(80, 80)
-    for _ in range(30):
-        r, c = rng.integers(1, 75, size=2)
-        grid[r : r + rng.integers(1, 8), c : c + rng.integers(1, 8)] = True
-    grids = stack(grid)
+    grids = stack(cluttered(80, 30, 8, seed=2))
     origins = torch.rand(50, 2, generator=torch.Generator().manual_seed(0)) * 14 + 1
     angles = torch.rand(50, 32, generator=torch.Generator().manual_seed(1)) * 2 * math.pi
     fixed, conv_fixed = cast(grids, origins, angles, compact=False, return_converged=True)
