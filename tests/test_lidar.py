@@ -93,8 +93,8 @@ def cluttered(size: int, blocks: int, largest: int, seed: int) -> np.ndarray:
 
 
 def test_agrees_with_brute_force_marching_on_random_maps():
-    rng = np.random.default_rng(1)
     grid = cluttered(60, 25, 6, seed=1)
+    rng = np.random.default_rng(1)
     res = 0.2
     grids = stack(grid, resolution=res)
     free = np.argwhere(~grid)
@@ -103,13 +103,24 @@ def test_agrees_with_brute_force_marching_on_random_maps():
     angles = rng.uniform(-math.pi, math.pi, size=(40, 6))
     ranges, converged = cast(grids, origins, angles, max_range=8.0, return_converged=True)
     assert converged.all()
-    expected = np.array(
+    ranges = ranges.numpy().astype(np.float64)
+    marched = np.array(
         [
             [brute_force(grid, res, o, a, 8.0) for a in row]
             for o, row in zip(origins, angles, strict=True)
         ]
     )
-    assert np.abs(ranges.numpy() - expected).max() < 0.005  # brute force steps 2 mm
+    # Marching in 2 mm steps finds no obstacle before the caster's hit...
+    assert (marched >= ranges - 0.003).all()
+    # ...and the caster's hit is real: just past it the ray is in an occupied cell (or off the map).
+    # (Marching can miss a corner the ray clips for under 2 mm; the caster cannot.)
+    direction = np.stack((np.cos(angles), np.sin(angles)), axis=-1)
+    past = origins[:, None, :] + (ranges[..., None] + 1e-4) * direction
+    cols, rows = np.floor(past[..., 0] / res).astype(int), np.floor(past[..., 1] / res).astype(int)
+    off_map = (cols < 0) | (cols >= 60) | (rows < 0) | (rows >= 60)
+    occupied = off_map | grid[rows.clip(0, 59), cols.clip(0, 59)]
+    assert (occupied | (ranges >= 8.0 - 1e-6)).all()
+    assert np.mean(np.abs(ranges - marched) < 0.005) > 0.95
 
 
 def test_too_few_iterations_report_a_lower_bound_and_not_converged():
