@@ -61,7 +61,7 @@ def test_overrides_reach_the_env():
     assert base.scenario == "corridor" and base.batch_size == (3,)
     assert base.robot.cane_length == 1.2
     assert base.reward_config.weights["heading"] == 0.5
-    assert env.reset()["pixels"].shape == (3, 2, 64, 64)
+    assert env.reset()["pixels_stack"].shape == (3, 2, 64, 64)
 
 
 def test_misspelt_key_is_an_error_naming_it():

@@ -43,7 +43,10 @@ def test_specs_and_rollout_shapes(observation, batch):
         assert nxt["observation"].shape == (batch, 7, 70)
         assert nxt["observation"].abs().max() <= 1.0
     else:
-        assert nxt["pixels"].shape == (batch, 7, 3, 64, 64) and nxt["pixels"].dtype == torch.uint8
+        assert nxt["pixels"].shape == (batch, 7, 1, 64, 64) and nxt["pixels"].dtype == torch.uint8
+        stack = nxt["pixels_stack"]
+        assert stack.shape == (batch, 7, 3, 64, 64)
+        assert torch.equal(stack[:, -1, -1], nxt["pixels"][:, -1, 0])  # newest frame last
 
 
 def test_reward_is_weighted_sum_of_terms():

@@ -9,7 +9,7 @@ from torchrl.envs import CatFrames, EnvBase, TransformedEnv
 
 from gdrl.envs.guide_dog import GuideDogEnv
 
-__all__ = ["env_kwargs_from_config", "make_env", "stack_frames"]
+__all__ = ["STACKED_PIXELS", "env_kwargs_from_config", "frame_stacker", "make_env", "stack_frames"]
 
 
 def _to_container(node: Any) -> Any:
@@ -55,11 +55,23 @@ def env_kwargs_from_config(
     return kwargs
 
 
+STACKED_PIXELS = "pixels_stack"
+
+
+def frame_stacker(frame_stack: int) -> CatFrames:
+    """TorchRL's ``CatFrames`` from single ``"pixels"`` to ``"pixels_stack"`` (channel dim).
+
+    The single frame stays in the data, so a replay buffer can store single frames and stack
+    them again at sampling (``CatFrames.make_rb_transform_and_sampler``).
+    """
+    return CatFrames(N=frame_stack, dim=-3, in_keys=["pixels"], out_keys=[STACKED_PIXELS])
+
+
 def stack_frames(env: GuideDogEnv) -> EnvBase:
-    """Wraps a ``frames`` env in TorchRL's ``CatFrames`` (``env.frame_stack`` along the channel dim)."""
-    if env.observation_kind != "frames" or env.frame_stack == 1:
+    """Wraps a ``frames`` env in :func:`frame_stacker` (``env.frame_stack`` frames)."""
+    if env.observation_kind != "frames":
         return env
-    return TransformedEnv(env, CatFrames(N=env.frame_stack, dim=-3, in_keys=["pixels"]))
+    return TransformedEnv(env, frame_stacker(env.frame_stack))
 
 
 def make_env(cfg: Mapping[str, Any] | None = None, **overrides: Any) -> EnvBase:

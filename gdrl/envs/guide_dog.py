@@ -77,13 +77,17 @@ class GuideDogEnv(EnvBase):
       hitch angle / (cane + hitch), speed / v_max, turn rate / its max, local target in the robot
       frame / max_range (clipped to [-1, 1]).
     * observation (``observation="frames"``): ``"pixels"`` ``(B, 1, S, S)`` uint8
-      (:mod:`gdrl.sim.raster`); :func:`gdrl.make_env` stacks ``frame_stack`` of them with ``CatFrames``.
+      (:mod:`gdrl.sim.raster`); :func:`gdrl.make_env` stacks ``frame_stack`` of them with
+      ``CatFrames`` into ``"pixels_stack"`` ``(B, frame_stack, S, S)``.
     * ground truth, always: ``robot_pose`` ``(B, 3)``, ``follower_pose`` ``(B, 3)``,
       ``lidar_ranges`` ``(B, R)`` [m], ``hitch_angle`` ``(B, 1)``, ``speed``, ``turn_rate`` ``(B, 1)``,
       ``local_target`` ``(B, 2)``, ``target_index``, ``episode_index``, ``map_index`` ``(B, 1)``,
       ``("collision", "robot")``, ``("collision", "follower")``, ``success`` ``(B, 1)`` bool,
       ``("reward_terms", name)`` ``(B, 1)`` for every term.
     * reward ``(B, 1)``; done, terminated, truncated ``(B, 1)`` bool.
+
+    ``env.reset(TensorDict(episode_index=idx, batch_size=[B]))`` starts world ``i`` in pool episode
+    ``idx[i]`` (for fixed evaluation sets); otherwise episodes are drawn at random.
 
     Every keyword argument has a default and is named as the Hydra env config key.
 
@@ -383,6 +387,9 @@ class GuideDogEnv(EnvBase):
             else reset.reshape(n).to(self.device)
         )
         drawn = torch.randint(self.pool.num_episodes, (n,), generator=self.rng, device=self.device)
+        chosen = None if tensordict is None else tensordict.get("episode_index", None)
+        if chosen is not None:  # a fixed evaluation set: reset world i into pool episode chosen[i]
+            drawn = chosen.reshape(n).to(self.device).long() % self.pool.num_episodes
         self._episode = torch.where(mask, drawn, self._episode)
         start = self.pool.start[self._episode]
         self._state = torch.where(mask.unsqueeze(-1), self.pair.straight_state(start), self._state)

@@ -1,0 +1,121 @@
+"""The paper's Double Dueling DQN network (§3.3, Table 2, eq. 7) and a dueling MLP for vectors.
+
+TorchRL's ``DuelingCnnDQNet`` has no pooling and ties the value and advantage heads to one
+hidden size, so the Table 2 network is assembled here from ``torch.nn`` convolutions and
+TorchRL's ``MLP`` heads. The vector network is TorchRL's ``DuelingMlpDQNet``. Both aggregate as
+eq. 7: ``Q = V + A - mean_a A``.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import torch
+from torch import Tensor, nn
+from torchrl.modules import MLP
+from torchrl.modules.models.models import DuelingMlpDQNet  # not re-exported by torchrl.modules
+
+__all__ = ["D3QN", "DuelingHead", "dueling_mlp", "paper_conv_trunk"]
+
+
+def paper_conv_trunk(
+    in_channels: int,
+    num_cells: Sequence[int] = (16, 32, 32, 64),
+    kernel_size: int = 3,
+    pool: int = 2,
+) -> nn.Sequential:
+    """Table 2's feature extractor: per layer a ``kernel_size`` conv (stride 1, same padding),
+    ReLU and a ``pool`` x ``pool`` max-pool (stride ``pool``); flattened at the end."""
+    layers: list[nn.Module] = []
+    channels = in_channels
+    for out in num_cells:
+        layers += [
+            nn.Conv2d(channels, out, kernel_size, stride=1, padding=kernel_size // 2),
+            nn.ReLU(),
+            nn.MaxPool2d(pool, stride=pool),
+        ]
+        channels = out
+    layers.append(nn.Flatten(start_dim=-3))
+    return nn.Sequential(*layers)
+
+
+class DuelingHead(nn.Module):
+    """Value and advantage streams on shared features, combined as eq. 7.
+
+    Each stream is a TorchRL ``MLP`` with one hidden layer of its own size and ReLU; the value
+    stream ends in 1 output, the advantage stream in ``num_actions``.
+    """
+
+    def __init__(
+        self, num_actions: int, value_hidden: int = 256, advantage_hidden: int = 256
+    ) -> None:
+        super().__init__()
+        if num_actions < 1:
+            raise ValueError(f"num_actions must be >= 1, got {num_actions}")
+        self.value = MLP(out_features=1, num_cells=[value_hidden], activation_class=nn.ReLU)
+        self.advantage = MLP(
+            out_features=num_actions, num_cells=[advantage_hidden], activation_class=nn.ReLU
+        )
+
+    @staticmethod
+    def aggregate(value: Tensor, advantage: Tensor) -> Tensor:
+        """Eq. 7: ``Q(s, a) = V(s) + A(s, a) - mean_a A(s, a)``."""
+        return value + advantage - advantage.mean(dim=-1, keepdim=True)
+
+    def forward(self, features: Tensor) -> Tensor:
+        return self.aggregate(self.value(features), self.advantage(features))
+
+
+class D3QN(nn.Module):
+    """The paper's D3QN for stacked frames ``(..., N, H, W)``; uint8 frames are scaled to [0, 1].
+
+    Args:
+        num_actions: outputs of the advantage stream (the env's action count).
+        frame_stack: input channels, the N of the paper's "last N frames".
+        num_cells, kernel_size, pool: the conv trunk (Table 2: 16, 32, 32, 64 filters of 3 x 3,
+            2 x 2 max-pools).
+        value_hidden, advantage_hidden: hidden units of each stream (the text says 256, the
+            table 512).
+    """
+
+    def __init__(
+        self,
+        num_actions: int,
+        frame_stack: int = 4,
+        num_cells: Sequence[int] = (16, 32, 32, 64),
+        kernel_size: int = 3,
+        pool: int = 2,
+        value_hidden: int = 256,
+        advantage_hidden: int = 256,
+    ) -> None:
+        super().__init__()
+        if frame_stack < 1:
+            raise ValueError(f"frame_stack must be >= 1, got {frame_stack}")
+        self.features = paper_conv_trunk(frame_stack, num_cells, kernel_size, pool)
+        self.head = DuelingHead(num_actions, value_hidden, advantage_hidden)
+
+    def forward(self, frames: Tensor) -> Tensor:
+        if frames.dtype == torch.uint8:
+            frames = frames.float().div_(255.0)
+        batch = frames.shape[:-3]
+        features = self.features(frames.reshape(-1, *frames.shape[-3:]))
+        return self.head(features).reshape(*batch, -1)
+
+
+def dueling_mlp(
+    num_actions: int,
+    num_cells: Sequence[int] = (256, 256),
+    feature_size: int = 256,
+    head_hidden: int = 256,
+) -> DuelingMlpDQNet:
+    """TorchRL's ``DuelingMlpDQNet`` with ReLU: an MLP trunk, then value and advantage streams."""
+    return DuelingMlpDQNet(
+        num_actions,
+        mlp_kwargs_feature={
+            "num_cells": list(num_cells),
+            "out_features": feature_size,
+            "activation_class": nn.ReLU,
+            "activate_last_layer": True,
+        },
+        mlp_kwargs_output={"depth": 1, "num_cells": head_hidden, "activation_class": nn.ReLU},
+    )
