@@ -96,6 +96,15 @@ def test_only_finished_worlds_are_reset():
     assert torch.allclose(env._state[[1, 3], :3], before[[1, 3]])
 
 
+def test_reset_into_chosen_episodes():
+    from tensordict import TensorDict
+
+    env = gdrl.GuideDogEnv(batch_size=[4], **SMALL)
+    td = env.reset(TensorDict(episode_index=torch.tensor([[5], [0], [3], [3]]), batch_size=[4]))
+    assert td["episode_index"].flatten().tolist() == [5, 0, 3, 3]
+    assert torch.allclose(td["robot_pose"], env.pool.start[[5, 0, 3, 3]])
+
+
 def test_seeding_is_reproducible():
     def run(seed, scenario_seed=None):
         env = gdrl.GuideDogEnv(batch_size=[4], seed=seed, scenario_seed=scenario_seed, **SMALL)
