@@ -14,7 +14,7 @@ import numpy as np
 
 from gdrl.world.scenarios import ScenarioPool
 
-__all__ = ["TrajectoryRecord", "plot_trajectories"]
+__all__ = ["TrajectoryRecord", "plot_curve", "plot_trajectories"]
 
 
 class TrajectoryRecord:
@@ -114,6 +114,35 @@ def plot_trajectories(
     axes.flat[0].legend(loc="upper right", fontsize=7, framealpha=0.8)
     if title:
         fig.suptitle(title)
+    fig.tight_layout()
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def plot_curve(
+    x: Sequence[float],
+    y: Sequence[float],
+    path: str | Path,
+    *,
+    xlabel: str,
+    ylabel: str,
+    title: str,
+    smooth: int = 10,
+) -> Path:
+    """A training curve with a moving average (paper Figs. 7 and 8)."""
+    fig, ax = plt.subplots(figsize=(6.4, 3.8))
+    x, y = np.asarray(x, dtype=float), np.asarray(y, dtype=float)
+    ax.plot(x, y, color="tab:orange", alpha=0.35, lw=1)
+    if len(y) >= smooth > 1:
+        kernel = np.ones(smooth) / smooth
+        ax.plot(x[smooth - 1 :], np.convolve(y, kernel, mode="valid"), color="tab:orange", lw=2)
+    ax.set_xlabel(xlabel)
+    ax.set_ylabel(ylabel)
+    ax.set_title(title)
+    ax.grid(alpha=0.3)
     fig.tight_layout()
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)

@@ -139,14 +139,12 @@ def test_robot_only_records_follower_collisions_without_ending_paper_ends_them()
             cfg["weights"]["follower_collision"] = 0.0
             cfg["weights"]["follower_in_margin"] = 0.0
             cfg["terminate_on_follower_collision"] = False
-        env = gdrl.GuideDogEnv(
-            batch_size=[32], pool_size=32, scenario="corridor", seed=1, reward=cfg
-        )
+        env = gdrl.GuideDogEnv(batch_size=[32], pool_size=32, scenario="random", seed=1, reward=cfg)
         td = env.rollout(200, PursuitPolicy(env.action_set), break_when_any_done=False)["next"]
         results[reward] = td
     paper, robot_only = results["paper"], results["robot_only"]
     hit = robot_only["collision", "follower"] & ~robot_only["collision", "robot"]
-    assert hit.any(), "the pursuit policy should drag its follower into a corridor wall"
+    assert hit.any(), "the pursuit policy should drag its follower into an obstacle"
     assert (~robot_only["done"][hit]).any()  # it goes on
     assert (robot_only["reward_terms", "follower_collision"][hit] == 1).all()
     assert robot_only["reward"][hit].max() > -0.5  # and costs nothing
@@ -155,16 +153,19 @@ def test_robot_only_records_follower_collisions_without_ending_paper_ends_them()
 
 
 def test_margin_terms_follow_the_inflated_zone():
-    env = gdrl.GuideDogEnv(batch_size=[16], pool_size=16, scenario="corridor", seed=2)
+    env = gdrl.GuideDogEnv(batch_size=[16], pool_size=16, scenario="random", seed=2)
     td = env.rollout(60, PursuitPolicy(env.action_set), break_when_any_done=False)["next"]
-    grids, maps = env.pool.grids, td["map_index"][..., 0]
-    seen = 0.0
-    for name, key in (("robot_in_margin", "robot_pose"), ("follower_in_margin", "follower_pose")):
-        xy = td[key][..., :2].reshape(-1, 1, 2)
-        expected = grids.is_occupied(maps.reshape(-1), xy, inflated=True).float().reshape(16, 60, 1)
-        assert torch.equal(td["reward_terms", name], expected)
-        seen += expected.mean().item()
-    assert 0 < seen < 2  # the corridor pursuit enters the margins sometimes, not always
+    grids, maps = env.pool.grids, td["map_index"][..., 0].reshape(-1)
+    robot, follower = td["robot_pose"].reshape(-1, 3), td["follower_pose"].reshape(-1, 3)
+    state = torch.cat((robot, follower[:, 2:3]), dim=-1)
+    in_robot, in_follower = env.pair.collisions(grids, maps, state, inflated=True)
+    hit_robot, hit_follower = env.pair.collisions(grids, maps, state)
+    for name, expected in (("robot_in_margin", in_robot), ("follower_in_margin", in_follower)):
+        assert torch.equal(td["reward_terms", name].reshape(-1), expected.float())
+    assert (in_robot | ~hit_robot).all() and (
+        in_follower | ~hit_follower
+    ).all()  # contact => margin
+    assert 0 < (in_robot | in_follower).float().mean() < 1  # the pursuit enters margins, not always
 
 
 def test_goal_reached_is_success_and_terminates(tmp_path):

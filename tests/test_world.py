@@ -6,8 +6,9 @@ import numpy as np
 import pytest
 import torch
 
+from gdrl.sim.grid import distance_to_obstacles
 from gdrl.sim.robot import GuidePair, RobotConfig
-from gdrl.world.planning import GridPlanner, local_targets
+from gdrl.world.planning import GridPlanner, NoPathError, local_targets
 from gdrl.world.ros_map import MapFileError, load_ros_map
 from gdrl.world.scenarios import ScenarioError, build_pool
 from tests.conftest import write_ros_map
@@ -100,13 +101,28 @@ def test_planner_path_avoids_obstacles_and_prefers_clearance():
     grid = np.zeros((50, 50), dtype=bool)
     grid[:, 25] = True
     grid[40:, 25] = False  # a gap near the top
-    inflated = grid.copy()
-    planner = GridPlanner(grid, inflated, resolution=0.2)
+    planner = GridPlanner(
+        grid, distance_to_obstacles(grid, 0.2), resolution=0.2, lethal_radius=0.25
+    )
     path = planner.path(np.array([1.0, 1.0]), np.array([9.0, 1.0]))
     cells = np.floor(path / 0.2).astype(int)
     assert not grid[cells[:, 1], cells[:, 0]].any()
     assert path[:, 1].max() >= 8.0  # it goes through the gap
+    # and it keeps the robot's half width (0.25 m) from every obstacle: no squeezing past
+    d = distance_to_obstacles(grid, 0.2)[cells[1:-1, 1], cells[1:-1, 0]]
+    assert d.min() >= 0.25
     assert np.allclose(path[0], [1.0, 1.0]) and np.allclose(path[-1], [9.0, 1.0])
+
+
+def test_planner_refuses_gaps_narrower_than_the_robot():
+    grid = np.zeros((50, 50), dtype=bool)
+    grid[:, 25] = True
+    grid[30:32, 25] = False  # a 0.4 m gap: the 0.5 m wide robot does not fit
+    planner = GridPlanner(
+        grid, distance_to_obstacles(grid, 0.2), resolution=0.2, lethal_radius=0.25
+    )
+    with pytest.raises(NoPathError):
+        planner.path(np.array([1.0, 1.0]), np.array([9.0, 1.0]))
 
 
 def test_local_targets_spacing_and_goal_last():

@@ -9,7 +9,7 @@ weights:
   target_reached: 0.1
   goal_reached: 1.0
   progress: 0.1             # metres gained / (vmax dt)
-  robot_in_margin: -0.02    # robot centre inside the inflated zone (dotted, safety_margin)
-  follower_in_margin: -0.02 # follower centre inside the inflated zone
+  robot_in_margin: -0.02    # robot footprint within safety_margin of an obstacle (dotted zone)
+  follower_in_margin: -0.02 # follower disc within safety_margin of an obstacle
 terminate_on_follower_collision: true
 custom_terms: {}            # NAME: {_target_: pkg.mod.fn, _partial_: true}; weight it in weights.NAME

@@ -446,8 +446,15 @@ class GuideDogEnv(EnvBase):
 
         distance_before = (target_before - old_xy).norm(dim=-1)
         distance_after = (target_before - new_xy).norm(dim=-1)
-        reached = distance_after <= self.target_radius
         is_last = self._target_index >= self.pool.num_targets[self._episode] - 1
+        # A local target also counts once passed: the robot is nearer the next target than this
+        # one is. With a 2 m turn radius, a target missed by a little would otherwise cost a loop.
+        # The goal must be reached (within target_radius).
+        following = self.pool.targets[
+            self._episode, (self._target_index + 1).clamp(max=self.pool.targets.shape[1] - 1)
+        ]
+        passed = (following - new_xy).norm(dim=-1) < (following - target_before).norm(dim=-1)
+        reached = (distance_after <= self.target_radius) | (passed & ~is_last)
         goal = reached & is_last & ~robot_hit
         self._target_index = torch.where(
             reached & ~is_last, self._target_index + 1, self._target_index
@@ -460,8 +467,8 @@ class GuideDogEnv(EnvBase):
         self._lidar_ranges = self._scan(self._state[:, :3], map_index)
 
         follower_xy = self.pair.follower_pose(self._state)[:, :2]
-        in_margin = self.pool.grids.is_occupied(
-            map_index, torch.stack((new_xy, follower_xy), dim=1), inflated=True
+        robot_in_margin, follower_in_margin = self.pair.collisions(
+            self.pool.grids, map_index, self._state, inflated=True
         )
         follower_ends = follower_hit & self.reward_config.terminate_on_follower_collision
         terminated = robot_hit | goal | follower_ends
@@ -480,8 +487,8 @@ class GuideDogEnv(EnvBase):
             target_distance_before=distance_before,
             target_distance_after=distance_after,
             hitch_angle=kinematics.hitch_angle(self._state),
-            robot_in_margin=in_margin[:, 0],
-            follower_in_margin=in_margin[:, 1],
+            robot_in_margin=robot_in_margin,
+            follower_in_margin=follower_in_margin,
             state=self._state,
             follower_position=follower_xy,
             lidar_ranges=self._lidar_ranges,

@@ -17,9 +17,9 @@ Built-in terms (all ``(B,)`` float tensors):
  target_reached       1 on the step a local target is reached                  §4 green stars
  goal_reached         1 on the step the goal is reached
  progress             metres gained towards the current target / ``v_max dt``
- robot_in_margin      1 while the robot's centre is in the inflated zone        Fig. 6 dotted
+ robot_in_margin      1 while the robot's footprint is in the inflated zone    Fig. 6 dotted
                       (within ``safety_margin`` of an obstacle)                 zones
- follower_in_margin   1 while the follower's centre is in the inflated zone
+ follower_in_margin   1 while the follower's disc (and cane) is in it
 ====================  ======================================================  ==================
 
 Adding a term without editing gdrl: write ``fn(ctx: RewardContext) -> Tensor`` of shape ``(B,)``,
@@ -67,8 +67,8 @@ class RewardContext:
     target_distance_before: Tensor  # [m] to the target that was current before the step
     target_distance_after: Tensor  # [m] to that same target after the step
     hitch_angle: Tensor  # [rad]
-    robot_in_margin: Tensor  # bool, robot centre in the inflated zone
-    follower_in_margin: Tensor  # bool, follower centre in the inflated zone
+    robot_in_margin: Tensor  # bool, robot footprint in the inflated zone
+    follower_in_margin: Tensor  # bool, follower disc (and cane) in the inflated zone
     state: Tensor
     follower_position: Tensor
     lidar_ranges: Tensor

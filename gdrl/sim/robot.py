@@ -90,14 +90,16 @@ class GuidePair:
         return torch.cat((xy, state[..., 3:4]), dim=-1)
 
     def collisions(
-        self, grids: GridStack, map_index: Tensor, state: Tensor
+        self, grids: GridStack, map_index: Tensor, state: Tensor, *, inflated: bool = False
     ) -> tuple[Tensor, Tensor]:
         """``(robot, follower)`` collision flags ``(B,)`` for states ``(B, 4)``.
 
         The cane, when checked, counts as part of the follower: a person whose cane sweeps a
-        wall is being led into it.
+        wall is being led into it. With ``inflated``, the bodies are tested against the inflated
+        zone instead: whether each comes within ``safety_margin`` of an obstacle.
         """
-        robot = collides(grids, map_index, transform_points(self.robot_points, state[:, :3]))
+        robot_world = transform_points(self.robot_points, state[:, :3])
+        robot = collides(grids, map_index, robot_world, inflated=inflated)
         follower_pose = self.follower_pose(state)
         follower_world = transform_points(self.follower_points, follower_pose)
         if self.collide_cane:
@@ -105,7 +107,7 @@ class GuidePair:
             cane_pose = torch.cat((hitch, state[:, 3:4]), dim=-1)
             cane_world = transform_points(self.cane_points, cane_pose)
             follower_world = torch.cat((follower_world, cane_world), dim=1)
-        follower = collides(grids, map_index, follower_world)
+        follower = collides(grids, map_index, follower_world, inflated=inflated)
         return robot, follower
 
     def straight_state(self, pose: Tensor) -> Tensor:

@@ -1,9 +1,14 @@
 """Global path on the inflated grid and the local targets along it (the paper's green stars).
 
-The path is a shortest path on the 8-connected grid of non-occupied cells, found with
-``scipy.sparse.csgraph.dijkstra``. Cells in the inflated zone are allowed but cost
-``1 + inflation_cost`` per metre, as in a ROS costmap's inflation layer: paths keep away from
-obstacles where they can, and a start or goal close to a wall still gets a path.
+The path is a shortest path on the 8-connected grid, found with ``scipy.sparse.csgraph.dijkstra``
+over a costmap built as a ROS costmap's inflation layer builds it:
+
+* cells whose centre is closer to an obstacle than ``lethal_radius`` (the robot's inscribed radius,
+  half its width) cannot be crossed: the robot would not fit;
+* beyond it a cell costs ``1 + inflation_cost * exp(-decay * (d - lethal_radius))`` per metre, so
+  paths keep to the middle of free space and avoid squeezing past obstacles where they can.
+
+A fixed start or goal inside the lethal band still gets a path: its own cell is always passable.
 """
 
 from __future__ import annotations
@@ -27,18 +32,30 @@ class GridPlanner:
     def __init__(
         self,
         occupied: np.ndarray,
-        inflated: np.ndarray,
+        distance: np.ndarray,
         *,
         resolution: float,
         origin: tuple[float, float] = (0.0, 0.0),
+        lethal_radius: float = 0.0,
         inflation_cost: float = 10.0,
+        decay: float = 3.0,
     ) -> None:
+        """``distance``: cell-centre distance to the nearest obstacle [m] (``GridStack.distance``)."""
         self.shape = occupied.shape
         self.resolution = resolution
         self.origin = origin
+        self.occupied = occupied
+        self.distance = distance
+        self.lethal_radius = lethal_radius
         h, w = self.shape
-        cost = np.where(inflated, 1.0 + inflation_cost, 1.0)
-        passable = ~occupied
+        cost = 1.0 + inflation_cost * np.exp(-decay * np.clip(distance - lethal_radius, 0.0, None))
+        passable = ~occupied & (distance >= lethal_radius)
+        self.cost, self.passable = cost, passable
+        self._build(passable)
+
+    def _build(self, passable: np.ndarray) -> None:
+        h, w = self.shape
+        cost, resolution = self.cost, self.resolution
         ids = np.arange(h * w).reshape(h, w)
         rows, cols, weights = [], [], []
         for dr, dc in _NEIGHBOURS:  # four edge directions, each a whole-grid array operation
@@ -67,6 +84,16 @@ class GridPlanner:
         y = self.origin[1] + (cells[..., 0] + 0.5) * self.resolution
         return np.stack((x, y), axis=-1)
 
+    def allow(self, *cells: tuple[int, int]) -> None:
+        """Makes ``cells`` passable (if not occupied): a fixed start or goal near a wall."""
+        blocked = [c for c in cells if not self.passable[c] and not self.occupied[c]]
+        if blocked:
+            passable = self.passable.copy()
+            for c in blocked:
+                passable[c] = True
+            self.passable = passable
+            self._build(passable)
+
     def distances_from(self, cell: tuple[int, int]) -> tuple[np.ndarray, np.ndarray]:
         """Path cost from ``cell`` to every cell ``(H, W)`` (inf if unreachable) and predecessors."""
         start = cell[0] * self.shape[1] + cell[1]
@@ -76,6 +103,7 @@ class GridPlanner:
     def path(self, start_xy, goal_xy) -> np.ndarray:
         """Waypoints ``(P, 2)`` [m] from ``start_xy`` to ``goal_xy``, both included."""
         start, goal = self.cell_of(start_xy), self.cell_of(goal_xy)
+        self.allow(start, goal)
         dist, pred = self.distances_from(start)
         return self.path_from_predecessors(pred, start, goal, start_xy, goal_xy, dist)
 

@@ -183,7 +183,11 @@ class _MapEpisodes:
         self.pair = pair
         self.inflated = grids.inflated[0].numpy()
         self.planner = GridPlanner(
-            occupied, self.inflated, resolution=grids.resolution, origin=grids.origin
+            occupied,
+            grids.distance[0].numpy(),
+            resolution=grids.resolution,
+            origin=grids.origin,
+            lethal_radius=pair.robot.width / 2,
         )
 
     def pose_is_free(self, poses: np.ndarray) -> np.ndarray:
@@ -385,6 +389,7 @@ def build_pool(
 
 def _fixed_start_random_goal(on_map: _MapEpisodes, rng, start, min_goal: float):
     cell = on_map.planner.cell_of(start)
+    on_map.planner.allow(cell)
     dist, pred = on_map.planner.distances_from(cell)
     far = np.argwhere(np.isfinite(dist) & (dist >= min_goal) & ~on_map.inflated)
     if len(far) == 0:

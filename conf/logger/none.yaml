@@ -1,0 +1,1 @@
+# No logger (plots and eval.json are still written).

@@ -1,0 +1,140 @@
+"""Factories of the D3QN agent from TorchRL parts: Q-value actor, exploration, loss, target
+updater and replay buffer. Each takes plain arguments (or a config node) and an env's specs."""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from typing import Any
+
+import torch
+from tensordict.nn import TensorDictSequential
+from torchrl.data import (
+    LazyTensorStorage,
+    PrioritizedSampler,
+    RandomSampler,
+    ReplayBuffer,
+    TensorDictReplayBuffer,
+)
+from torchrl.envs import CatFrames, Compose, EnvBase
+from torchrl.modules import EGreedyModule, QValueActor
+from torchrl.objectives import DQNLoss, HardUpdate, SoftUpdate
+
+from gdrl.envs.factory import STACKED_PIXELS
+
+__all__ = [
+    "make_exploration",
+    "make_loss",
+    "make_qvalue_actor",
+    "make_replay_buffer",
+    "make_target_updater",
+    "observation_key",
+]
+
+
+def observation_key(env: EnvBase) -> str:
+    """The key the network reads: stacked frames if the env has them, else ``"observation"``."""
+    keys = env.observation_spec.keys()
+    if STACKED_PIXELS in keys:
+        return STACKED_PIXELS
+    if "observation" in keys:
+        return "observation"
+    if "pixels" in keys:
+        return "pixels"
+    raise ValueError(f"no observation the agent can read among {sorted(map(str, keys))}")
+
+
+def make_qvalue_actor(network: torch.nn.Module, env: EnvBase, in_key: str, device) -> QValueActor:
+    """TorchRL's ``QValueActor`` over ``network``; lazy layers are initialised on a fake batch."""
+    actor = QValueActor(network, in_keys=[in_key], spec=env.action_spec_unbatched).to(device)
+    with torch.no_grad():
+        actor(env.fake_tensordict().to(device))
+    return actor
+
+
+def make_exploration(actor: QValueActor, env: EnvBase, cfg: Mapping[str, Any], device):
+    """``actor`` followed by TorchRL's ``EGreedyModule``; returns ``(policy, egreedy)``.
+
+    ``eps_init == eps_end`` gives the paper's constant epsilon; otherwise it anneals linearly over
+    ``annealing_frames``.
+    """
+    egreedy = EGreedyModule(
+        env.action_spec_unbatched,
+        eps_init=cfg["eps_init"],
+        eps_end=cfg["eps_end"],
+        annealing_num_steps=max(int(cfg["annealing_frames"]), 1),
+        device=device,
+    )
+    return TensorDictSequential(actor, egreedy), egreedy
+
+
+def make_loss(actor: QValueActor, *, gamma: float, loss_function: str, double_dqn: bool) -> DQNLoss:
+    """TorchRL's ``DQNLoss`` with a delayed target network (eq. 6 when ``double_dqn``)."""
+    loss = DQNLoss(
+        actor,
+        loss_function=loss_function,
+        delay_value=True,
+        double_dqn=double_dqn,
+        action_space=actor.spec,
+    )
+    loss.make_value_estimator(gamma=gamma)
+    return loss
+
+
+def make_target_updater(loss: DQNLoss, cfg: Mapping[str, Any]):
+    """``SoftUpdate`` (Polyak, ``tau``) or ``HardUpdate`` (copy every ``interval`` updates)."""
+    kind = cfg["kind"]
+    if kind == "soft":
+        return SoftUpdate(loss, tau=float(cfg["tau"]))
+    if kind == "hard":
+        return HardUpdate(loss, value_network_update_interval=int(cfg["interval"]))
+    raise ValueError(f"algo.target_update.kind must be soft or hard, got {kind!r}")
+
+
+def make_replay_buffer(
+    env: EnvBase,
+    *,
+    size: int,
+    batch_size: int,
+    prioritized: bool = False,
+    alpha: float = 0.6,
+    beta: float = 0.4,
+    device="cpu",
+):
+    """A replay buffer on TorchRL's ``LazyTensorStorage``; returns ``(buffer, to_store)``.
+
+    ``to_store(batch)`` turns a collector batch ``(B, T)`` into what the buffer keeps:
+
+    * vector observations: transitions, flattened, in a ``TensorDictReplayBuffer`` (optionally
+      prioritized);
+    * frames: single uint8 frames only, in a storage that keeps each world's time axis, stacked
+      back at sampling by the env's own ``CatFrames`` (``make_rb_transform_and_sampler``), so the
+      buffer holds each frame once instead of ``frame_stack`` times.
+    """
+    storage_device = device
+    frames = STACKED_PIXELS in env.observation_spec.keys()
+    if not frames:
+        sampler = (
+            PrioritizedSampler(size, alpha=alpha, beta=beta) if prioritized else RandomSampler()
+        )
+        buffer = TensorDictReplayBuffer(
+            storage=LazyTensorStorage(size, device=storage_device),
+            sampler=sampler,
+            batch_size=batch_size,
+            priority_key="td_error",
+        )
+        return buffer, lambda batch: batch.reshape(-1)
+    if prioritized:
+        raise ValueError("algo.prioritized is supported for vector observations only")
+    transforms = env.transform if isinstance(env.transform, Compose) else [env.transform]
+    catframes = next(t for t in transforms if isinstance(t, CatFrames))  # the one of make_env
+    transform, sampler = catframes.make_rb_transform_and_sampler(
+        batch_size=batch_size, traj_key=("collector", "traj_ids"), strict_length=False
+    )
+    worlds = env.batch_size[0]
+    buffer = ReplayBuffer(
+        storage=LazyTensorStorage(max(size // worlds, 1) * worlds, ndim=2, device=storage_device),
+        sampler=sampler,
+        transform=transform,
+        batch_size=batch_size,
+    )
+    return buffer, lambda batch: batch.exclude(STACKED_PIXELS, ("next", STACKED_PIXELS))

@@ -1,0 +1,98 @@
+"""The D3QN network: eq. 7 on known numbers, Table 2 shapes, and the double-DQN target (eq. 6)."""
+
+from __future__ import annotations
+
+import pytest
+import torch
+from tensordict import TensorDict
+from torchrl.data import Categorical
+from torchrl.modules import QValueActor
+
+from gdrl.agent import make_loss
+from gdrl.models import D3QN, DuelingHead, dueling_mlp, paper_conv_trunk
+
+
+def test_eq7_aggregation_on_known_numbers():
+    value = torch.tensor([[2.0]])
+    advantage = torch.tensor([[1.0, 3.0, -1.0, 5.0, 2.0]])  # mean 2
+    q = DuelingHead.aggregate(value, advantage)
+    assert q.tolist() == [[1.0, 3.0, -1.0, 5.0, 2.0]]
+    head = DuelingHead(3, value_hidden=4, advantage_hidden=6)
+    features = torch.randn(2, 8)
+    v, a = head.value(features), head.advantage(features)
+    assert torch.allclose(head(features), v + a - a.mean(-1, keepdim=True))
+    assert head.value[0].out_features == 4 and head.advantage[0].out_features == 6
+
+
+def test_table2_trunk_shapes():
+    trunk = paper_conv_trunk(4)
+    convs = [m for m in trunk if isinstance(m, torch.nn.Conv2d)]
+    assert [c.out_channels for c in convs] == [16, 32, 32, 64]
+    assert all(c.kernel_size == (3, 3) and c.stride == (1, 1) for c in convs)
+    assert sum(isinstance(m, torch.nn.MaxPool2d) for m in trunk) == 4
+    assert trunk(torch.zeros(2, 4, 64, 64)).shape == (2, 64 * 4 * 4)  # 64 -> 32 -> 16 -> 8 -> 4
+
+
+def test_d3qn_takes_uint8_frames_and_any_batch_shape():
+    net = D3QN(5, frame_stack=4, value_hidden=512, advantage_hidden=512)
+    frames = torch.randint(0, 256, (3, 2, 4, 64, 64), dtype=torch.uint8)
+    q = net(frames)
+    assert q.shape == (3, 2, 5)
+    assert torch.allclose(q, net(frames.float() / 255), atol=1e-5)
+    with pytest.raises(ValueError, match="num_actions"):
+        D3QN(0)
+
+
+def test_dueling_mlp_is_torchrl_and_uses_eq7():
+    net = dueling_mlp(9, num_cells=[32], feature_size=16, head_hidden=8)
+    x = torch.randn(4, 70)
+    features = net.features(x)
+    a, v = net.advantage(features), net.value(features)
+    assert torch.allclose(net(x), v + a - a.mean(-1, keepdim=True))
+
+
+class Table(torch.nn.Module):
+    """A Q-network whose output is a lookup table of the state id (for known-answer targets)."""
+
+    def __init__(self, q: torch.Tensor):
+        super().__init__()
+        self.q = torch.nn.Parameter(q.clone())
+
+    def forward(self, observation):
+        return self.q[observation[..., 0].long()]
+
+
+def _loss_value(double_dqn: bool) -> float:
+    # Online Q(s') = [1, 5, 2] picks action 1; the target net says Q_target(s', 1) = 0.5, while
+    # max_a Q_target(s') = 4 (action 2). Q(s, a=0) = 0, r = 1, gamma = 0.9.
+    online = torch.tensor([[0.0, 0.0, 0.0], [1.0, 5.0, 2.0]])
+    target = torch.tensor([[0.0, 0.0, 0.0], [3.0, 0.5, 4.0]])
+    actor = QValueActor(Table(online), in_keys=["observation"], spec=Categorical(3))
+    loss = make_loss(actor, gamma=0.9, loss_function="smooth_l1", double_dqn=double_dqn)
+    loss.target_value_network_params["module", "0", "module", "q"].data.copy_(target)
+    batch = TensorDict(
+        {
+            "observation": torch.tensor([[0.0]]),
+            "action": torch.tensor([0]),
+            "next": {
+                "observation": torch.tensor([[1.0]]),
+                "reward": torch.tensor([[1.0]]),
+                "done": torch.tensor([[False]]),
+                "terminated": torch.tensor([[False]]),
+            },
+        },
+        batch_size=[1],
+    )
+    return loss(batch)["loss"].item()
+
+
+def huber(x: float) -> float:
+    return 0.5 * x * x if abs(x) < 1 else abs(x) - 0.5
+
+
+@pytest.mark.filterwarnings("ignore:No target network updater")
+def test_double_dqn_target_on_known_numbers():
+    # eq. 6: y = r + gamma Q_target(s', argmax_a Q(s', a)) = 1 + 0.9 * 0.5 = 1.45
+    assert _loss_value(double_dqn=True) == pytest.approx(huber(1.45))
+    # plain DQN: y = r + gamma max_a Q_target(s', a) = 1 + 0.9 * 4 = 4.6
+    assert _loss_value(double_dqn=False) == pytest.approx(huber(4.6))

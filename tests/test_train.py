@@ -1,0 +1,166 @@
+"""The Hydra training app: configs compose, a tiny run writes its artefacts, resume, bad input."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+import torch
+from hydra import compose, initialize_config_dir
+from hydra.utils import instantiate
+
+from gdrl.checkpoint import CheckpointError, load_checkpoint
+from gdrl.config import ConfigError
+from gdrl.train import train
+
+CONF = str(Path(__file__).resolve().parents[1] / "conf")
+
+TINY = [
+    "env.batch_size=[8]",
+    "env.pool_size=8",
+    "algo.total_frames=1024",
+    "algo.frames_per_batch=256",
+    "algo.init_random_frames=256",
+    "algo.batch_size=32",
+    "algo.num_updates=2",
+    "eval.episodes=4",
+    "eval.max_steps=40",
+    "eval.every_frames=512",
+    "checkpoint.every_frames=512",
+    "progress_bar=false",
+]
+
+
+def composed(*overrides):
+    with initialize_config_dir(config_dir=CONF, version_base="1.3"):
+        return compose(config_name="train", overrides=list(overrides))
+
+
+@pytest.mark.parametrize("model", ["dueling_mlp", "d3qn"])
+def test_model_group_instantiates(model):
+    cfg = composed(f"model={model}")
+    net = instantiate(cfg.model.network, num_actions=5)
+    x = torch.zeros(2, 4, 64, 64) if model == "d3qn" else torch.zeros(2, 70)
+    assert net(x).shape == (2, 5)
+
+
+@pytest.mark.parametrize("algo", ["d3qn_paper", "d3qn_fast"])
+def test_algo_group(algo):
+    cfg = composed(f"algo={algo}")
+    assert cfg.algo.double_dqn and cfg.algo.loss_function == "smooth_l1"
+    if algo == "d3qn_paper":  # Table 3, exactly
+        assert (cfg.algo.batch_size, cfg.algo.buffer_size, cfg.algo.gamma, cfg.algo.lr) == (
+            64,
+            10000,
+            0.99,
+            1e-4,
+        )
+        assert cfg.algo.exploration.eps_init == cfg.algo.exploration.eps_end == 0.2
+
+
+@pytest.mark.parametrize("logger", ["csv", "none"])
+def test_logger_group(logger, tmp_path):
+    cfg = composed(f"logger={logger}")
+    if logger == "csv":
+        instantiate(cfg.logger, log_dir=str(tmp_path)).log_scalar("train/x", 1.0, step=0)
+        assert list(tmp_path.rglob("x.csv"))
+    else:
+        assert "_target_" not in cfg.logger
+
+
+def test_paper_experiment_is_one_override():
+    cfg = composed("experiment=paper")
+    assert cfg.model.name == "d3qn" and cfg.algo.name == "d3qn_paper"
+    assert cfg.env.observation == "frames" and cfg.env.frame_stack == 4
+
+
+def test_tiny_run_writes_checkpoint_eval_and_plots(tmp_path):
+    summary = train(composed(*TINY), tmp_path)
+    for name in (
+        "checkpoint.pt",
+        "eval.json",
+        "episode_reward.png",
+        "loss.png",
+        "trajectories.png",
+    ):
+        assert (tmp_path / name).is_file(), name
+    written = json.loads((tmp_path / "eval.json").read_text())
+    assert written["summary"]["episodes"] == 4 == len(written["episodes"])
+    for key in ("success_rate", "robot_collision_rate", "follower_collision_rate", "mean_return"):
+        assert 0 <= summary[key] <= 1 or key == "mean_return"
+    assert list((tmp_path / "train").rglob("loss.csv"))
+    ckpt = load_checkpoint(tmp_path / "checkpoint.pt")
+    assert ckpt["state"]["frames"] == 1024 and ckpt["state"]["updates"] > 0
+
+
+def test_frames_run_with_the_paper_network(tmp_path):
+    summary = train(composed(*TINY, "experiment=paper", "algo.total_frames=512"), tmp_path)
+    assert summary["frames"] == 512
+    assert (tmp_path / "checkpoint.pt").is_file()
+
+
+def test_resume_continues_the_counters(tmp_path):
+    first = tmp_path / "first"
+    train(composed(*TINY), first)
+    before = load_checkpoint(first / "checkpoint.pt")["state"]
+    second = tmp_path / "second"
+    summary = train(
+        composed(*TINY, "algo.total_frames=2048", f"resume={first / 'checkpoint.pt'}"), second
+    )
+    after = load_checkpoint(second / "checkpoint.pt")
+    assert summary["frames"] == 2048 == after["state"]["frames"]
+    assert after["state"]["updates"] > before["updates"]
+    assert (
+        after["state"]["history"]["frames"][: len(before["history"]["frames"])]
+        == before["history"]["frames"]
+    )
+    assert after["buffer"]["storage"]["_len"] > 0  # the buffer came along
+
+
+@pytest.mark.parametrize(
+    "override, error, message",
+    [
+        ("algo.lr=-1e-4", ConfigError, "algo.lr"),
+        ("algo.buffer_size=16", ConfigError, "algo.batch_size"),
+        ("algo.frames_per_batch=100", ConfigError, "algo.frames_per_batch"),
+        ("algo.target_update.kind=sometimes", ConfigError, "algo.target_update.kind"),
+        ("env.frame_stack=0", ValueError, "env.frame_stack"),
+        ("model=d3qn", ConfigError, "env.observation"),
+        ("resume=/nowhere/checkpoint.pt", CheckpointError, "does not exist"),
+    ],
+)
+def test_bad_config_stops_before_training(tmp_path, override, error, message):
+    with pytest.raises(error, match=message):
+        train(composed(*TINY, override), tmp_path)
+    assert not (tmp_path / "checkpoint.pt").exists()
+
+
+def test_checkpoint_of_another_model_is_refused(tmp_path):
+    train(composed(*TINY), tmp_path / "a")
+    with pytest.raises(CheckpointError, match="does not match"):
+        train(
+            composed(*TINY, "env/actions=lattice", f"resume={tmp_path / 'a' / 'checkpoint.pt'}"),
+            tmp_path / "b",
+        )
+
+
+def test_misspelt_keys_and_options_are_hydra_errors():
+    with pytest.raises(Exception, match="lrr"):
+        composed("algo.lrr=0.1")
+    with pytest.raises(Exception, match="d3qn_fastest"):
+        composed("algo=d3qn_fastest")
+
+
+def test_cli_smoke_run(tmp_path):
+    out = tmp_path / "run"
+    result = subprocess.run(
+        [sys.executable, "-m", "gdrl.train", f"hydra.run.dir={out}", *TINY],
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+    assert result.returncode == 0, result.stderr[-3000:]
+    assert (out / "eval.json").is_file() and (out / "checkpoint.pt").is_file()
