@@ -47,7 +47,6 @@ class GridPlanner:
         self.occupied = occupied
         self.distance = distance
         self.lethal_radius = lethal_radius
-        h, w = self.shape
         cost = 1.0 + inflation_cost * np.exp(-decay * np.clip(distance - lethal_radius, 0.0, None))
         passable = ~occupied & (distance >= lethal_radius)
         self.cost, self.passable = cost, passable
