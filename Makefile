@@ -18,11 +18,13 @@ $(STAMP): pyproject.toml
 
 install: $(STAMP)
 
-## The main job. Until the trainer lands (issue 3) this is the scripted-policy demo rollout.
+## The main job: train the D3QN agent on the default config (CPU, about 10 minutes).
 train: $(STAMP)
-	$(PY) -m gdrl.demo $(ARGS)
+	$(PY) -m gdrl.train $(ARGS)
 
-demo: train
+## A scripted rollout and its Fig. 6 picture, no learning.
+demo: $(STAMP)
+	$(PY) -m gdrl.demo $(ARGS)
 
 test: $(STAMP)
 	$(PY) -m pytest $(ARGS)
@@ -40,6 +42,7 @@ format: $(STAMP)
 
 bench: $(STAMP)
 	$(PY) benchmarks/env_throughput.py --json outputs/bench/env_throughput.json $(ARGS)
+	$(PY) benchmarks/train_throughput.py --json outputs/bench/train_throughput.json $(ARGS)
 
 clean:
 	rm -rf $(VENV) .pytest_cache .ruff_cache

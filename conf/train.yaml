@@ -14,14 +14,11 @@ compile: false           # torch.compile the Q-network for the updates
 resume: null             # PATH of a checkpoint.pt: continue that run, counters and buffer included
 progress_bar: true       # tqdm; silent anyway when stderr is not a terminal
 
-env:
-  batch_size: [64]       # [worlds] collected in parallel
-
 eval:
   episodes: 64           # [episodes] of the held-out set (pool episodes 0..N-1)
   scenario_seed: 100000  # held-out maps: a seed the training pools (seed 0..) do not use
   every_frames: 250000   # [frames] between evaluations during training (0: only at the end)
-  max_steps: ${env.max_steps}
+  max_steps: ${oc.select:env.max_steps,300}  # [steps] per evaluation episode
   plot_episodes: 4       # trajectories drawn in trajectories.png
 
 checkpoint:

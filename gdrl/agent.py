@@ -104,15 +104,17 @@ def make_replay_buffer(
 
     ``to_store(batch)`` turns a collector batch ``(B, T)`` into what the buffer keeps:
 
-    * vector observations: transitions, flattened, in a ``TensorDictReplayBuffer`` (optionally
-      prioritized);
-    * frames: single uint8 frames only, in a storage that keeps each world's time axis, stacked
+    * vector observations (or frames an env stacks itself): transitions, flattened, in a
+      ``TensorDictReplayBuffer`` (optionally prioritized);
+    * gdrl frames: single uint8 frames only, in a storage that keeps each world's time axis, stacked
       back at sampling by the env's own ``CatFrames`` (``make_rb_transform_and_sampler``), so the
       buffer holds each frame once instead of ``frame_stack`` times.
     """
     storage_device = device
-    frames = STACKED_PIXELS in env.observation_spec.keys()
-    if not frames:
+    transforms = getattr(env, "transform", None)
+    transforms = list(transforms) if isinstance(transforms, Compose) else [transforms]
+    catframes = next((t for t in transforms if isinstance(t, CatFrames)), None)
+    if catframes is None:  # vectors, or frames stacked by the env itself (highway)
         sampler = (
             PrioritizedSampler(size, alpha=alpha, beta=beta) if prioritized else RandomSampler()
         )
@@ -125,8 +127,6 @@ def make_replay_buffer(
         return buffer, lambda batch: batch.reshape(-1)
     if prioritized:
         raise ValueError("algo.prioritized is supported for vector observations only")
-    transforms = env.transform if isinstance(env.transform, Compose) else [env.transform]
-    catframes = next(t for t in transforms if isinstance(t, CatFrames))  # the one of make_env
     transform, sampler = catframes.make_rb_transform_and_sampler(
         batch_size=batch_size, traj_key=("collector", "traj_ids"), strict_length=False
     )

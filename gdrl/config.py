@@ -63,7 +63,7 @@ def validate_train_config(cfg: DictConfig) -> None:
         _number(algo.target_update, "algo.target_update.interval", minimum=0, integer=True)
     wanted = cfg.model.get("observation")
     have = cfg.env.get("observation", "vector")
-    if wanted is not None and "scenario" in cfg.env and wanted != have:
+    if wanted is not None and wanted != have:
         raise ConfigError(
             f"model={cfg.model.name} reads env.observation={wanted}, but env.observation={have}"
         )

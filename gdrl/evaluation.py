@@ -47,13 +47,22 @@ class EpisodeResult:
 
 def run_episodes(env: EnvBase, policy, *, max_steps: int, episodes: torch.Tensor | None = None):
     """Runs world ``i`` of ``env`` on pool episode ``episodes[i]`` (default ``i``), greedily, to its
-    first end. Returns one :class:`EpisodeResult` per world."""
+    first end. Returns one :class:`EpisodeResult` per world.
+
+    Any TorchRL env works; without gdrl's ground truth (highway-env, say) a terminated episode
+    counts as a (robot) collision and one that reaches the time limit as a success.
+    """
     n = env.batch_size[0]
+    guide_dog = "episode_index" in env.observation_spec.keys()
     if episodes is None:
         episodes = torch.arange(n)
-    start = TensorDict(
-        {"episode_index": episodes.reshape(n, 1).to(env.device)}, batch_size=[n], device=env.device
-    )
+    start = None
+    if guide_dog:
+        start = TensorDict(
+            {"episode_index": episodes.reshape(n, 1).to(env.device)},
+            batch_size=[n],
+            device=env.device,
+        )
     with torch.no_grad(), set_exploration_type(ExplorationType.DETERMINISTIC):
         td = env.reset(start)
         rollout = env.rollout(
@@ -71,25 +80,39 @@ def run_episodes(env: EnvBase, policy, *, max_steps: int, episodes: torch.Tensor
     steps = torch.arange(length).unsqueeze(0)
     within = steps <= first_end.unsqueeze(1)  # the first episode of each world
     returns = (nxt["reward"][..., 0] * within).sum(1)
-    robot_hit = (nxt["collision", "robot"][..., 0] & within).any(1)
-    follower_hit = (nxt["collision", "follower"][..., 0] & within).any(1)
     last = nxt[torch.arange(n), first_end]
+    ended = done.any(1)
+    timeout = last["truncated"][:, 0] | ~ended if "truncated" in last.keys() else ~ended
+    if guide_dog:
+        robot_hit = (nxt["collision", "robot"][..., 0] & within).any(1)
+        follower_hit = (nxt["collision", "follower"][..., 0] & within).any(1)
+        success = last["success"][:, 0]
+    else:
+        robot_hit = last["terminated"][:, 0] & ended
+        follower_hit = torch.zeros_like(robot_hit)
+        success = ~robot_hit
+    empty = np.zeros((0, 2))
     results = []
     for i in range(n):  # building records for a few dozen evaluation episodes, not the hot path
         k = int(first_end[i]) + 1
-        robot = torch.cat((rollout["robot_pose"][i, :1, :2], nxt["robot_pose"][i, :k, :2]))
-        follower = torch.cat((rollout["follower_pose"][i, :1, :2], nxt["follower_pose"][i, :k, :2]))
+        robot_xy = follower_xy = empty
+        if guide_dog:
+            robot_xy = torch.cat((rollout["robot_pose"][i, :1, :2], nxt["robot_pose"][i, :k, :2]))
+            follower_xy = torch.cat(
+                (rollout["follower_pose"][i, :1, :2], nxt["follower_pose"][i, :k, :2])
+            )
+            robot_xy, follower_xy = robot_xy.cpu().numpy(), follower_xy.cpu().numpy()
         results.append(
             EpisodeResult(
-                episode=int(rollout["episode_index"][i, 0, 0]),
+                episode=int(rollout["episode_index"][i, 0, 0]) if guide_dog else i,
                 steps=k,
                 episode_return=float(returns[i]),
-                success=bool(last["success"][i, 0]),
+                success=bool(success[i]),
                 robot_collision=bool(robot_hit[i]),
                 follower_collision=bool(follower_hit[i]),
-                timeout=bool(last["truncated"][i, 0]) or not bool(done[i].any()),
-                robot_xy=robot.cpu().numpy(),
-                follower_xy=follower.cpu().numpy(),
+                timeout=bool(timeout[i]),
+                robot_xy=robot_xy,
+                follower_xy=follower_xy,
             )
         )
     return results

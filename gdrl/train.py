@@ -55,21 +55,18 @@ def resolve_device(name: str) -> torch.device:
 def build_envs(cfg: DictConfig, device: torch.device):
     """The training env (with episode-return bookkeeping) and the held-out evaluation env."""
     env = make_env(cfg, device=device)
-    env = (
+    if isinstance(env, TransformedEnv):
         env.append_transform(RewardSum())
-        if isinstance(env, TransformedEnv)
-        else TransformedEnv(env, RewardSum())
-    )
+    else:
+        env = TransformedEnv(env, RewardSum())
     episodes = int(cfg.eval.episodes)
-    eval_env = make_env(
-        cfg,
-        device=device,
-        batch_size=[episodes],
-        pool_size=max(episodes, int(cfg.env.get("pool_size", 1) or 1)),
-        scenario_seed=int(cfg.eval.scenario_seed),
-        seed=int(cfg.seed) + 1,
-    )
-    return env, eval_env
+    held_out = {"batch_size": [episodes], "seed": int(cfg.seed) + 1, "device": device}
+    if cfg.env.get("kind", "guide_dog") == "guide_dog":
+        held_out.update(
+            pool_size=max(episodes, int(cfg.env.pool_size)),
+            scenario_seed=int(cfg.eval.scenario_seed),
+        )
+    return env, make_env(cfg, **held_out)
 
 
 def evaluate(actor, eval_env, cfg: DictConfig):
@@ -206,20 +203,23 @@ def train(cfg: DictConfig, run_dir: str | Path) -> dict[str, Any]:
             nxt = data["next"]
             done = nxt["done"][..., 0]
             episode_reward = _mean(nxt["episode_reward"][..., 0][done])
-            success = _mean(nxt["success"][..., 0][done])
             metrics = {
                 "train/epsilon": float(egreedy.eps),
                 "train/frames_per_s": state["frames"] / max(time.perf_counter() - started, 1e-9),
-                "train/robot_collision": _mean(nxt["collision", "robot"][..., 0][done]),
-                "train/follower_collision_per_step": _mean(nxt["collision", "follower"]),
             }
+            if ("collision", "robot") in nxt.keys(True):  # gdrl's ground truth
+                metrics["train/robot_collision"] = _mean(nxt["collision", "robot"][..., 0][done])
+                metrics["train/follower_collision_per_step"] = _mean(nxt["collision", "follower"])
+                success = _mean(nxt["success"][..., 0][done])
+            else:  # another env: an episode that was not terminated reached its time limit
+                success = _mean(~nxt["terminated"][..., 0][done])
             if episode_reward is not None:
                 metrics["train/episode_reward"] = episode_reward
                 metrics["train/success"] = success
                 state["history"]["frames"].append(state["frames"])
                 state["history"]["episode_reward"].append(episode_reward)
                 state["history"]["success"].append(success)
-            for name, value in nxt["reward_terms"].items():
+            for name, value in nxt.get("reward_terms", {}).items():
                 metrics[f"train/reward_terms/{name}"] = float(value.mean())
             if losses:
                 mean_loss = float(torch.stack(losses).mean())
@@ -255,8 +255,10 @@ def train(cfg: DictConfig, run_dir: str | Path) -> dict[str, Any]:
         updates=state["updates"],
         train_seconds=elapsed,
         time_share={k: v / elapsed for k, v in timers.items()} if elapsed else {},
-        reward=str(cfg.reward.get("name", "")),
-        scenario=str(cfg.env.scenario),
+        reward=str(cfg.reward.get("name", ""))
+        if cfg.env.get("kind", "guide_dog") == "guide_dog"
+        else "env",
+        scenario=str(cfg.env.get("scenario", cfg.env.get("id", ""))),
     )
     (run_dir / "eval.json").write_text(
         json.dumps({"summary": summary, "episodes": [r.row() for r in results]}, indent=2)
@@ -283,6 +285,7 @@ def train(cfg: DictConfig, run_dir: str | Path) -> dict[str, Any]:
     records = [
         TrajectoryRecord(r.episode, r.robot_xy, r.follower_xy, r.outcome)
         for r in results[: int(cfg.eval.plot_episodes)]
+        if len(r.robot_xy)
     ]
     if records:
         base = eval_env.base_env if isinstance(eval_env, TransformedEnv) else eval_env

@@ -40,7 +40,7 @@ def test_specs_and_rollout_shapes(observation, batch):
         "progress",
     }
     if observation == "vector":
-        assert nxt["observation"].shape == (batch, 7, 70)
+        assert nxt["observation"].shape == (batch, 7, 71)
         assert nxt["observation"].abs().max() <= 1.0
     else:
         assert nxt["pixels"].shape == (batch, 7, 1, 64, 64) and nxt["pixels"].dtype == torch.uint8

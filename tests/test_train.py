@@ -164,3 +164,24 @@ def test_cli_smoke_run(tmp_path):
     )
     assert result.returncode == 0, result.stderr[-3000:]
     assert (out / "eval.json").is_file() and (out / "checkpoint.pt").is_file()
+
+
+@pytest.mark.parametrize("model, observation", [("dueling_mlp", "vector"), ("d3qn", "frames")])
+def test_same_agent_trains_on_highway_env(tmp_path, model, observation):
+    cfg = composed(
+        "env=highway",
+        f"model={model}",
+        f"env.observation={observation}",
+        "env.batch_size=[2]",
+        "algo.total_frames=64",
+        "algo.frames_per_batch=32",
+        "algo.init_random_frames=32",
+        "algo.batch_size=16",
+        "algo.num_updates=1",
+        "eval.episodes=1",
+        "eval.max_steps=5",
+        "progress_bar=false",
+    )
+    summary = train(cfg, tmp_path)
+    assert summary["frames"] == 64 and summary["scenario"] == "highway-fast-v0"
+    assert (tmp_path / "checkpoint.pt").is_file()

@@ -5,7 +5,7 @@ defaults:
   - actions: meta
   - _self_
 
-batch_size: [16]          # [worlds] stepped together
+batch_size: [64]          # [worlds] stepped together
 device: cpu               # cpu | cuda
 seed: ${seed}             # torch.Generator of the env (episode draws, sensor noise)
 scenario_seed: null       # seed of the set of maps (null: seed); held-out sets use another

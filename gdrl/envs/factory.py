@@ -81,6 +81,13 @@ def make_env(cfg: Mapping[str, Any] | None = None, **overrides: Any) -> EnvBase:
     node; ``overrides`` replace env keys. ``make_env(batch_size=[4])`` builds the defaults.
     """
     cfg = _to_container(cfg) if cfg is not None else {}
+    env_cfg = cfg.get("env", cfg)
+    if env_cfg.get("kind") == "highway":  # another simulator for the same agent
+        from gdrl.envs.highway import make_highway_env
+
+        keys = dict(env_cfg)
+        keys.update({k: v for k, v in overrides.items() if k in ("batch_size", "seed", "device")})
+        return make_highway_env(**keys)
     if "env" in cfg:
         kwargs = env_kwargs_from_config(cfg["env"], cfg.get("reward"))
     else:

@@ -29,6 +29,9 @@ class LidarConfig:
     noise_std: float = 0.01  # [m] Gaussian range noise
     max_iterations: int = 40  # [count] ray-march iterations, see gdrl.sim.lidar
     compile: bool = False  # fuse the ray march with torch.compile (a few seconds once, ~2x faster)
+    observation_range: float | None = (
+        None  # [m] vector obs: ranges clipped to this / it; None: max_range
+    )
 
 
 @dataclass(frozen=True)
@@ -72,10 +75,11 @@ class GuideDogEnv(EnvBase):
     Specs (``B = batch_size``; ``R = lidar.beams``; ``S = frame_size``):
 
     * action: ``Categorical(n_actions)``, shape ``(B,)``.
-    * observation (``observation="vector"``): ``"observation"`` ``(B, R + 6)`` float: LiDAR
-      ranges / max_range, the follower's position in the robot frame computed from the sensed
-      hitch angle / (cane + hitch), speed / v_max, turn rate / its max, local target in the robot
-      frame / max_range (clipped to [-1, 1]).
+    * observation (``observation="vector"``): ``"observation"`` ``(B, R + 7)`` in [-1, 1]: LiDAR
+      ranges / ``lidar.observation_range`` clipped to 1; the follower's position in the robot
+      frame computed from the sensed hitch angle / (cane + hitch); speed / v_max; turn rate / its
+      max; the local target's direction in the robot frame (cos, sin) and its distance /
+      ``lidar.observation_range`` clipped to 1.
     * observation (``observation="frames"``): ``"pixels"`` ``(B, 1, S, S)`` uint8
       (:mod:`gdrl.sim.raster`); :func:`gdrl.make_env` stacks ``frame_stack`` of them with
       ``CatFrames`` into ``"pixels_stack"`` ``(B, frame_stack, S, S)``.
@@ -160,6 +164,12 @@ class GuideDogEnv(EnvBase):
         if self.cane_sensor.noise_std < 0:
             raise ValueError(
                 f"env.cane_sensor.noise_std must be >= 0, got {self.cane_sensor.noise_std}"
+            )
+        self._observation_range = self.lidar.observation_range or self.lidar.max_range
+        if not 0 < self._observation_range <= self.lidar.max_range:
+            raise ValueError(
+                f"env.lidar.observation_range must be in (0, max_range={self.lidar.max_range}], "
+                f"got {self.lidar.observation_range}"
             )
         self.observation_kind = observation
         self.frame_stack = frame_stack
@@ -255,7 +265,7 @@ class GuideDogEnv(EnvBase):
         r = self.lidar.beams
         obs: dict[str, Any] = {}
         if self.observation_kind == "vector":
-            obs["observation"] = Bounded(-1.0, 1.0, (*b, r + 6), device=self.device)
+            obs["observation"] = Bounded(-1.0, 1.0, (*b, r + 7), device=self.device)
         else:
             s = self._frame_size
             obs["pixels"] = Bounded(0, 255, (*b, 1, s, s), dtype=torch.uint8, device=self.device)
@@ -351,13 +361,15 @@ class GuideDogEnv(EnvBase):
             (cos * delta[:, 0] + sin * delta[:, 1], -sin * delta[:, 0] + cos * delta[:, 1]), dim=-1
         )
         if self.observation_kind == "vector":
+            distance = target_rel.norm(dim=-1).clamp_min(1e-6)
             out["observation"] = torch.cat(
                 (
-                    ranges / self.lidar.max_range,
+                    (ranges / self._observation_range).clamp(max=1.0),
                     follower_rel / (length + h),
                     (self._speed / self.max_speed).unsqueeze(-1),
                     (self._turn_rate / self.max_turn_rate).unsqueeze(-1),
-                    (target_rel / self.lidar.max_range).clamp(-1.0, 1.0),
+                    target_rel / distance.unsqueeze(-1),  # direction (cos, sin) in the robot frame
+                    (distance / self._observation_range).clamp(max=1.0).unsqueeze(-1),
                 ),
                 dim=-1,
             )

@@ -6,5 +6,6 @@ lidar:
   noise_std: 0.0       # [m]
   max_iterations: 40
   compile: false
+  observation_range: 4.0   # [m] vector obs: ranges (and target distance) clipped to this, / it
 cane_sensor:
   noise_std: 0.0       # [rad]
