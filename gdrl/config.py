@@ -32,6 +32,7 @@ def validate_train_config(cfg: DictConfig) -> None:
     for key in ("total_frames", "frames_per_batch", "buffer_size", "batch_size", "num_updates"):
         _number(algo, f"algo.{key}", minimum=0, integer=True)
     _number(algo, "algo.init_random_frames", minimum=0, strict=False, integer=True)
+    _number(algo, "algo.n_steps", minimum=1, strict=False, integer=True)
     if algo.batch_size > algo.buffer_size:
         raise ConfigError(
             f"algo.batch_size={algo.batch_size} is larger than algo.buffer_size={algo.buffer_size}"

@@ -20,6 +20,7 @@ import torch
 from hydra.utils import instantiate
 from omegaconf import DictConfig, OmegaConf
 from torchrl.collectors import Collector
+from torchrl.data.postprocs import MultiStep
 from torchrl.envs import RewardSum, TransformedEnv
 from tqdm import tqdm
 
@@ -63,7 +64,7 @@ def build_envs(cfg: DictConfig, device: torch.device):
     held_out = {"batch_size": [episodes], "seed": int(cfg.seed) + 1, "device": device}
     if cfg.env.get("kind", "guide_dog") == "guide_dog":
         held_out.update(
-            pool_size=max(episodes, int(cfg.env.pool_size)),
+            pool_size=episodes,  # the held-out set is pool episodes 0..episodes-1
             scenario_seed=int(cfg.eval.scenario_seed),
         )
     return env, make_env(cfg, **held_out)
@@ -172,6 +173,9 @@ def train(cfg: DictConfig, run_dir: str | Path) -> dict[str, Any]:
             device=device,
             storing_device=device,
             auto_register_policy_transforms=True,
+            # n-step targets: TorchRL's MultiStep rewrites reward and next state; the TD(0)
+            # estimator discounts by gamma ** steps_to_next_obs
+            postproc=MultiStep(gamma=algo.gamma, n_steps=int(algo.n_steps)) if algo.n_steps > 1 else None,
         )
         started = time.perf_counter()
         tick = started

@@ -96,6 +96,37 @@ def test_tiny_run_writes_checkpoint_eval_and_plots(tmp_path):
     assert ckpt["state"]["frames"] == 1024 and ckpt["state"]["updates"] > 0
 
 
+def test_n_step_targets_run(tmp_path):
+    summary = train(composed(*TINY, "algo.n_steps=3"), tmp_path)
+    assert summary["frames"] == 1024
+
+
+EASY = [
+    "env.batch_size=[32]", "env.pool_size=32", "env.map_size=[50,50]",
+    "env.random.num_obstacles=[0,0]", "env.random.min_goal_distance=4.0", "env.max_steps=80",
+    "algo.total_frames=24576", "algo.frames_per_batch=512", "algo.init_random_frames=2048",
+    "algo.batch_size=128", "algo.num_updates=16", "algo.n_steps=3", "algo.lr=1e-3",
+    "algo.exploration.annealing_frames=8192", "eval.episodes=32", "eval.every_frames=0",
+    "checkpoint.every_frames=0", "checkpoint.save_buffer=false", "progress_bar=false",
+]
+
+
+def test_learns_what_a_random_policy_cannot(tmp_path):
+    """An open 10 m room, goals 4 m or more away: a short run must beat random actions by far."""
+    from torchrl.envs.utils import RandomPolicy
+
+    from gdrl.evaluation import run_episodes, summarize
+    from gdrl.train import build_envs, resolve_device
+
+    cfg = composed(*EASY)
+    _, eval_env = build_envs(cfg, resolve_device("cpu"))
+    random_success = summarize(
+        run_episodes(eval_env, RandomPolicy(eval_env.action_spec), max_steps=80)
+    )["success_rate"]
+    summary = train(cfg, tmp_path)
+    assert summary["success_rate"] >= random_success + 0.4, (summary, random_success)
+
+
 def test_frames_run_with_the_paper_network(tmp_path):
     summary = train(composed(*TINY, "experiment=paper", "algo.total_frames=512"), tmp_path)
     assert summary["frames"] == 512
@@ -124,6 +155,7 @@ def test_resume_continues_the_counters(tmp_path):
     "override, error, message",
     [
         ("algo.lr=-1e-4", ConfigError, "algo.lr"),
+        ("algo.n_steps=0", ConfigError, "algo.n_steps"),
         ("algo.buffer_size=16", ConfigError, "algo.batch_size"),
         ("algo.frames_per_batch=100", ConfigError, "algo.frames_per_batch"),
         ("algo.target_update.kind=sometimes", ConfigError, "algo.target_update.kind"),

@@ -9,6 +9,7 @@ buffer_size: 10000           # [transitions] (Table 3)
 batch_size: 64               # (Table 3)
 num_updates: 8               # gradient steps per collected batch
 gamma: 0.99                  # (Table 3)
+n_steps: 1                   # one-step targets, eq. 5-6 (TorchRL's MultiStep when > 1)
 lr: 1.0e-4                   # (Table 3) Adam
 max_grad_norm: 10.0
 loss_function: smooth_l1     # Huber

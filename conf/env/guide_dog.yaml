@@ -10,7 +10,7 @@ device: cpu               # cpu | cuda
 seed: ${seed}             # torch.Generator of the env (episode draws, sensor noise)
 scenario_seed: null       # seed of the set of maps (null: seed); held-out sets use another
 scenario: random          # random | corridor | map
-pool_size: 64             # [episodes] drawn once, worlds sample from them at every reset
+pool_size: 256            # [episodes] (maps, for random/corridor) built once; worlds draw from them
 map_size: [100, 100]      # [cells] rows, cols (the paper's 100 x 100)
 resolution: 0.2           # [m/cell] -> a 20 m x 20 m map
 safety_margin: 0.3        # [m] obstacle inflation (the paper's dotted zones), for planning

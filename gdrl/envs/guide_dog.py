@@ -113,7 +113,7 @@ class GuideDogEnv(EnvBase):
         seed: int = 0,
         scenario: Literal["random", "corridor", "map"] = "random",
         scenario_seed: int | None = None,
-        pool_size: int = 64,
+        pool_size: int = 256,
         map_size: Sequence[int] = (100, 100),
         resolution: float = 0.2,
         safety_margin: float = 0.3,
