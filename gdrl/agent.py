@@ -127,8 +127,11 @@ def make_replay_buffer(
         return buffer, lambda batch: batch.reshape(-1)
     if prioritized:
         raise ValueError("algo.prioritized is supported for vector observations only")
+    # strict_length: the transform reshapes the sample to (batch, N); one shorter slice (at an
+    # episode start) would shift every later stack. The price: an episode's first N - 1 steps
+    # are never the sampled transition (they still fill the stacks of later ones).
     transform, sampler = catframes.make_rb_transform_and_sampler(
-        batch_size=batch_size, traj_key=("collector", "traj_ids"), strict_length=False
+        batch_size=batch_size, traj_key=("collector", "traj_ids"), strict_length=True
     )
     worlds = env.batch_size[0]
     buffer = ReplayBuffer(

@@ -175,7 +175,9 @@ def train(cfg: DictConfig, run_dir: str | Path) -> dict[str, Any]:
             auto_register_policy_transforms=True,
             # n-step targets: TorchRL's MultiStep rewrites reward and next state; the TD(0)
             # estimator discounts by gamma ** steps_to_next_obs
-            postproc=MultiStep(gamma=algo.gamma, n_steps=int(algo.n_steps)) if algo.n_steps > 1 else None,
+            postproc=MultiStep(gamma=algo.gamma, n_steps=int(algo.n_steps))
+            if algo.n_steps > 1
+            else None,
         )
         started = time.perf_counter()
         tick = started

@@ -102,17 +102,31 @@ def test_n_step_targets_run(tmp_path):
 
 
 EASY = [
-    "env.batch_size=[32]", "env.pool_size=32", "env.map_size=[50,50]",
-    "env.random.num_obstacles=[0,0]", "env.random.min_goal_distance=4.0", "env.max_steps=80",
-    "algo.total_frames=24576", "algo.frames_per_batch=512", "algo.init_random_frames=2048",
-    "algo.batch_size=128", "algo.num_updates=16", "algo.n_steps=3", "algo.lr=1e-3",
-    "algo.exploration.annealing_frames=8192", "eval.episodes=32", "eval.every_frames=0",
-    "checkpoint.every_frames=0", "checkpoint.save_buffer=false", "progress_bar=false",
+    "env.batch_size=[32]",
+    "env.pool_size=32",
+    "env.map_size=[75,75]",
+    "env.random.num_obstacles=[0,0]",
+    "env.random.min_goal_distance=4.0",
+    "env.max_steps=80",
+    "algo.total_frames=30720",
+    "algo.frames_per_batch=512",
+    "algo.init_random_frames=2048",
+    "algo.batch_size=128",
+    "algo.num_updates=16",
+    "algo.n_steps=3",
+    "algo.lr=1e-3",
+    "algo.exploration.annealing_frames=8192",
+    "eval.episodes=32",
+    "eval.every_frames=0",
+    "checkpoint.every_frames=0",
+    "checkpoint.save_buffer=false",
+    "progress_bar=false",
 ]
 
 
 def test_learns_what_a_random_policy_cannot(tmp_path):
-    """An open 10 m room, goals 4 m or more away: a short run must beat random actions by far."""
+    """An open 15 m room, goals 4 m or more away: 16 s of training must beat random actions by far
+    (measured: 97% against 12.5%)."""
     from torchrl.envs.utils import RandomPolicy
 
     from gdrl.evaluation import run_episodes, summarize

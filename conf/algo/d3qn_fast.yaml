@@ -6,7 +6,7 @@ defaults:
 name: d3qn_fast
 total_frames: 600000         # [frames] ~6 min here
 frames_per_batch: 1024       # [frames] 64 worlds x 16 steps
-init_random_frames: 10000
+init_random_frames: 10240       # [frames] 10 batches of random actions
 buffer_size: 200000          # [transitions] a 10k buffer holds 10 s of 64 worlds' data
 batch_size: 256
 num_updates: 32              # replay ratio 8 (transitions sampled per frame collected)

@@ -1,0 +1,63 @@
+"""The agent's parts: the frame replay buffer gives back exactly the stacks the agent saw."""
+
+from __future__ import annotations
+
+import pytest
+import torch
+from torchrl.collectors import Collector
+from torchrl.modules import RandomPolicy
+
+import gdrl
+from gdrl.agent import make_replay_buffer, observation_key
+
+
+@pytest.mark.parametrize(
+    "worlds, batch, max_steps, batches",
+    [
+        (4, 16, 11, 12),  # short episodes: many starts, episodes across collector batches
+        # Regression: with 64 worlds, slices cut short by the end of the written data broke the
+        # (batch, N) reshape of TorchRL's stacking transform (strict_length=False), in about
+        # half of the samples.
+        (64, 256, 300, 3),
+    ],
+)
+def test_frame_buffer_restacks_exactly_what_the_agent_saw(worlds, batch, max_steps, batches):
+    torch.manual_seed(0)
+    env = gdrl.make_env(batch_size=[worlds], observation="frames", pool_size=8, max_steps=max_steps)
+    buffer, to_store = make_replay_buffer(env, size=100_000, batch_size=batch)
+    collector = Collector(
+        env,
+        RandomPolicy(env.action_spec),
+        frames_per_batch=worlds * 16,
+        total_frames=worlds * 16 * batches,
+    )
+    seen = []
+    for data in collector:
+        seen.append(data.reshape(-1))
+        buffer.extend(to_store(data))
+    stored = buffer.storage[:]  # single frames only
+    assert "pixels_stack" not in stored.keys() and stored["pixels"].shape[-3] == 1
+    seen = torch.cat(seen)
+    for _ in range(4):
+        sample = buffer.sample()
+        assert sample.batch_size == (batch,)
+    for i in range(min(batch, 64)):  # find each sampled transition among those collected
+        match = (seen["robot_pose"] == sample["robot_pose"][i]).all(-1) & (
+            seen["collector", "traj_ids"] == sample["collector", "traj_ids"][i]
+        )
+        j = int(match.nonzero()[0, 0])
+        assert torch.equal(seen["pixels_stack"][j], sample["pixels_stack"][i])
+        assert torch.equal(seen["next", "pixels_stack"][j], sample["next", "pixels_stack"][i])
+        assert torch.equal(seen["action"][j], sample["action"][i])
+
+
+def test_observation_key():
+    assert observation_key(gdrl.make_env(batch_size=[1], pool_size=2)) == "observation"
+    frames = gdrl.make_env(batch_size=[1], pool_size=2, observation="frames")
+    assert observation_key(frames) == "pixels_stack"
+
+
+def test_prioritized_needs_vector_observations():
+    env = gdrl.make_env(batch_size=[2], pool_size=2, observation="frames")
+    with pytest.raises(ValueError, match="prioritized"):
+        make_replay_buffer(env, size=100, batch_size=8, prioritized=True)
