@@ -11,13 +11,12 @@ reset as in training). Frames are timed with the ``CatFrames`` stack of ``make_e
 from __future__ import annotations
 
 import argparse
-import json
-import platform
 import statistics
 import time
 from pathlib import Path
 
 import torch
+from _records import write_records  # benchmarks/ is on sys.path when run as a script
 
 import gdrl
 
@@ -122,13 +121,7 @@ def main(argv=None) -> list[dict]:
                 flush=True,
             )
     if args.json:
-        args.json.parent.mkdir(parents=True, exist_ok=True)
-        meta = {
-            "machine": platform.processor() or platform.machine(),
-            "cpus": torch.get_num_threads(),
-            "torch": torch.__version__,
-        }
-        args.json.write_text(json.dumps([{**r, **meta} for r in records], indent=2))
+        write_records(args.json, records)
     return records
 
 

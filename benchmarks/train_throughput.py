@@ -16,13 +16,12 @@ The replay ratio, transitions sampled per frame collected, is ``updates * batch 
 from __future__ import annotations
 
 import argparse
-import json
-import platform
 import statistics
 import time
 from pathlib import Path
 
 import torch
+from _records import write_records  # benchmarks/ is on sys.path when run as a script
 from hydra import compose, initialize_config_dir
 from hydra.utils import instantiate
 from torchrl.collectors import Collector
@@ -160,13 +159,7 @@ def main(argv=None) -> list[dict]:
             flush=True,
         )
     if args.json:
-        args.json.parent.mkdir(parents=True, exist_ok=True)
-        meta = {
-            "machine": platform.processor() or platform.machine(),
-            "threads": torch.get_num_threads(),
-            "torch": torch.__version__,
-        }
-        args.json.write_text(json.dumps([{**r, **meta} for r in records], indent=2))
+        write_records(args.json, records)
     return records
 
 

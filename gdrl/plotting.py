@@ -30,6 +30,15 @@ class TrajectoryRecord:
         self.label = label
 
 
+def _save(fig, path: str | Path) -> Path:
+    fig.tight_layout()
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
 def _draw_map(ax, pool: ScenarioPool, map_id: int) -> None:
     grids = pool.grids
     x0, x1, y0, y1 = grids.extent
@@ -114,12 +123,7 @@ def plot_trajectories(
     axes.flat[0].legend(loc="upper right", fontsize=7, framealpha=0.8)
     if title:
         fig.suptitle(title)
-    fig.tight_layout()
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return _save(fig, path)
 
 
 def plot_curve(
@@ -143,9 +147,4 @@ def plot_curve(
     ax.set_ylabel(ylabel)
     ax.set_title(title)
     ax.grid(alpha=0.3)
-    fig.tight_layout()
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return _save(fig, path)

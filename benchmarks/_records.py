@@ -1,0 +1,19 @@
+"""Writing benchmark records as JSON, each stamped with the machine it ran on."""
+
+from __future__ import annotations
+
+import json
+import platform
+from pathlib import Path
+
+import torch
+
+
+def write_records(path: Path, records: list[dict]) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    meta = {
+        "machine": platform.processor() or platform.machine(),
+        "threads": torch.get_num_threads(),
+        "torch": torch.__version__,
+    }
+    path.write_text(json.dumps([{**r, **meta} for r in records], indent=2))
