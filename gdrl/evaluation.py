@@ -59,7 +59,7 @@ def run_episodes(env: EnvBase, policy, *, max_steps: int, episodes: torch.Tensor
     start = None
     if guide_dog:
         start = TensorDict(
-            {"episode_index": episodes.reshape(n, 1).to(env.device)},
+            {"start_episode": episodes.reshape(n, 1).to(env.device)},
             batch_size=[n],
             device=env.device,
         )

@@ -100,9 +100,13 @@ def test_reset_into_chosen_episodes():
     from tensordict import TensorDict
 
     env = gdrl.GuideDogEnv(batch_size=[4], **SMALL)
-    td = env.reset(TensorDict(episode_index=torch.tensor([[5], [0], [3], [3]]), batch_size=[4]))
+    td = env.reset(TensorDict(start_episode=torch.tensor([[5], [0], [3], [3]]), batch_size=[4]))
     assert td["episode_index"].flatten().tolist() == [5, 0, 3, 3]
     assert torch.allclose(td["robot_pose"], env.pool.start[[5, 0, 3, 3]])
+    # a step's output passed back to reset draws new episodes: its episode_index is not an input
+    stepped = env.step(td.exclude("start_episode").set("action", torch.ones(4, dtype=torch.long)))
+    again = env.reset(stepped["next"].clone())
+    assert again["episode_index"].flatten().tolist() != [5, 0, 3, 3]
 
 
 def test_seeding_is_reproducible():

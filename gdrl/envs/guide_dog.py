@@ -90,7 +90,7 @@ class GuideDogEnv(EnvBase):
       ``("reward_terms", name)`` ``(B, 1)`` for every term.
     * reward ``(B, 1)``; done, terminated, truncated ``(B, 1)`` bool.
 
-    ``env.reset(TensorDict(episode_index=idx, batch_size=[B]))`` starts world ``i`` in pool episode
+    ``env.reset(TensorDict(start_episode=idx, batch_size=[B]))`` starts world ``i`` in pool episode
     ``idx[i]`` (for fixed evaluation sets); otherwise episodes are drawn at random.
 
     Every keyword argument has a default and is named as the Hydra env config key.
@@ -399,7 +399,9 @@ class GuideDogEnv(EnvBase):
             else reset.reshape(n).to(self.device)
         )
         drawn = torch.randint(self.pool.num_episodes, (n,), generator=self.rng, device=self.device)
-        chosen = None if tensordict is None else tensordict.get("episode_index", None)
+        # Not "episode_index": that is an output, and a full step's data passed back to reset
+        # must not pin worlds to their old episodes.
+        chosen = None if tensordict is None else tensordict.get("start_episode", None)
         if chosen is not None:  # a fixed evaluation set: reset world i into pool episode chosen[i]
             drawn = chosen.reshape(n).to(self.device).long() % self.pool.num_episodes
         self._episode = torch.where(mask, drawn, self._episode)
