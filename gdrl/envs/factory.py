@@ -85,9 +85,7 @@ def make_env(cfg: Mapping[str, Any] | None = None, **overrides: Any) -> EnvBase:
     if env_cfg.get("kind") == "highway":  # another simulator for the same agent
         from gdrl.envs.highway import make_highway_env
 
-        keys = dict(env_cfg)
-        keys.update({k: v for k, v in overrides.items() if k in ("batch_size", "seed", "device")})
-        return make_highway_env(**keys)
+        return make_highway_env(**{**env_cfg, **overrides})  # an unknown key is a TypeError
     if "env" in cfg:
         kwargs = env_kwargs_from_config(cfg["env"], cfg.get("reward"))
     else:

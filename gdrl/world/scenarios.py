@@ -16,7 +16,6 @@ on the cane, and every goal is outside the inflated zone (or, if fixed, at least
 from __future__ import annotations
 
 import itertools
-import logging
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
@@ -38,8 +37,6 @@ __all__ = [
     "ScenarioPool",
     "build_pool",
 ]
-
-log = logging.getLogger(__name__)
 
 SCENARIOS = ("random", "corridor", "map")
 
