@@ -1,0 +1,24 @@
+# python -m gdrl.evaluate checkpoint=PATH [env.KEY=VALUE ...] eval.episodes=N
+# The checkpoint's own config rebuilds env, reward and network; env.* overrides given on the
+# command line are applied on top (e.g. env.scenario=corridor, or a ROS map with env.start/goal).
+defaults:
+  - env: guide_dog         # declares the env keys, so env.* overrides are valid
+  - _self_
+
+checkpoint: ???            # PATH of a checkpoint.pt written by gdrl.train
+seed: 0                    # env generator (sensor noise) of the evaluation
+device: cpu                # cpu | cuda | auto
+eval:
+  episodes: 64             # [episodes] pool episodes 0..N-1 of the held-out set
+  scenario_seed: 100000    # held-out maps (the same default as training's evaluation)
+  max_steps: ${oc.select:env.max_steps,300}
+  plot_episodes: 4         # trajectories drawn in trajectories.png (0: none)
+
+hydra:
+  run:
+    dir: outputs/evaluate/${now:%Y-%m-%d_%H-%M-%S}
+  sweep:
+    dir: outputs/multirun/evaluate/${now:%Y-%m-%d_%H-%M-%S}
+    subdir: ${hydra.job.num}
+  job:
+    chdir: false

@@ -1,0 +1,141 @@
+"""Evaluating a trained agent: ``python -m gdrl.evaluate checkpoint=PATH [env.KEY=VALUE] eval.episodes=N``.
+
+The checkpoint's config rebuilds the env, reward and network; ``env.*`` overrides from the
+command line are applied on top of it, so one agent can be evaluated on another scenario or a
+ROS map with a fixed start and goal. Writes ``eval.json`` (summary and every episode) and
+``trajectories.png`` into the run directory and prints a table.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+from pathlib import Path
+from typing import Any
+
+import hydra
+from hydra.utils import instantiate
+from omegaconf import DictConfig, OmegaConf
+from torchrl.envs import TransformedEnv
+
+from gdrl.agent import make_loss, make_qvalue_actor, observation_key
+from gdrl.checkpoint import CheckpointError, load_checkpoint
+from gdrl.envs.factory import make_env
+from gdrl.evaluation import run_episodes, summarize
+from gdrl.plotting import TrajectoryRecord, plot_trajectories
+from gdrl.train import resolve_device
+
+__all__ = ["evaluate_checkpoint", "format_table", "main"]
+
+log = logging.getLogger(__name__)
+
+
+def evaluate_checkpoint(
+    checkpoint: str | Path,
+    out_dir: str | Path,
+    *,
+    env_overrides: list[str] = (),
+    episodes: int = 64,
+    scenario_seed: int = 100000,
+    max_steps: int | None = None,
+    seed: int = 0,
+    device: str = "cpu",
+    plot_episodes: int = 4,
+) -> dict[str, Any]:
+    """Greedy evaluation of ``checkpoint`` on ``episodes`` held-out episodes; returns the summary.
+
+    ``env_overrides`` are dot-list strings such as ``"env.scenario=corridor"``.
+    """
+    if episodes < 1:
+        raise ValueError(f"eval.episodes must be >= 1, got {episodes}")
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    payload = load_checkpoint(checkpoint)
+    cfg = OmegaConf.create(payload["config"])
+    OmegaConf.set_struct(cfg, True)
+    try:
+        cfg = OmegaConf.merge(cfg, OmegaConf.from_dotlist(list(env_overrides)))
+    except Exception as err:  # omegaconf raises its own key errors; name the override
+        raise ValueError(
+            f"cannot apply {list(env_overrides)} to {checkpoint}'s config: {err}"
+        ) from err
+    dev = resolve_device(device)
+    guide_dog = cfg.env.get("kind", "guide_dog") == "guide_dog"
+    extra = {"pool_size": episodes, "scenario_seed": scenario_seed} if guide_dog else {}
+    env = make_env(cfg, batch_size=[episodes], seed=seed, device=dev, **extra)
+    network = instantiate(cfg.model.network, num_actions=env.action_spec.space.n)
+    actor = make_qvalue_actor(network, env, observation_key(env), dev)
+    loss = make_loss(actor, gamma=0.99, loss_function="smooth_l1", double_dqn=True)
+    try:
+        loss.load_state_dict(payload["loss"])
+    except (RuntimeError, ValueError, KeyError) as err:
+        raise CheckpointError(
+            f"checkpoint={checkpoint} does not fit env {list(env_overrides)} "
+            f"({str(err).splitlines()[0]})"
+        ) from err
+    steps = int(max_steps if max_steps is not None else cfg.env.get("max_steps", 300))
+    results = run_episodes(env, actor, max_steps=steps)
+    summary = summarize(results)
+    summary.update(
+        checkpoint=str(checkpoint),
+        env_overrides=list(env_overrides),
+        scenario_seed=scenario_seed,
+        reward=str(cfg.reward.get("name", "")),
+    )
+    (out_dir / "eval.json").write_text(
+        json.dumps({"summary": summary, "episodes": [r.row() for r in results]}, indent=2)
+    )
+    records = [
+        TrajectoryRecord(r.episode, r.robot_xy, r.follower_xy, r.outcome)
+        for r in results[:plot_episodes]
+        if len(r.robot_xy)
+    ]
+    if records:
+        base = env.base_env if isinstance(env, TransformedEnv) else env
+        plot_trajectories(
+            base.pool,
+            records,
+            out_dir / "trajectories.png",
+            title=f"{Path(checkpoint).parent.name}: greedy, {episodes} episodes",
+        )
+    return summary
+
+
+def format_table(summary: dict[str, Any]) -> str:
+    rows = [(k, v) for k, v in summary.items() if isinstance(v, int | float) or v is None]
+    width = max(len(k) for k, _ in rows)
+    lines = [f"{'metric':<{width}}  value", "-" * (width + 12)]
+    for key, value in rows:
+        text = "-" if value is None else f"{value:.4g}" if isinstance(value, float) else str(value)
+        lines.append(f"{key:<{width}}  {text}")
+    return "\n".join(lines)
+
+
+@hydra.main(version_base="1.3", config_path="../conf", config_name="evaluate")
+def main(cfg: DictConfig) -> float:
+    task = hydra.core.hydra_config.HydraConfig.get().overrides.task
+    groups = [o for o in task if o.split("=", 1)[0].startswith("env/")]
+    if groups:
+        raise ValueError(
+            f"{groups}: group overrides do not apply to a checkpoint's env; use env.KEY=VALUE"
+        )
+    env_overrides = [o.lstrip("+") for o in task if o.lstrip("+").startswith("env.")]
+    out_dir = Path(hydra.core.hydra_config.HydraConfig.get().runtime.output_dir)
+    summary = evaluate_checkpoint(
+        cfg.checkpoint,
+        out_dir,
+        env_overrides=env_overrides,
+        episodes=int(cfg.eval.episodes),
+        scenario_seed=int(cfg.eval.scenario_seed),
+        max_steps=int(cfg.eval.max_steps),
+        seed=int(cfg.seed),
+        device=str(cfg.device),
+        plot_episodes=int(cfg.eval.plot_episodes),
+    )
+    print(format_table(summary))  # the CLI's output; the library functions only log
+    log.info("wrote %s", out_dir / "eval.json")
+    return float(summary["success_rate"])
+
+
+if __name__ == "__main__":
+    main()

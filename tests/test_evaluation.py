@@ -1,0 +1,154 @@
+"""Evaluation metrics on hand-made episodes with known answers, and the evaluate CLI."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+import torch
+
+import gdrl
+from gdrl.evaluation import run_episodes, summarize
+from tests.conftest import write_ros_map
+
+
+def faster(td):
+    """Always FASTER: 0.12 m in the first step (0.12 -> 0.24 m/s), then 0.18 m per step."""
+    td.set("action", torch.full(td.batch_size, 3, dtype=torch.long, device=td.device))
+    return td
+
+
+def room(tmp_path, wall_x: float | None = None):
+    img = np.zeros((100, 100), dtype=bool)  # 10 m x 10 m at 0.1 m, top row first
+    img[[0, -1], :] = True
+    img[:, [0, -1]] = True
+    if wall_x is not None:
+        img[20:80, round(wall_x / 0.1) :] = True
+    return write_ros_map(tmp_path, img, resolution=0.1)
+
+
+def test_collision_at_the_known_step(tmp_path):
+    # The robot's front edge (0.35 m ahead of its centre) starts 1.0 m from a wall: after k steps
+    # it has moved 0.12 + 0.18 (k - 1) m, which first reaches 1.0 m at k = 6 (1.02 m).
+    path = room(tmp_path, wall_x=6.0)
+    env = gdrl.GuideDogEnv(
+        batch_size=[1],
+        scenario="map",
+        map_file=path,
+        start=[6.0 - 0.35 - 1.0, 5.05, 0.0],
+        goal=[2.0, 5.05],
+    )
+    (result,) = run_episodes(env, faster, max_steps=50)
+    assert result.robot_collision and not result.success and not result.timeout
+    assert result.steps == 6
+    assert result.path_length_m == pytest.approx(0.12 + 0.18 * 5, abs=1e-4)
+    assert result.time_to_goal_s is None and result.spl == 0.0
+    assert result.min_robot_clearance_m == 0.0
+    assert result.max_abs_hitch_angle_rad == pytest.approx(0.0, abs=1e-6)  # straight driving
+
+
+def test_success_time_path_length_and_spl(tmp_path):
+    # Goal 5 m straight ahead, reached within 0.5 m: 0.12 + 0.18 (k - 1) >= 4.5 first at k = 26.
+    path = room(tmp_path)
+    env = gdrl.GuideDogEnv(
+        batch_size=[1], scenario="map", map_file=path, start=[2.55, 5.05, 0.0], goal=[7.55, 5.05]
+    )
+    (result,) = run_episodes(env, faster, max_steps=100)
+    assert result.success and not result.robot_collision and not result.follower_collision
+    assert result.steps == 26 and result.time_to_goal_s == pytest.approx(13.0)
+    assert result.path_length_m == pytest.approx(0.12 + 0.18 * 25, abs=1e-4)
+    assert result.shortest_path_m == pytest.approx(5.0, abs=1e-6)
+    assert result.spl == pytest.approx(1.0)  # it drove no further than the planned path
+    # the follower's rim starts 0.35 m from the left wall (cells x < 0.1 m); within a cell
+    assert result.min_follower_clearance_m == pytest.approx(0.35, abs=0.05)
+    summary = summarize([result])
+    assert summary["success_rate"] == 1.0 and summary["mean_time_to_goal_s"] == pytest.approx(13.0)
+
+
+def test_summary_rates_and_time_to_goal_over_successes_only(tmp_path):
+    path = room(tmp_path, wall_x=6.0)
+    crash = gdrl.GuideDogEnv(
+        batch_size=[1], scenario="map", map_file=path, start=[4.65, 5.05, 0.0], goal=[2.0, 5.05]
+    )
+    free = gdrl.GuideDogEnv(
+        batch_size=[1],
+        scenario="map",
+        map_file=room(tmp_path / "..", None),
+        start=[2.55, 5.05, 0.0],
+        goal=[7.55, 5.05],
+    )
+    results = run_episodes(crash, faster, max_steps=50) + run_episodes(free, faster, max_steps=100)
+    summary = summarize(results)
+    assert summary["episodes"] == 2
+    assert summary["success_rate"] == 0.5 and summary["robot_collision_rate"] == 0.5
+    assert summary["mean_time_to_goal_s"] == pytest.approx(13.0)
+    assert summary["spl"] == pytest.approx(0.5)
+    with pytest.raises(ValueError, match="no episodes"):
+        summarize([])
+
+
+@pytest.fixture(scope="module")
+def checkpoint(tmp_path_factory):
+    from gdrl.train import train
+    from tests.test_train import TINY, composed
+
+    out = tmp_path_factory.mktemp("run")
+    train(composed(*TINY), out)
+    return out / "checkpoint.pt"
+
+
+def test_evaluate_cli_on_another_scenario(tmp_path, checkpoint):
+    out = tmp_path / "eval"
+    result = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "gdrl.evaluate",
+            f"checkpoint={checkpoint}",
+            "eval.episodes=3",
+            "env.scenario=corridor",
+            f"hydra.run.dir={out}",
+        ],
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+    assert result.returncode == 0, result.stderr[-3000:]
+    assert "success_rate" in result.stdout
+    written = json.loads((out / "eval.json").read_text())
+    assert written["summary"]["episodes"] == 3 and len(written["episodes"]) == 3
+    assert written["summary"]["env_overrides"] == ["env.scenario=corridor"]
+    assert (out / "trajectories.png").is_file()
+
+
+def test_evaluate_on_a_ros_map_with_fixed_start_and_goal(tmp_path, checkpoint):
+    from gdrl.evaluate import evaluate_checkpoint
+
+    path = room(tmp_path)
+    summary = evaluate_checkpoint(
+        checkpoint,
+        tmp_path / "eval",
+        episodes=2,
+        env_overrides=[
+            "env.scenario=map",
+            f"env.map_file={path}",
+            "env.start=[2.55,5.05,0.0]",
+            "env.goal=[7.55,5.05]",
+        ],
+    )
+    assert summary["episodes"] == 2
+
+
+def test_evaluate_bad_input(tmp_path, checkpoint):
+    from gdrl.checkpoint import CheckpointError
+    from gdrl.evaluate import evaluate_checkpoint
+
+    with pytest.raises(CheckpointError, match="does not exist"):
+        evaluate_checkpoint(tmp_path / "missing.pt", tmp_path)
+    with pytest.raises(ValueError, match="env.scenarioo"):
+        evaluate_checkpoint(checkpoint, tmp_path, env_overrides=["env.scenarioo=corridor"])
+    with pytest.raises(ValueError, match="episodes"):
+        evaluate_checkpoint(checkpoint, tmp_path, episodes=0)
