@@ -16,13 +16,11 @@ from typing import Any
 import hydra
 from hydra.utils import instantiate
 from omegaconf import DictConfig, OmegaConf
-from torchrl.envs import TransformedEnv
 
 from gdrl.agent import make_loss, make_qvalue_actor, observation_key
 from gdrl.checkpoint import CheckpointError, load_checkpoint
 from gdrl.envs.factory import make_env
-from gdrl.evaluation import run_episodes, summarize
-from gdrl.plotting import TrajectoryRecord, plot_trajectories
+from gdrl.evaluation import plot_results, run_episodes, summarize
 from gdrl.train import resolve_device
 
 __all__ = ["evaluate_checkpoint", "format_table", "main"]
@@ -85,19 +83,13 @@ def evaluate_checkpoint(
     (out_dir / "eval.json").write_text(
         json.dumps({"summary": summary, "episodes": [r.row() for r in results]}, indent=2)
     )
-    records = [
-        TrajectoryRecord(r.episode, r.robot_xy, r.follower_xy, r.outcome)
-        for r in results[:plot_episodes]
-        if len(r.robot_xy)
-    ]
-    if records:
-        base = env.base_env if isinstance(env, TransformedEnv) else env
-        plot_trajectories(
-            base.pool,
-            records,
-            out_dir / "trajectories.png",
-            title=f"{Path(checkpoint).parent.name}: greedy, {episodes} episodes",
-        )
+    plot_results(
+        env,
+        results,
+        out_dir / "trajectories.png",
+        count=plot_episodes,
+        title=f"{Path(checkpoint).parent.name}: greedy, {episodes} episodes",
+    )
     return summary
 
 

@@ -23,7 +23,7 @@ from torchrl.envs import EnvBase, ExplorationType, TransformedEnv, set_explorati
 
 from gdrl.sim.collision import transform_points
 
-__all__ = ["EpisodeResult", "run_episodes", "summarize"]
+__all__ = ["EpisodeResult", "plot_results", "run_episodes", "summarize"]
 
 
 @dataclass
@@ -226,3 +226,18 @@ def summarize(results: list[EpisodeResult]) -> dict:
             default=None,
         ),
     }
+
+
+def plot_results(env: EnvBase, results: list[EpisodeResult], path, *, count: int, title: str):
+    """Fig. 6 style picture of the first ``count`` episodes; ``None`` without gdrl ground truth."""
+    from gdrl.plotting import TrajectoryRecord, plot_trajectories
+
+    base = _guide_dog(env)
+    records = [
+        TrajectoryRecord(r.episode, r.robot_xy, r.follower_xy, r.outcome)
+        for r in results[:count]
+        if len(r.robot_xy)
+    ]
+    if base is None or not records:
+        return None
+    return plot_trajectories(base.pool, records, path, title=title)

@@ -35,8 +35,8 @@ from gdrl.agent import (
 from gdrl.checkpoint import CheckpointError, load_checkpoint, save_checkpoint
 from gdrl.config import validate_train_config
 from gdrl.envs.factory import make_env
-from gdrl.evaluation import run_episodes, summarize
-from gdrl.plotting import TrajectoryRecord, plot_curve, plot_trajectories
+from gdrl.evaluation import plot_results, run_episodes, summarize
+from gdrl.plotting import plot_curve
 
 __all__ = ["main", "train"]
 
@@ -288,19 +288,13 @@ def train(cfg: DictConfig, run_dir: str | Path) -> dict[str, Any]:
             ylabel="Huber loss",
             title="Loss (cf. Fig. 8)",
         )
-    records = [
-        TrajectoryRecord(r.episode, r.robot_xy, r.follower_xy, r.outcome)
-        for r in results[: int(cfg.eval.plot_episodes)]
-        if len(r.robot_xy)
-    ]
-    if records:
-        base = eval_env.base_env if isinstance(eval_env, TransformedEnv) else eval_env
-        plot_trajectories(
-            base.pool,
-            records,
-            run_dir / "trajectories.png",
-            title=f"greedy agent on held-out episodes, reward={cfg.reward.get('name', '')}",
-        )
+    plot_results(
+        eval_env,
+        results,
+        run_dir / "trajectories.png",
+        count=int(cfg.eval.plot_episodes),
+        title=f"greedy agent on held-out episodes, reward={cfg.reward.get('name', '')}",
+    )
     if logger is not None:
         for key, value in summary.items():
             if isinstance(value, int | float):
