@@ -231,3 +231,33 @@ def test_same_agent_trains_on_highway_env(tmp_path, model, observation):
     summary = train(cfg, tmp_path)
     assert summary["frames"] == 64 and summary["scenario"] == "highway-fast-v0"
     assert (tmp_path / "checkpoint.pt").is_file()
+
+
+def test_ablation_multirun_through_joblib(tmp_path):
+    """experiment=ablation_follower: both rewards x seeds, corridor scenario, in parallel jobs."""
+    sweep = tmp_path / "sweep"
+    tiny = [o for o in TINY if not o.startswith("eval.every")] + ["eval.every_frames=0"]
+    result = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "gdrl.train",
+            "-m",
+            "experiment=ablation_follower",
+            "seed=0,1",
+            "hydra/launcher=joblib",
+            f"hydra.sweep.dir={sweep}",
+            *tiny,
+        ],
+        capture_output=True,
+        text=True,
+        timeout=600,
+    )
+    assert result.returncode == 0, result.stderr[-3000:]
+    runs = sorted(p for p in sweep.iterdir() if p.is_dir())
+    seen = set()
+    for run in runs:
+        summary = json.loads((run / "eval.json").read_text())["summary"]
+        assert summary["scenario"] == "corridor"
+        seen.add(summary["reward"])
+    assert len(runs) == 4 and seen == {"paper", "robot_only"}
