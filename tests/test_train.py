@@ -261,3 +261,14 @@ def test_ablation_multirun_through_joblib(tmp_path):
         assert summary["scenario"] == "corridor"
         seen.add(summary["reward"])
     assert len(runs) == 4 and seen == {"paper", "robot_only"}
+    from gdrl.report import write_report
+
+    report = write_report(sweep).read_text()
+    assert "4 of 4 runs intact" in report and (sweep / "report_reward.png").is_file()
+    for variant in ("paper", "robot_only"):
+        rates = [
+            json.loads((r / "eval.json").read_text())["summary"]["success_rate"]
+            for r in runs
+            if json.loads((r / "eval.json").read_text())["summary"]["reward"] == variant
+        ]
+        assert f"{sum(rates) / len(rates):.3f}" in report

@@ -1,0 +1,254 @@
+"""The report of a multirun: ``python -m gdrl.report DIR`` (DIR: a multirun directory).
+
+It finds every run under DIR (a directory with ``.hydra/config.yaml``) and groups the runs by
+variant (the reward config's ``name``). For each variant it writes into ``DIR/report.md``:
+
+* the final evaluation metrics (``eval.json``) as mean and 95% bootstrap CI over seeds
+  (``scipy.stats.bootstrap``), with the number of seeds;
+* ``report_reward.png``: episode reward against frames, mean over seeds with a 95% bootstrap
+  band (Fig. 7 style);
+* ``report_loss.png``: loss against updates (Fig. 8 style).
+
+A run whose files are missing or unreadable is named in the report and left out; the others are
+still reported.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import logging
+import math
+from collections import defaultdict
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import yaml
+from scipy import stats
+
+from gdrl.plotting import plt
+
+__all__ = ["Run", "bootstrap_ci", "find_runs", "write_report"]
+
+log = logging.getLogger(__name__)
+
+METRICS = (
+    "success_rate",
+    "robot_collision_rate",
+    "follower_collision_rate",
+    "timeout_rate",
+    "mean_time_to_goal_s",
+    "mean_path_length_m",
+    "spl",
+    "min_robot_clearance_m",
+    "min_follower_clearance_m",
+    "mean_abs_hitch_angle_rad",
+    "max_abs_hitch_angle_rad",
+    "mean_return",
+)
+
+
+@dataclass
+class Run:
+    path: Path
+    variant: str = ""
+    seed: int | None = None
+    summary: dict = field(default_factory=dict)
+    reward_curve: tuple[np.ndarray, np.ndarray] | None = None
+    loss_curve: tuple[np.ndarray, np.ndarray] | None = None
+    problem: str | None = None
+
+
+def _read_curve(path: Path):
+    if not path.is_file():
+        return None
+    with path.open() as f:
+        rows = [(float(r[0]), float(r[1])) for r in csv.reader(f) if len(r) >= 2]
+    if not rows:
+        return None
+    x, y = np.array(rows).T
+    return x, y
+
+
+def find_runs(root: str | Path) -> list[Run]:
+    """Every run under ``root``; a run that cannot be read carries its ``problem``."""
+    root = Path(root)
+    runs = []
+    for config_path in sorted(root.rglob(".hydra/config.yaml")):
+        run = Run(config_path.parent.parent)
+        try:
+            config = yaml.safe_load(config_path.read_text())
+            run.variant = str(config["reward"]["name"])
+            run.seed = int(config["seed"])
+        except (yaml.YAMLError, KeyError, TypeError, ValueError) as err:
+            run.problem = f"unreadable .hydra/config.yaml ({err})"
+            runs.append(run)
+            continue
+        eval_path = run.path / "eval.json"
+        try:
+            run.summary = json.loads(eval_path.read_text())["summary"]
+        except FileNotFoundError:
+            run.problem = "no eval.json (the run failed or has not finished)"
+        except (json.JSONDecodeError, KeyError, TypeError) as err:
+            run.problem = f"corrupt eval.json ({err})"
+        scalars = run.path / "train" / "scalars" / "train"
+        run.reward_curve = _read_curve(scalars / "episode_reward.csv")
+        run.loss_curve = _read_curve(scalars / "loss.csv")
+        runs.append(run)
+    return runs
+
+
+def bootstrap_ci(values, confidence: float = 0.95, seed: int = 0) -> tuple[float, float, float]:
+    """Mean and the ``confidence`` bootstrap interval of the mean; NaN bounds for < 2 values."""
+    data = np.asarray([v for v in values if v is not None and not math.isnan(v)], dtype=float)
+    if data.size == 0:
+        return math.nan, math.nan, math.nan
+    mean = float(data.mean())
+    if data.size < 2 or np.all(data == data[0]):
+        return mean, (mean if data.size > 1 else math.nan), (mean if data.size > 1 else math.nan)
+    res = stats.bootstrap(
+        (data,),
+        np.mean,
+        confidence_level=confidence,
+        n_resamples=2000,
+        random_state=np.random.default_rng(seed),
+    )
+    return mean, float(res.confidence_interval.low), float(res.confidence_interval.high)
+
+
+def _band(curves, points: int = 100):
+    """Mean and 95% bootstrap band of curves ``[(x, y)]`` on a common grid of x."""
+    end = min(x[-1] for x, _ in curves)
+    start = max(x[0] for x, _ in curves)
+    grid = np.linspace(start, end, points)
+    values = np.stack([np.interp(grid, x, y) for x, y in curves])
+    mean = values.mean(axis=0)
+    if len(curves) < 2:
+        return grid, mean, mean, mean
+    res = stats.bootstrap(
+        (values,),
+        np.mean,
+        axis=0,
+        confidence_level=0.95,
+        n_resamples=1000,
+        random_state=np.random.default_rng(0),
+    )
+    return grid, mean, res.confidence_interval.low, res.confidence_interval.high
+
+
+def _plot_bands(groups: dict[str, list], path: Path, *, xlabel: str, ylabel: str, title: str):
+    fig, ax = plt.subplots(figsize=(6.4, 3.8))
+    for (variant, curves), color in zip(
+        sorted(groups.items()), ("tab:blue", "tab:orange", "tab:green", "tab:red"), strict=False
+    ):
+        if not curves:
+            continue
+        grid, mean, low, high = _band(curves)
+        ax.plot(grid, mean, color=color, lw=2, label=f"{variant} (n={len(curves)})")
+        ax.fill_between(grid, low, high, color=color, alpha=0.25)
+    ax.set_xlabel(xlabel)
+    ax.set_ylabel(ylabel)
+    ax.set_title(title)
+    ax.grid(alpha=0.3)
+    ax.legend()
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def _fmt(mean, low, high) -> str:
+    if math.isnan(mean):
+        return "–"
+    if math.isnan(low):
+        return f"{mean:.3f}"
+    return f"{mean:.3f} [{low:.3f}, {high:.3f}]"
+
+
+def write_report(root: str | Path) -> Path:
+    """Writes ``report.md`` and the figures into ``root``; returns the report's path."""
+    root = Path(root)
+    if not root.is_dir():
+        raise FileNotFoundError(f"{root} is not a directory")
+    runs = find_runs(root)
+    if not runs:
+        raise ValueError(f"{root}: no runs found (no */.hydra/config.yaml below it)")
+    good = [r for r in runs if r.problem is None]
+    variants = defaultdict(list)
+    for run in good:
+        variants[run.variant].append(run)
+    lines = [
+        f"# Report: {root}",
+        "",
+        f"{len(good)} of {len(runs)} runs intact; variants: "
+        + ", ".join(f"`{v}` ({len(rs)} seeds)" for v, rs in sorted(variants.items())),
+        "",
+    ]
+    if len(variants) != 2:
+        lines += [
+            f"**Note:** expected the two variants of the ablation (robot_only, paper); "
+            f"found {sorted(variants)}.",
+            "",
+        ]
+    lines += [
+        "## Final evaluation, mean [95% bootstrap CI] over seeds",
+        "",
+        "| metric | " + " | ".join(sorted(variants)) + " |",
+        "|---|" + "---|" * len(variants),
+    ]
+    for metric in METRICS:
+        cells = [
+            _fmt(*bootstrap_ci([r.summary.get(metric) for r in variants[v]]))
+            for v in sorted(variants)
+        ]
+        lines.append(f"| {metric} | " + " | ".join(cells) + " |")
+    lines += ["| seeds | " + " | ".join(str(len(variants[v])) for v in sorted(variants)) + " |", ""]
+    rewards = {
+        v: [r.reward_curve for r in rs if r.reward_curve is not None] for v, rs in variants.items()
+    }
+    losses = {
+        v: [r.loss_curve for r in rs if r.loss_curve is not None] for v, rs in variants.items()
+    }
+    if any(rewards.values()):
+        _plot_bands(
+            rewards,
+            root / "report_reward.png",
+            xlabel="frames",
+            ylabel="episode reward",
+            title="Episode reward, mean and 95% CI over seeds (cf. Fig. 7)",
+        )
+        lines += ["![episode reward](report_reward.png)", ""]
+    if any(losses.values()):
+        _plot_bands(
+            losses,
+            root / "report_loss.png",
+            xlabel="updates",
+            ylabel="Huber loss",
+            title="Loss, mean and 95% CI over seeds (cf. Fig. 8)",
+        )
+        lines += ["![loss](report_loss.png)", ""]
+    problems = [r for r in runs if r.problem]
+    if problems:
+        lines += ["## Runs left out", ""] + [f"- `{r.path}`: {r.problem}" for r in problems] + [""]
+        for r in problems:
+            log.warning("%s: %s", r.path, r.problem)
+    path = root / "report.md"
+    path.write_text("\n".join(lines))
+    return path
+
+
+def main(argv=None) -> Path:
+    parser = argparse.ArgumentParser(description="Report of a gdrl multirun directory.")
+    parser.add_argument(
+        "dir", type=Path, help="a multirun directory (outputs/multirun/train/<date>)"
+    )
+    args = parser.parse_args(argv)
+    logging.basicConfig(level=logging.INFO, format="%(levelname)s %(message)s")
+    path = write_report(args.dir)
+    print(path.read_text())  # the CLI's output
+    return path
+
+
+if __name__ == "__main__":
+    main()

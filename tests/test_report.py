@@ -1,0 +1,89 @@
+"""gdrl.report on hand-made run directories: known numbers, and broken runs named, not fatal."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+import yaml
+
+from gdrl.report import bootstrap_ci, find_runs, write_report
+
+
+def make_run(root, name, reward, seed, summary=None, curve=True):
+    run = root / name
+    (run / ".hydra").mkdir(parents=True)
+    (run / ".hydra" / "config.yaml").write_text(
+        yaml.safe_dump({"reward": {"name": reward}, "seed": seed})
+    )
+    if summary is not None:
+        (run / "eval.json").write_text(json.dumps({"summary": summary, "episodes": []}))
+    if curve:
+        scalars = run / "train" / "scalars" / "train"
+        scalars.mkdir(parents=True)
+        frames = np.arange(1, 11) * 1000
+        (scalars / "episode_reward.csv").write_text(
+            "\n".join(f"{f},{seed + f / 1000}" for f in frames)
+        )
+        (scalars / "loss.csv").write_text("\n".join(f"{i},{1 / i}" for i in range(1, 11)))
+    return run
+
+
+def test_table_holds_the_runs_numbers(tmp_path):
+    follower = {"paper": [0.1, 0.2, 0.0], "robot_only": [0.5, 0.7, 0.6]}
+    for variant, rates in follower.items():
+        for seed, rate in enumerate(rates):
+            make_run(
+                tmp_path,
+                f"{variant}{seed}",
+                variant,
+                seed,
+                {"success_rate": 0.8, "follower_collision_rate": rate},
+            )
+    report = write_report(tmp_path).read_text()
+    rows = {
+        line.split("|")[1].strip(): line for line in report.splitlines() if line.startswith("| ")
+    }
+    paper_cell, robot_cell = (c.strip() for c in rows["follower_collision_rate"].split("|")[2:4])
+    assert paper_cell.startswith(f"{np.mean(follower['paper']):.3f}")
+    assert robot_cell.startswith(f"{np.mean(follower['robot_only']):.3f}")
+    assert rows["seeds"].split("|")[2].strip() == "3"
+    assert (tmp_path / "report_reward.png").is_file() and (tmp_path / "report_loss.png").is_file()
+    assert "6 of 6 runs intact" in report
+
+
+def test_broken_runs_are_named_and_the_rest_reported(tmp_path):
+    make_run(tmp_path, "good0", "paper", 0, {"success_rate": 1.0})
+    make_run(tmp_path, "good1", "robot_only", 0, {"success_rate": 0.5})
+    corrupt = make_run(tmp_path, "corrupt", "paper", 1, None)
+    (corrupt / "eval.json").write_text("{not json")
+    make_run(tmp_path, "unfinished", "paper", 2, None, curve=False)
+    report = write_report(tmp_path).read_text()
+    assert "2 of 4 runs intact" in report
+    assert "corrupt eval.json" in report and str(corrupt) in report
+    assert "no eval.json" in report
+    assert "| success_rate | 1.000 | 0.500 |" in report
+
+
+def test_mixed_variants_and_empty_dirs(tmp_path):
+    for i, reward in enumerate(["paper", "robot_only", "mine"]):
+        make_run(tmp_path, f"r{i}", reward, 0, {"success_rate": 0.5})
+    assert "expected the two variants" in write_report(tmp_path).read_text()
+    with pytest.raises(ValueError, match="no runs found"):
+        write_report(tmp_path / "r0" / "train")
+    with pytest.raises(FileNotFoundError):
+        write_report(tmp_path / "nowhere")
+    assert len(find_runs(tmp_path)) == 3
+
+
+def test_bootstrap_ci_known_cases():
+    mean, low, high = bootstrap_ci([1.0, 2.0, 3.0, 4.0, 5.0, 6.0])
+    assert mean == pytest.approx(3.5) and 1.0 <= low < 3.5 < high <= 6.0
+    assert bootstrap_ci([0.7, 0.7, 0.7]) == (
+        pytest.approx(0.7),
+        pytest.approx(0.7),
+        pytest.approx(0.7),
+    )
+    single = bootstrap_ci([0.4])
+    assert single[0] == 0.4 and np.isnan(single[1])
