@@ -8,7 +8,7 @@ from typing import Any
 
 import torch
 
-__all__ = ["CheckpointError", "load_checkpoint", "save_checkpoint"]
+__all__ = ["CheckpointError", "load_checkpoint", "load_loss_state", "save_checkpoint"]
 
 
 class CheckpointError(ValueError):
@@ -35,3 +35,11 @@ def load_checkpoint(path: str | Path) -> dict[str, Any]:
     if not isinstance(payload, dict) or "loss" not in payload:
         raise CheckpointError(f"resume: {path} is not a gdrl checkpoint")
     return payload
+
+
+def load_loss_state(loss: torch.nn.Module, payload: dict[str, Any], *, what: str) -> None:
+    """Loads the Q-network and its target from ``payload``; ``what`` names the mismatch."""
+    try:
+        loss.load_state_dict(payload["loss"])
+    except (RuntimeError, ValueError, KeyError) as err:
+        raise CheckpointError(f"{what} ({str(err).splitlines()[0]})") from err

@@ -18,7 +18,7 @@ from hydra.utils import instantiate
 from omegaconf import DictConfig, OmegaConf
 
 from gdrl.agent import make_loss, make_qvalue_actor, observation_key
-from gdrl.checkpoint import CheckpointError, load_checkpoint
+from gdrl.checkpoint import load_checkpoint, load_loss_state
 from gdrl.envs.factory import make_env
 from gdrl.evaluation import plot_results, run_episodes, summarize
 from gdrl.train import resolve_device
@@ -63,14 +63,14 @@ def evaluate_checkpoint(
     env = make_env(cfg, batch_size=[episodes], seed=seed, device=dev, **extra)
     network = instantiate(cfg.model.network, num_actions=env.action_spec.space.n)
     actor = make_qvalue_actor(network, env, observation_key(env), dev)
-    loss = make_loss(actor, gamma=0.99, loss_function="smooth_l1", double_dqn=True)
-    try:
-        loss.load_state_dict(payload["loss"])
-    except (RuntimeError, ValueError, KeyError) as err:
-        raise CheckpointError(
-            f"checkpoint={checkpoint} does not fit env {list(env_overrides)} "
-            f"({str(err).splitlines()[0]})"
-        ) from err
+    # the loss module holds the trained Q-network's parameters; built as the run built it
+    algo = cfg.algo
+    loss = make_loss(
+        actor, gamma=algo.gamma, loss_function=algo.loss_function, double_dqn=algo.double_dqn
+    )
+    load_loss_state(
+        loss, payload, what=f"checkpoint={checkpoint} does not fit env {list(env_overrides)}"
+    )
     steps = int(max_steps if max_steps is not None else cfg.env.get("max_steps", 300))
     results = run_episodes(env, actor, max_steps=steps)
     summary = summarize(results)

@@ -32,7 +32,7 @@ from gdrl.agent import (
     make_target_updater,
     observation_key,
 )
-from gdrl.checkpoint import CheckpointError, load_checkpoint, save_checkpoint
+from gdrl.checkpoint import load_checkpoint, load_loss_state, save_checkpoint
 from gdrl.config import validate_train_config
 from gdrl.envs.factory import make_env
 from gdrl.evaluation import plot_results, run_episodes, summarize
@@ -117,13 +117,12 @@ def train(cfg: DictConfig, run_dir: str | Path) -> dict[str, Any]:
         "history": {"frames": [], "episode_reward": [], "success": [], "updates": [], "loss": []},
     }
     if resume is not None:
-        try:
-            loss.load_state_dict(resume["loss"])
-        except (RuntimeError, ValueError, KeyError) as err:
-            raise CheckpointError(
-                f"resume: {cfg.resume} does not match model={cfg.model.name} with "
-                f"{env.action_spec.space.n} actions ({str(err).splitlines()[0]})"
-            ) from err
+        load_loss_state(
+            loss,
+            resume,
+            what=f"resume: {cfg.resume} does not match model={cfg.model.name} with "
+            f"{env.action_spec.space.n} actions",
+        )
         optimizer.load_state_dict(resume["optimizer"])
         egreedy.load_state_dict(resume["egreedy"])
         if resume.get("buffer") is not None:

@@ -456,7 +456,8 @@ class GuideDogEnv(EnvBase):
         self._steps = self._steps + 1
         new_xy = self._state[:, :2]
         map_index = self.pool.map_index[self._episode]
-        robot_hit, follower_hit = self.pair.collisions(self.pool.grids, map_index, self._state)
+        contact = self.pair.contacts(self.pool.grids, map_index, self._state)
+        robot_hit, follower_hit = contact["robot"], contact["follower"]
 
         distance_before = (target_before - old_xy).norm(dim=-1)
         distance_after = (target_before - new_xy).norm(dim=-1)
@@ -481,9 +482,6 @@ class GuideDogEnv(EnvBase):
         self._lidar_ranges = self._scan(self._state[:, :3], map_index)
 
         follower_xy = self.pair.follower_pose(self._state)[:, :2]
-        robot_in_margin, follower_in_margin = self.pair.collisions(
-            self.pool.grids, map_index, self._state, inflated=True
-        )
         follower_ends = follower_hit & self.reward_config.terminate_on_follower_collision
         terminated = robot_hit | goal | follower_ends
         truncated = (self._steps >= self.max_steps) & ~terminated
@@ -501,8 +499,8 @@ class GuideDogEnv(EnvBase):
             target_distance_before=distance_before,
             target_distance_after=distance_after,
             hitch_angle=kinematics.hitch_angle(self._state),
-            robot_in_margin=robot_in_margin,
-            follower_in_margin=follower_in_margin,
+            robot_in_margin=contact["robot_in_margin"],
+            follower_in_margin=contact["follower_in_margin"],
             state=self._state,
             follower_position=follower_xy,
             lidar_ranges=self._lidar_ranges,

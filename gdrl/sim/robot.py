@@ -98,17 +98,32 @@ class GuidePair:
         wall is being led into it. With ``inflated``, the bodies are tested against the inflated
         zone instead: whether each comes within ``safety_margin`` of an obstacle.
         """
-        robot_world = transform_points(self.robot_points, state[:, :3])
+        robot_world, follower_world = self.body_points(state)
         robot = collides(grids, map_index, robot_world, inflated=inflated)
-        follower_pose = self.follower_pose(state)
-        follower_world = transform_points(self.follower_points, follower_pose)
+        follower = collides(grids, map_index, follower_world, inflated=inflated)
+        return robot, follower
+
+    def body_points(self, state: Tensor) -> tuple[Tensor, Tensor]:
+        """World sample points of the robot ``(B, N, 2)`` and of the follower (with the cane)."""
+        robot_world = transform_points(self.robot_points, state[:, :3])
+        follower_world = transform_points(self.follower_points, self.follower_pose(state))
         if self.collide_cane:
             hitch = kinematics.hitch_position(state, hitch_offset=self.robot.hitch)
             cane_pose = torch.cat((hitch, state[:, 3:4]), dim=-1)
             cane_world = transform_points(self.cane_points, cane_pose)
             follower_world = torch.cat((follower_world, cane_world), dim=1)
-        follower = collides(grids, map_index, follower_world, inflated=inflated)
-        return robot, follower
+        return robot_world, follower_world
+
+    def contacts(self, grids: GridStack, map_index: Tensor, state: Tensor) -> dict[str, Tensor]:
+        """Collisions and margin-zone entries of both bodies from one placement of the points:
+        ``robot``, ``follower``, ``robot_in_margin``, ``follower_in_margin``, each ``(B,)``."""
+        robot_world, follower_world = self.body_points(state)
+        return {
+            "robot": collides(grids, map_index, robot_world),
+            "follower": collides(grids, map_index, follower_world),
+            "robot_in_margin": collides(grids, map_index, robot_world, inflated=True),
+            "follower_in_margin": collides(grids, map_index, follower_world, inflated=True),
+        }
 
     def straight_state(self, pose: Tensor) -> Tensor:
         """The state ``(B, 4)`` of robot ``pose`` ``(B, 3)`` with the follower straight behind."""
