@@ -6,6 +6,8 @@ PY := $(VENV)/bin/python
 # e.g. `make install TORCH_SPEC="torch==2.13.0 --index-url https://download.pytorch.org/whl/cu128"`.
 TORCH_SPEC ?= torch==2.13.0
 STAMP := $(VENV)/.installed
+BENCH_STAMP := $(VENV)/.installed-bench
+BENCH := outputs/bench
 
 .PHONY: install train demo test test-all lint format bench clean
 
@@ -40,9 +42,18 @@ format: $(STAMP)
 	$(VENV)/bin/ruff check --fix .
 	$(VENV)/bin/ruff format .
 
-bench: $(STAMP)
-	$(PY) benchmarks/env_throughput.py --json outputs/bench/env_throughput.json $(ARGS)
-	$(PY) benchmarks/train_throughput.py --json outputs/bench/train_throughput.json $(ARGS)
+$(BENCH_STAMP): $(STAMP) pyproject.toml
+	$(PY) -m pip install --quiet -e ".[dev,bench]"
+	touch $(BENCH_STAMP)
+
+## The benchmark suite (about 25 minutes here); tables on stdout, JSON and plots in outputs/bench/.
+bench: $(BENCH_STAMP)
+	$(PY) benchmarks/vs_highway.py --json $(BENCH)/vs_highway.json
+	$(PY) benchmarks/vs_sb3.py --observation both --json $(BENCH)/vs_sb3.json
+	$(PY) benchmarks/scaling.py --json $(BENCH)/scaling.json --plot $(BENCH)/scaling.png
+	$(PY) benchmarks/env_throughput.py --json $(BENCH)/env_throughput.json
+	$(PY) benchmarks/train_throughput.py --json $(BENCH)/train_throughput.json
+	$(PY) benchmarks/gpu.py --json $(BENCH)/gpu.json
 
 clean:
 	rm -rf $(VENV) .pytest_cache .ruff_cache

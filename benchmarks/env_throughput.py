@@ -30,13 +30,16 @@ def measure(
     device: str,
     compile: bool,
     beams: int,
+    **env_kwargs,
 ) -> dict:
+    """World-steps/s of ``batch`` worlds (``env_kwargs``: further ``GuideDogEnv`` keywords)."""
+    env_kwargs.setdefault("pool_size", 64)
     env = gdrl.make_env(
         batch_size=[batch],
         observation=observation,
         device=device,
-        pool_size=64,
         lidar={"beams": beams, "compile": compile},
+        **env_kwargs,
     )
     base = env.base_env if hasattr(env, "base_env") else env
     td = env.reset()

@@ -1,119 +1,31 @@
-"""Frames per second of the full training loop (collect + store + update) and where the time goes.
+"""Frames/s of gdrl's training loop and where its time goes, on the default config.
 
     python benchmarks/train_throughput.py --json outputs/bench/train_throughput.json
+    python benchmarks/train_throughput.py --observation frames --frames 8192
+    python benchmarks/train_throughput.py -- compile=true algo.num_updates=16   # Hydra overrides
 
-For each observation kind it builds what ``gdrl.train`` builds from ``conf/train.yaml``:
+It runs ``gdrl.train.train`` itself (``conf/train.yaml``: 64 worlds, 1024 frames per batch, 32
+updates of 256, 3-step targets) for ``--frames`` frames, ``--repeats`` times, and reports the
+median frames/s of the loop and the shares the loop measures (``time_share`` in ``eval.json``):
 
-* the env and the network (``dueling_mlp`` for vector, the paper's ``d3qn`` for frames);
-* TorchRL's ``Collector``, the replay buffer, and ``DQNLoss`` with a soft target.
-
-It then runs ``--iterations`` collection batches with ``--updates`` gradient steps each. It
-reports frames/s and the share of time spent in collection (env stepping plus policy inference),
-in the buffer (extend and sample), and in the learner (loss, backward, optimiser and target).
-The replay ratio, transitions sampled per frame collected, is ``updates * batch / frames_per_batch``.
+* ``env``: the simulator's own steps and resets (TorchRL's ``Timer`` transform);
+* ``policy``: the rest of collection: Q-network inference, exploration, the collector and its
+  transforms (``RewardSum``, ``MultiStep``);
+* ``replay``: buffer extend and sample;
+* ``learner``: loss, backward, gradient clipping, optimiser and target update;
+* ``other``: metrics, logging, evaluations and checkpoints during training.
 """
 
 from __future__ import annotations
 
 import argparse
 import statistics
-import time
 from pathlib import Path
 
-import torch
 from _records import write_records  # benchmarks/ is on sys.path when run as a script
-from hydra import compose, initialize_config_dir
-from hydra.utils import instantiate
-from torchrl.collectors import Collector
+from _train import run_gdrl, train_config
 
-from gdrl.agent import (
-    make_exploration,
-    make_loss,
-    make_qvalue_actor,
-    make_replay_buffer,
-    make_target_updater,
-    observation_key,
-)
-from gdrl.envs.factory import make_env
-
-CONF = str(Path(__file__).resolve().parents[1] / "conf")
-
-
-def measure(
-    observation: str,
-    *,
-    worlds: int,
-    frames_per_batch: int,
-    updates: int,
-    batch: int,
-    iterations: int,
-    warmup: int,
-) -> dict:
-    overrides = [f"env.batch_size=[{worlds}]", f"env.observation={observation}", "env.pool_size=64"]
-    if observation == "frames":
-        overrides.append("model=d3qn")
-    with initialize_config_dir(config_dir=CONF, version_base="1.3"):
-        cfg = compose(config_name="train", overrides=overrides)
-    env = make_env(cfg)
-    network = instantiate(cfg.model.network, num_actions=env.action_spec.space.n)
-    actor = make_qvalue_actor(network, env, observation_key(env), "cpu")
-    policy, egreedy = make_exploration(actor, env, cfg.algo.exploration, "cpu")
-    loss = make_loss(actor, gamma=0.99, loss_function="smooth_l1", double_dqn=True)
-    target = make_target_updater(loss, {"kind": "soft", "tau": 0.01})
-    optimizer = torch.optim.Adam(loss.parameters(), lr=1e-4)
-    buffer, to_store = make_replay_buffer(env, size=100_000, batch_size=batch)
-    collector = Collector(
-        env,
-        policy,
-        frames_per_batch=frames_per_batch,
-        total_frames=-1,
-        auto_register_policy_transforms=True,
-    )
-    times = {"collect": [], "buffer": [], "learner": []}
-    frames = []
-    tick = time.perf_counter()
-    for i, data in enumerate(collector):
-        collected = time.perf_counter()
-        buffer.extend(to_store(data))
-        extend_time = time.perf_counter() - collected
-        sample_time = 0.0
-        learn_time = 0.0
-        for _ in range(updates):
-            t0 = time.perf_counter()
-            sample = buffer.sample()
-            t1 = time.perf_counter()
-            out = loss(sample)
-            optimizer.zero_grad(set_to_none=True)
-            out["loss"].backward()
-            optimizer.step()
-            target.step()
-            t2 = time.perf_counter()
-            sample_time += t1 - t0
-            learn_time += t2 - t1
-        egreedy.step(data.numel())
-        if i >= warmup:
-            times["collect"].append(collected - tick)
-            times["buffer"].append(extend_time + sample_time)
-            times["learner"].append(learn_time)
-            frames.append(data.numel())
-        if i + 1 >= warmup + iterations:
-            break
-        tick = time.perf_counter()
-    collector.shutdown()
-    totals = {k: sum(v) for k, v in times.items()}
-    elapsed = sum(totals.values())
-    per_iteration = [sum(parts) for parts in zip(*times.values(), strict=True)]
-    return {
-        "observation": observation,
-        "worlds": worlds,
-        "frames_per_batch": frames_per_batch,
-        "updates_per_batch": updates,
-        "batch_size": batch,
-        "replay_ratio": updates * batch / frames_per_batch,
-        "frames_per_s": sum(frames) / elapsed,
-        "median_iteration_s": statistics.median(per_iteration),
-        "share": {k: v / elapsed for k, v in totals.items()},
-    }
+SHARES = ("env", "policy", "replay", "learner", "other")
 
 
 def main(argv=None) -> list[dict]:
@@ -121,41 +33,41 @@ def main(argv=None) -> list[dict]:
         description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
     )
     parser.add_argument("--json", type=Path)
-    parser.add_argument("--observation", choices=["vector", "frames", "both"], default="both")
-    parser.add_argument("--worlds", type=int, default=64, help="env.batch_size")
-    parser.add_argument("--frames-per-batch", type=int, default=1024)
-    parser.add_argument("--updates", type=int, default=8, help="gradient steps per batch")
-    parser.add_argument("--batch", type=int, default=256, help="transitions per gradient step")
-    parser.add_argument("--iterations", type=int, default=10)
-    parser.add_argument("--warmup", type=int, default=2)
+    parser.add_argument("--observation", choices=["vector", "frames", "both"], default="vector")
+    parser.add_argument("--frames", type=int, default=102_400, help="frames per timed run")
+    parser.add_argument("--repeats", type=int, default=3)
+    parser.add_argument("--label", default="", help="a name for this configuration in the JSON")
+    parser.add_argument("overrides", nargs="*", help="Hydra overrides of conf/train.yaml")
     args = parser.parse_args(argv)
-    for name in ("worlds", "frames_per_batch", "batch", "iterations"):
-        if getattr(args, name) < 1:
-            parser.error(f"--{name.replace('_', '-')} must be >= 1")
-    if args.updates < 0 or args.warmup < 0:
-        parser.error("--updates and --warmup must be >= 0")
-    if args.frames_per_batch % args.worlds:
-        parser.error("--frames-per-batch must be a multiple of --worlds")
+    if args.frames < 4096:
+        parser.error(f"--frames must be >= 4096 (past the 2048 random frames), got {args.frames}")
+    if args.repeats < 1:
+        parser.error(f"--repeats must be >= 1, got {args.repeats}")
     kinds = ["vector", "frames"] if args.observation == "both" else [args.observation]
     records = []
-    print(
-        f"{'observation':>11} {'frames/s':>10} {'replay':>7} {'collect':>8} {'buffer':>7} {'learner':>8}"
-    )
+    print(f"{'observation':>11} {'frames/s':>9} " + " ".join(f"{s:>7}" for s in SHARES))
     for kind in kinds:
-        r = measure(
-            kind,
-            worlds=args.worlds,
-            frames_per_batch=args.frames_per_batch,
-            updates=args.updates,
-            batch=args.batch,
-            iterations=args.iterations,
-            warmup=args.warmup,
-        )
-        records.append(r)
-        s = r["share"]
+        runs = [
+            run_gdrl(train_config(kind, args.frames, overrides=args.overrides))
+            for _ in range(args.repeats)
+        ]
+        rates = [r["frames_per_s"] for r in runs]
+        best = sorted(runs, key=lambda r: r["frames_per_s"])[len(runs) // 2]  # the median run
+        rec = {
+            "observation": kind,
+            "label": args.label,
+            "overrides": args.overrides,
+            "frames": best["frames"],
+            "frames_per_s": statistics.median(rates),
+            "min": min(rates),
+            "max": max(rates),
+            "share": best["time_share"],
+            "seconds": best["time_s"],
+        }
+        records.append(rec)
         print(
-            f"{kind:>11} {r['frames_per_s']:>10,.0f} {r['replay_ratio']:>7.2f} "
-            f"{s['collect']:>8.0%} {s['buffer']:>7.0%} {s['learner']:>8.0%}",
+            f"{kind:>11} {rec['frames_per_s']:>9,.0f} "
+            + " ".join(f"{rec['share'].get(s, 0):>7.1%}" for s in SHARES),
             flush=True,
         )
     if args.json:

@@ -3,11 +3,12 @@ updater and replay buffer. Each takes plain arguments (or a config node) and an 
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from typing import Any
 
 import torch
 from tensordict.nn import TensorDictSequential
+from tensordict.utils import NestedKey
 from torchrl.data import (
     LazyTensorStorage,
     PrioritizedSampler,
@@ -22,6 +23,7 @@ from torchrl.objectives import DQNLoss, HardUpdate, SoftUpdate
 from gdrl.envs.factory import STACKED_PIXELS
 
 __all__ = [
+    "loss_keys",
     "make_exploration",
     "make_loss",
     "make_qvalue_actor",
@@ -99,6 +101,7 @@ def make_replay_buffer(
     alpha: float = 0.6,
     beta: float = 0.4,
     device="cpu",
+    keys: Sequence[NestedKey] | None = None,
 ):
     """A replay buffer on TorchRL's ``LazyTensorStorage``; returns ``(buffer, to_store)``.
 
@@ -109,6 +112,9 @@ def make_replay_buffer(
     * gdrl frames: single uint8 frames only, in a storage that keeps each world's time axis, stacked
       back at sampling by the env's own ``CatFrames`` (``make_rb_transform_and_sampler``), so the
       buffer holds each frame once instead of ``frame_stack`` times.
+
+    ``keys``: what the buffer keeps of each transition, e.g. :func:`loss_keys`; ``None`` keeps
+    everything the env emits (its ground truth included, which only costs copies).
     """
     storage_device = device
     transforms = getattr(env, "transform", None)
@@ -124,7 +130,9 @@ def make_replay_buffer(
             batch_size=batch_size,
             priority_key="td_error",
         )
-        return buffer, lambda batch: batch.reshape(-1)
+        if keys is None:
+            return buffer, lambda batch: batch.reshape(-1)
+        return buffer, lambda batch: batch.select(*keys, strict=False).reshape(-1)
     if prioritized:
         raise ValueError("algo.prioritized is supported for vector observations only")
     # strict_length: the transform reshapes the sample to (batch, N); one shorter slice (at an
@@ -140,4 +148,17 @@ def make_replay_buffer(
         transform=transform,
         batch_size=batch_size,
     )
-    return buffer, lambda batch: batch.exclude(STACKED_PIXELS, ("next", STACKED_PIXELS))
+    if keys is None:
+        return buffer, lambda batch: batch.exclude(STACKED_PIXELS, ("next", STACKED_PIXELS))
+    # the single frames stand in for their stack; the slice sampler needs the trajectory ids
+    single = {
+        STACKED_PIXELS: catframes.in_keys[0],
+        ("next", STACKED_PIXELS): ("next", catframes.in_keys[0]),
+    }
+    kept = [single.get(k, k) for k in keys] + [("collector", "traj_ids")]
+    return buffer, lambda batch: batch.select(*kept, strict=False)
+
+
+def loss_keys(loss: DQNLoss) -> list[NestedKey]:
+    """The keys ``loss`` reads: its ``in_keys`` and the n-step discount exponent (``MultiStep``)."""
+    return [*loss.in_keys, loss.value_estimator.tensor_keys.steps_to_next_obs]

@@ -20,7 +20,7 @@ from omegaconf import DictConfig, OmegaConf
 from gdrl.agent import make_loss, make_qvalue_actor, observation_key
 from gdrl.checkpoint import load_checkpoint, load_loss_state
 from gdrl.envs.factory import make_env
-from gdrl.evaluation import plot_results, run_episodes, summarize
+from gdrl.evaluation import eval_payload, plot_results, run_episodes, summarize
 from gdrl.train import resolve_device
 
 __all__ = ["evaluate_checkpoint", "format_table", "main"]
@@ -81,7 +81,7 @@ def evaluate_checkpoint(
         reward=str(cfg.reward.get("name", "")),
     )
     (out_dir / "eval.json").write_text(
-        json.dumps({"summary": summary, "episodes": [r.row() for r in results]}, indent=2)
+        json.dumps(eval_payload(summary, results, trajectories=plot_episodes), indent=2)
     )
     plot_results(
         env,

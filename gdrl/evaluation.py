@@ -23,7 +23,14 @@ from torchrl.envs import EnvBase, ExplorationType, TransformedEnv, set_explorati
 
 from gdrl.sim.collision import transform_points
 
-__all__ = ["EpisodeResult", "plot_results", "run_episodes", "summarize"]
+__all__ = [
+    "EpisodeResult",
+    "eval_payload",
+    "plot_results",
+    "run_episodes",
+    "summarize",
+    "trajectory_records",
+]
 
 
 @dataclass
@@ -226,6 +233,35 @@ def summarize(results: list[EpisodeResult]) -> dict:
             default=None,
         ),
     }
+
+
+def eval_payload(summary: dict, results: list[EpisodeResult], *, trajectories: int) -> dict:
+    """What ``eval.json`` holds: the summary, a row per episode, and the robot and follower paths
+    of the first ``trajectories`` episodes (what ``gdrl.report`` draws side by side, Fig. 6)."""
+    return {
+        "summary": summary,
+        "episodes": [r.row() for r in results],
+        "trajectories": [
+            {
+                "episode": r.episode,
+                "outcome": r.outcome,
+                "robot_xy": np.round(r.robot_xy, 4).tolist(),
+                "follower_xy": np.round(r.follower_xy, 4).tolist(),
+            }
+            for r in results[:trajectories]
+            if len(r.robot_xy)
+        ],
+    }
+
+
+def trajectory_records(payload: dict, label: str = ""):
+    """The :class:`~gdrl.plotting.TrajectoryRecord` of each path an ``eval.json`` holds."""
+    from gdrl.plotting import TrajectoryRecord
+
+    return [
+        TrajectoryRecord(t["episode"], t["robot_xy"], t["follower_xy"], t["outcome"], label)
+        for t in payload.get("trajectories", [])
+    ]
 
 
 def plot_results(env: EnvBase, results: list[EpisodeResult], path, *, count: int, title: str):

@@ -7,7 +7,10 @@ variant (the reward config's ``name``). For each variant it writes into ``DIR/re
   (``scipy.stats.bootstrap``), with the number of seeds;
 * ``report_reward.png``: episode reward against frames, mean over seeds with a 95% bootstrap
   band (Fig. 7 style);
-* ``report_loss.png``: loss against updates (Fig. 8 style).
+* ``report_loss.png``: loss against updates (Fig. 8 style);
+* ``report_trajectories.png``: robot and follower paths of each variant (its lowest seed) on the
+  same held-out episodes, side by side (Fig. 6 style). The maps are rebuilt from the run's config
+  (the held-out pool is a pure function of it), so the runs need only keep the paths.
 
 A run whose files are missing or unreadable is named in the report and left out; the others are
 still reported.
@@ -58,7 +61,14 @@ class Run:
     summary: dict = field(default_factory=dict)
     reward_curve: tuple[np.ndarray, np.ndarray] | None = None
     loss_curve: tuple[np.ndarray, np.ndarray] | None = None
+    trajectories: list = field(default_factory=list)
     problem: str | None = None
+
+    @property
+    def config(self):
+        from omegaconf import OmegaConf
+
+        return OmegaConf.load(self.path / ".hydra" / "config.yaml")
 
 
 def _read_curve(path: Path):
@@ -88,7 +98,9 @@ def find_runs(root: str | Path) -> list[Run]:
             continue
         eval_path = run.path / "eval.json"
         try:
-            run.summary = json.loads(eval_path.read_text())["summary"]
+            payload = json.loads(eval_path.read_text())
+            run.summary = payload["summary"]
+            run.trajectories = payload.get("trajectories", [])
         except FileNotFoundError:
             run.problem = "no eval.json (the run failed or has not finished)"
         except (json.JSONDecodeError, KeyError, TypeError) as err:
@@ -156,6 +168,66 @@ def _plot_bands(groups: dict[str, list], path: Path, *, xlabel: str, ylabel: str
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
+
+
+def _held_out_setup(run: Run) -> dict:
+    """What decides a run's held-out episodes: its env (reward aside) and eval settings."""
+    from omegaconf import OmegaConf
+
+    cfg = OmegaConf.to_container(run.config, resolve=True)
+    return {"env": cfg.get("env"), "eval": cfg.get("eval")}
+
+
+def _plot_side_by_side(variants: dict[str, list[Run]], path: Path, episodes: int = 3) -> str | None:
+    """Fig. 6 style: each variant's lowest seed on the same held-out episodes. Returns why it was
+    not drawn, or ``None`` once drawn."""
+    from gdrl.envs.factory import make_env
+    from gdrl.evaluation import trajectory_records
+    from gdrl.plotting import plot_trajectories
+
+    shown = {}
+    for variant, runs in sorted(variants.items()):
+        with_paths = [r for r in runs if r.trajectories]
+        if with_paths:
+            shown[variant] = min(with_paths, key=lambda r: r.seed)
+    if len(shown) < 2:
+        return "fewer than two variants kept trajectories in eval.json"
+    try:
+        setups = {v: _held_out_setup(r) for v, r in shown.items()}
+    except Exception as err:  # a config that no longer builds: say so, report the rest
+        return f"a run's config could not be read ({err})"
+    first = next(iter(setups.values()))
+    if first["env"] is None or first["env"].get("kind", "guide_dog") != "guide_dog":
+        return "the runs are not guide-dog runs (no maps to draw)"
+    if any(s != first for s in setups.values()):
+        return "the variants were evaluated on different held-out settings (env or eval differ)"
+    by_variant = {
+        v: {rec.episode: rec for rec in trajectory_records({"trajectories": r.trajectories}, v)}
+        for v, r in shown.items()
+    }
+    common = sorted(set.intersection(*(set(recs) for recs in by_variant.values())))[:episodes]
+    if not common:
+        return "the variants kept paths of different episodes"
+    cfg = next(iter(shown.values())).config
+    env = make_env(
+        cfg,
+        batch_size=[1],
+        pool_size=int(cfg.eval.episodes),
+        scenario_seed=int(cfg.eval.scenario_seed),
+    )
+    base = env.base_env if hasattr(env, "base_env") else env
+    for variant, run in shown.items():
+        for rec in by_variant[variant].values():
+            rec.label = f"{variant} (seed {run.seed})"
+    records = [by_variant[v][e] for e in common for v in sorted(by_variant)]
+    plot_trajectories(
+        base.pool,
+        records,
+        path,
+        columns=len(by_variant),
+        title="Greedy agents on the same held-out episodes (cf. Fig. 6): robot yellow, follower red",
+    )
+    return None
 
 
 def _fmt(mean, low, high) -> str:
@@ -228,6 +300,19 @@ def write_report(root: str | Path) -> Path:
             title="Loss, mean and 95% CI over seeds (cf. Fig. 8)",
         )
         lines += ["![loss](report_loss.png)", ""]
+    why_not = _plot_side_by_side(variants, root / "report_trajectories.png")
+    if why_not is None:
+        lines += [
+            "## Trajectories (cf. Fig. 6)",
+            "",
+            "Each variant's lowest seed on the first held-out episodes; a cross marks a robot "
+            "collision, a dot where the episode ended otherwise.",
+            "",
+            "![trajectories](report_trajectories.png)",
+            "",
+        ]
+    else:
+        lines += [f"No trajectory figure: {why_not}.", ""]
     problems = [r for r in runs if r.problem]
     if problems:
         lines += ["## Runs left out", ""] + [f"- `{r.path}`: {r.problem}" for r in problems] + [""]

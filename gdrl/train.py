@@ -21,10 +21,11 @@ from hydra.utils import instantiate
 from omegaconf import DictConfig, OmegaConf
 from torchrl.collectors import Collector
 from torchrl.data.postprocs import MultiStep
-from torchrl.envs import RewardSum, TransformedEnv
+from torchrl.envs import RewardSum, Timer, TransformedEnv
 from tqdm import tqdm
 
 from gdrl.agent import (
+    loss_keys,
     make_exploration,
     make_loss,
     make_qvalue_actor,
@@ -35,7 +36,7 @@ from gdrl.agent import (
 from gdrl.checkpoint import load_checkpoint, load_loss_state, save_checkpoint
 from gdrl.config import validate_train_config
 from gdrl.envs.factory import make_env
-from gdrl.evaluation import plot_results, run_episodes, summarize
+from gdrl.evaluation import eval_payload, plot_results, run_episodes, summarize
 from gdrl.plotting import plot_curve
 
 __all__ = ["main", "train"]
@@ -56,10 +57,11 @@ def resolve_device(name: str) -> torch.device:
 def build_envs(cfg: DictConfig, device: torch.device):
     """The training env (with episode-return bookkeeping) and the held-out evaluation env."""
     env = make_env(cfg, device=device)
-    if isinstance(env, TransformedEnv):
-        env.append_transform(RewardSum())
-    else:
-        env = TransformedEnv(env, RewardSum())
+    if not isinstance(env, TransformedEnv):
+        env = TransformedEnv(env)
+    # TorchRL's Timer, innermost, times the simulator's own steps and resets (see _env_seconds)
+    env.insert_transform(0, Timer())
+    env.append_transform(RewardSum())
     episodes = int(cfg.eval.episodes)
     held_out = {"batch_size": [episodes], "seed": int(cfg.seed) + 1, "device": device}
     if cfg.env.get("kind", "guide_dog") == "guide_dog":
@@ -73,6 +75,13 @@ def build_envs(cfg: DictConfig, device: torch.device):
 def evaluate(actor, eval_env, cfg: DictConfig):
     results = run_episodes(eval_env, actor, max_steps=int(cfg.eval.max_steps))
     return results, summarize(results)
+
+
+def _env_seconds(data) -> float:
+    """Seconds the simulator spent on a collected batch ``(B, T)``, from TorchRL's ``Timer``
+    (each world of a step carries the same time; resets are timed at the root)."""
+    first = data[0] if data.batch_dims > 1 else data
+    return float(first["next", "time_step"].sum() + first["time_reset"].sum())
 
 
 def _mean(values: torch.Tensor) -> float | None:
@@ -106,6 +115,7 @@ def train(cfg: DictConfig, run_dir: str | Path) -> dict[str, Any]:
         prioritized=bool(algo.prioritized),
         alpha=algo.priority_alpha,
         beta=algo.priority_beta,
+        keys=loss_keys(loss),  # only what the loss reads: the env's ground truth stays out
     )
     update = loss
     if cfg.compile:
@@ -157,7 +167,10 @@ def train(cfg: DictConfig, run_dir: str | Path) -> dict[str, Any]:
         logger = instantiate(cfg.logger, log_dir=str(run_dir))
     interactive = cfg.progress_bar and sys.stderr.isatty()
     bar = tqdm(total=total, initial=state["frames"], unit="frames", disable=not interactive)
-    timers = {"collect": 0.0, "update": 0.0}
+    # where the time goes: the simulator, the policy with the collector's bookkeeping, replay
+    # (extend and sample), the learner (loss, backward, optimiser, target) and the rest (metrics,
+    # logging, evaluation, checkpoints)
+    timers = dict.fromkeys(("env", "policy", "replay", "learner", "other"), 0.0)
     next_eval = state["frames"] + int(cfg.eval.every_frames or total + 1)
     next_ckpt = state["frames"] + int(cfg.checkpoint.every_frames or total + 1)
     summary = None
@@ -181,16 +194,22 @@ def train(cfg: DictConfig, run_dir: str | Path) -> dict[str, Any]:
         started = time.perf_counter()
         tick = started
         for data in collector:
-            timers["collect"] += time.perf_counter() - tick
+            now = time.perf_counter()
+            env_seconds = _env_seconds(data)
+            timers["env"] += env_seconds
+            timers["policy"] += now - tick - env_seconds
             frames_now = data.numel()
             state["frames"] += frames_now
             buffer.extend(to_store(data))
+            timers["replay"] += time.perf_counter() - now
 
-            tick = time.perf_counter()
             losses = []
             if state["frames"] >= algo.init_random_frames:
                 for _ in range(int(algo.num_updates)):
+                    tick = time.perf_counter()
                     batch = buffer.sample().to(device)
+                    sampled = time.perf_counter()
+                    timers["replay"] += sampled - tick
                     loss_td = update(batch)
                     optimizer.zero_grad(set_to_none=True)
                     loss_td["loss"].backward()
@@ -200,10 +219,11 @@ def train(cfg: DictConfig, run_dir: str | Path) -> dict[str, Any]:
                     if algo.prioritized:
                         buffer.update_tensordict_priority(batch)
                     losses.append(loss_td["loss"].detach())
+                    timers["learner"] += time.perf_counter() - sampled
                 state["updates"] += len(losses)
+            tick = time.perf_counter()
             egreedy.step(frames_now)
             collector.update_policy_weights_()
-            timers["update"] += time.perf_counter() - tick
 
             nxt = data["next"]
             done = nxt["done"][..., 0]
@@ -248,6 +268,7 @@ def train(cfg: DictConfig, run_dir: str | Path) -> dict[str, Any]:
             if state["frames"] >= next_ckpt:
                 checkpoint(run_dir / "checkpoint.pt")
                 next_ckpt += int(cfg.checkpoint.every_frames)
+            timers["other"] += time.perf_counter() - tick
             tick = time.perf_counter()
         collector.shutdown()
     bar.close()
@@ -259,6 +280,7 @@ def train(cfg: DictConfig, run_dir: str | Path) -> dict[str, Any]:
         frames=state["frames"],
         updates=state["updates"],
         train_seconds=elapsed,
+        time_s=dict(timers),
         time_share={k: v / elapsed for k, v in timers.items()} if elapsed else {},
         reward=str(cfg.reward.get("name", ""))
         if cfg.env.get("kind", "guide_dog") == "guide_dog"
@@ -266,7 +288,9 @@ def train(cfg: DictConfig, run_dir: str | Path) -> dict[str, Any]:
         scenario=str(cfg.env.get("scenario", cfg.env.get("id", ""))),
     )
     (run_dir / "eval.json").write_text(
-        json.dumps({"summary": summary, "episodes": [r.row() for r in results]}, indent=2)
+        json.dumps(
+            eval_payload(summary, results, trajectories=int(cfg.eval.plot_episodes)), indent=2
+        )
     )
     hist = state["history"]
     if hist["frames"]:

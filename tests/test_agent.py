@@ -10,21 +10,33 @@ from torchrl.modules import RandomPolicy
 import gdrl
 from gdrl.agent import make_replay_buffer, observation_key
 
+# what DQNLoss reads of a frames agent (gdrl.agent.loss_keys), plus the pose to match samples by
+COMPACT = [
+    "pixels_stack",
+    "action",
+    ("next", "reward"),
+    ("next", "done"),
+    ("next", "terminated"),
+    ("next", "pixels_stack"),
+    "robot_pose",
+]
+
 
 @pytest.mark.parametrize(
-    "worlds, batch, max_steps, batches",
+    "worlds, batch, max_steps, batches, keys",
     [
-        (4, 16, 11, 12),  # short episodes: many starts, episodes across collector batches
+        (4, 16, 11, 12, None),  # short episodes: many starts, episodes across collector batches
+        (4, 16, 11, 12, COMPACT),  # only what the loss reads (and the pose the test matches on)
         # Regression: with 64 worlds, slices cut short by the end of the written data broke the
         # (batch, N) reshape of TorchRL's stacking transform (strict_length=False), in about
         # half of the samples.
-        (64, 256, 300, 3),
+        (64, 256, 300, 3, COMPACT),
     ],
 )
-def test_frame_buffer_restacks_exactly_what_the_agent_saw(worlds, batch, max_steps, batches):
+def test_frame_buffer_restacks_exactly_what_the_agent_saw(worlds, batch, max_steps, batches, keys):
     torch.manual_seed(0)
     env = gdrl.make_env(batch_size=[worlds], observation="frames", pool_size=8, max_steps=max_steps)
-    buffer, to_store = make_replay_buffer(env, size=100_000, batch_size=batch)
+    buffer, to_store = make_replay_buffer(env, size=100_000, batch_size=batch, keys=keys)
     collector = Collector(
         env,
         RandomPolicy(env.action_spec),
@@ -61,3 +73,16 @@ def test_prioritized_needs_vector_observations():
     env = gdrl.make_env(batch_size=[2], pool_size=2, observation="frames")
     with pytest.raises(ValueError, match="prioritized"):
         make_replay_buffer(env, size=100, batch_size=8, prioritized=True)
+
+
+def test_compact_vector_buffer_keeps_the_loss_keys():
+    env = gdrl.make_env(batch_size=[4], pool_size=2)
+    buffer, to_store = make_replay_buffer(
+        env, size=100, batch_size=8, keys=["observation", "action", ("next", "reward")]
+    )
+    data = env.rollout(5, break_when_any_done=False)
+    buffer.extend(to_store(data))
+    sample = buffer.sample()
+    assert set(sample.keys(True, True)) >= {"observation", "action", ("next", "reward")}
+    assert "robot_pose" not in sample.keys() and ("next", "lidar_ranges") not in sample.keys(True)
+    assert len(buffer) == 20

@@ -11,14 +11,15 @@ import yaml
 from gdrl.report import bootstrap_ci, find_runs, write_report
 
 
-def make_run(root, name, reward, seed, summary=None, curve=True):
+def make_run(root, name, reward, seed, summary=None, curve=True, extra=None, trajectories=()):
     run = root / name
     (run / ".hydra").mkdir(parents=True)
     (run / ".hydra" / "config.yaml").write_text(
-        yaml.safe_dump({"reward": {"name": reward}, "seed": seed})
+        yaml.safe_dump({"reward": {"name": reward}, "seed": seed, **(extra or {})})
     )
     if summary is not None:
-        (run / "eval.json").write_text(json.dumps({"summary": summary, "episodes": []}))
+        payload = {"summary": summary, "episodes": [], "trajectories": list(trajectories)}
+        (run / "eval.json").write_text(json.dumps(payload))
     if curve:
         scalars = run / "train" / "scalars" / "train"
         scalars.mkdir(parents=True)
@@ -87,3 +88,26 @@ def test_bootstrap_ci_known_cases():
     )
     single = bootstrap_ci([0.4])
     assert single[0] == 0.4 and np.isnan(single[1])
+
+
+def test_trajectory_figure_needs_the_same_held_out_episodes(tmp_path):
+    path = [
+        {"episode": 0, "outcome": "goal", "robot_xy": [[0, 0], [1, 0]], "follower_xy": [[0, 0]]}
+    ]
+    for reward, scenario_seed in (("paper", 1), ("robot_only", 2)):
+        extra = {
+            "env": {"scenario": "corridor"},
+            "eval": {"episodes": 4, "scenario_seed": scenario_seed},
+        }
+        make_run(tmp_path, reward, reward, 0, {"success_rate": 1.0}, extra=extra, trajectories=path)
+    report = write_report(tmp_path).read_text()
+    assert "No trajectory figure: the variants were evaluated on different held-out" in report
+    assert not (tmp_path / "report_trajectories.png").exists()
+
+
+def test_trajectory_figure_needs_paths(tmp_path):
+    make_run(tmp_path, "a", "paper", 0, {"success_rate": 1.0})
+    make_run(tmp_path, "b", "robot_only", 0, {"success_rate": 1.0})
+    assert (
+        "No trajectory figure: fewer than two variants kept" in write_report(tmp_path).read_text()
+    )

@@ -265,6 +265,9 @@ def test_ablation_multirun_through_joblib(tmp_path):
 
     report = write_report(sweep).read_text()
     assert "4 of 4 runs intact" in report and (sweep / "report_reward.png").is_file()
+    # Fig. 6: both variants drawn on the same held-out episodes
+    assert "## Trajectories (cf. Fig. 6)" in report
+    assert (sweep / "report_trajectories.png").is_file()
     for variant in ("paper", "robot_only"):
         rates = [
             json.loads((r / "eval.json").read_text())["summary"]["success_rate"]

@@ -3,7 +3,8 @@
 # trained and evaluated in the corridor scenario (where the paper saw the difference).
 #   python -m gdrl.train -m experiment=ablation_follower
 #   python -m gdrl.train -m experiment=ablation_follower hydra/launcher=joblib   # parallel here
-# Fewer seeds: hydra.sweeper.params.seed='range(3)'.
+# Fewer seeds (the inner quotes keep Hydra from sweeping its own config):
+#   python -m gdrl.train -m experiment=ablation_follower "hydra.sweeper.params.seed='range(3)'"
 env:
   scenario: corridor
 hydra:

@@ -1,0 +1,50 @@
+"""The benchmark scripts refuse nonsense settings with a message, and skip missing peers."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+BENCH = Path(__file__).resolve().parents[1] / "benchmarks"
+
+
+@pytest.mark.parametrize(
+    "script, args, message",
+    [
+        ("env_throughput.py", ["--batch-sizes", "0"], "--batch-sizes must all be >= 1"),
+        ("env_throughput.py", ["--beams", "0"], "--beams must be >= 1"),
+        ("vs_highway.py", ["--batch-vector", "-3"], "--batch-vector must be >= 1"),
+        ("scaling.py", ["--batch", "0"], "--batch must be >= 1"),
+        ("vs_sb3.py", ["--frames", "10"], "--frames must be >= 4096"),
+        ("train_throughput.py", ["--repeats", "0"], "--repeats must be >= 1"),
+    ],
+)
+def test_nonsense_settings_are_refused(script, args, message):
+    result = subprocess.run(
+        [sys.executable, str(BENCH / script), *args], capture_output=True, text=True, timeout=120
+    )
+    assert result.returncode == 2 and message in result.stderr
+
+
+def test_a_missing_peer_is_skipped(monkeypatch):
+    monkeypatch.syspath_prepend(str(BENCH))
+    monkeypatch.setitem(sys.modules, "stable_baselines3", None)  # import raises ImportError
+    import vs_sb3
+    from _train import train_config
+
+    row = vs_sb3.run_sb3(train_config("vector", 4096))
+    assert "skipped" in row and "not installed" in row["skipped"]
+
+
+def test_gpu_script_says_so_without_cuda():
+    import torch
+
+    if torch.cuda.is_available():
+        pytest.skip("a GPU is present: the script would measure")
+    result = subprocess.run(
+        [sys.executable, str(BENCH / "gpu.py")], capture_output=True, text=True, timeout=120
+    )
+    assert result.returncode == 0 and "no CUDA device" in result.stdout
