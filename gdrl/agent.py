@@ -4,6 +4,7 @@ updater and replay buffer. Each takes plain arguments (or a config node) and an 
 from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
+from functools import partial
 from typing import Any
 
 import torch
@@ -138,8 +139,18 @@ def make_replay_buffer(
     # strict_length: the transform reshapes the sample to (batch, N); one shorter slice (at an
     # episode start) would shift every later stack. The price: an episode's first N - 1 steps
     # are never the sampled transition (they still fill the stacks of later ones).
-    transform, sampler = catframes.make_rb_transform_and_sampler(
+    _, sampler = catframes.make_rb_transform_and_sampler(
         batch_size=batch_size, traj_key=("collector", "traj_ids"), strict_length=True
+    )
+    # TorchRL's sampler, our stacking: the offline CatFrames that comes with the sampler builds
+    # frame-sized masks (cumsum, flips) to pad windows that cross an episode start, about 1 s per
+    # 256 Atari-sized samples here; with strict_length no window crosses one, so stacking is a cat.
+    transform = partial(
+        _stack_slices,
+        n=catframes.N,
+        key=catframes.in_keys[0],
+        out_key=catframes.out_keys[0],
+        dim=catframes.dim,
     )
     worlds = env.batch_size[0]
     buffer = ReplayBuffer(
@@ -157,6 +168,18 @@ def make_replay_buffer(
     }
     kept = [single.get(k, k) for k in keys] + [("collector", "traj_ids")]
     return buffer, lambda batch: batch.select(*kept, strict=False)
+
+
+def _stack_slices(td, *, n: int, key, out_key, dim: int):
+    """Slices of ``n`` consecutive steps of one episode, flat ``(S * n,)``, to their last
+    transition with the stacks the env's ``CatFrames`` built online: ``out_key`` is the slice's
+    ``n`` frames, ``("next", out_key)`` the last ``n - 1`` and the next frame."""
+    td = td.reshape(-1, n)
+    frames = td.get(key).unbind(1)
+    last = td[:, -1]
+    last.set(out_key, torch.cat(frames, dim))
+    last.set(("next", out_key), torch.cat((*frames[1:], last.get(("next", key))), dim))
+    return last
 
 
 def loss_keys(loss: DQNLoss) -> list[NestedKey]:
