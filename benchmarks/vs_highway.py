@@ -9,7 +9,9 @@ Rows (world-steps/s, median over ``--repeats`` timed blocks):
 * gdrl's ``gdrl/GuideDog-v0`` gymnasium env, one world at a time, and in a
   ``gymnasium.vector.SyncVectorEnv`` of ``--sync-copies`` copies (what a gymnasium user gets);
 * gdrl's batched ``GuideDogEnv`` through ``step_and_maybe_reset`` at ``--batch-vector`` and
-  ``--batch-frames`` worlds (``benchmarks/env_throughput.py``'s measurement).
+  ``--batch-frames`` worlds (``benchmarks/env_throughput.py``'s measurement), eager and with the
+  LiDAR march compiled (``lidar.compile=true``), and for vectors also with 16 beams, as many as
+  highway's ``LidarObservation`` has cells (gdrl's default is 64).
 
 The ratios divide each gdrl row by highway-env's row of the same observation kind (vector rows by
 the LiDAR row, frames rows by the grayscale row). A peer that is not installed is reported as
@@ -108,18 +110,29 @@ def gdrl_gym(observation: str, copies: int, *, steps: int, repeats: int) -> dict
     return _record(name, observation, copies, rates)
 
 
-def gdrl_batched(observation: str, worlds: int, *, steps: int, repeats: int) -> dict:
+def gdrl_batched(
+    observation: str,
+    worlds: int,
+    *,
+    steps: int,
+    repeats: int,
+    compile: bool = False,
+    beams: int = 64,
+) -> dict:
     rec = measure_batched(
         observation,
         worlds,
         steps=steps,
         repeats=repeats,
         device="cpu",
-        compile=False,
-        beams=64,
+        compile=compile,
+        beams=beams,
     )
+    compiled = ", lidar.compile" if compile else ""
     return {
-        "simulator": f"gdrl GuideDogEnv (batched, B={worlds})",
+        "simulator": f"gdrl GuideDogEnv (batched, B={worlds}, {beams} beams{compiled})",
+        "compile": compile,
+        "beams": beams,
         "observation": observation,
         "worlds": worlds,
         **{k: rec[k] for k in ("world_steps_per_s", "min", "max")},
@@ -135,15 +148,16 @@ def main(argv=None) -> list[dict]:
     parser.add_argument("--steps", type=int, default=100, help="steps per timed block (gym envs)")
     parser.add_argument("--repeats", type=int, default=5)
     parser.add_argument("--sync-copies", type=int, default=16, help="copies in the SyncVectorEnv")
-    parser.add_argument("--batch-vector", type=int, default=1024, help="gdrl worlds, vector")
-    parser.add_argument("--batch-frames", type=int, default=256, help="gdrl worlds, frames")
+    parser.add_argument("--batch-vector", type=int, default=4096, help="gdrl worlds, vector")
+    parser.add_argument("--batch-frames", type=int, default=1024, help="gdrl worlds, frames")
+    parser.add_argument("--no-compile", action="store_true", help="skip the compiled gdrl rows")
     args = parser.parse_args(argv)
     for name in ("steps", "repeats", "sync_copies", "batch_vector", "batch_frames"):
         if getattr(args, name) < 1:
             parser.error(f"--{name.replace('_', '-')} must be >= 1, got {getattr(args, name)}")
     kinds = ["vector", "frames"] if args.observation == "both" else [args.observation]
     records = []
-    print(f"{'simulator':<52} {'obs':>7} {'world-steps/s':>14} {'x highway':>10}")
+    print(f"{'simulator':<64} {'obs':>7} {'world-steps/s':>14} {'x highway':>10}")
     for kind in kinds:
         batch = args.batch_vector if kind == "vector" else args.batch_frames
         rows = [
@@ -152,16 +166,20 @@ def main(argv=None) -> list[dict]:
             gdrl_gym(kind, args.sync_copies, steps=args.steps * 4, repeats=args.repeats),
             gdrl_batched(kind, batch, steps=30, repeats=args.repeats),
         ]
+        if not args.no_compile:
+            rows.append(gdrl_batched(kind, batch, steps=30, repeats=args.repeats, compile=True))
+        if kind == "vector":  # as many beams as highway's LidarObservation has cells
+            rows.append(gdrl_batched(kind, batch, steps=30, repeats=args.repeats, beams=16))
         base = rows[0].get("world_steps_per_s")
         for row in rows:
             if "skipped" in row:
-                print(f"{row['simulator']:<52} {kind:>7} {'skipped: ' + row['skipped']:>25}")
+                print(f"{row['simulator']:<64} {kind:>7} {'skipped: ' + row['skipped']:>25}")
                 continue
             if base:
                 row["ratio_to_highway"] = row["world_steps_per_s"] / base
             ratio = row.get("ratio_to_highway", np.nan)
             print(
-                f"{row['simulator']:<52} {kind:>7} {row['world_steps_per_s']:>14,.0f} "
+                f"{row['simulator']:<64} {kind:>7} {row['world_steps_per_s']:>14,.0f} "
                 f"{ratio:>10,.1f}",
                 flush=True,
             )

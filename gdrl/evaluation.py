@@ -53,6 +53,7 @@ class EpisodeResult:
     min_follower_clearance_m: float = math.nan
     mean_abs_hitch_angle_rad: float = math.nan
     max_abs_hitch_angle_rad: float = math.nan
+    follower_contact_step: int | None = None  # the step of the follower's first contact
     robot_xy: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)), repr=False)
     follower_xy: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)), repr=False)
 
@@ -144,7 +145,9 @@ def run_episodes(env: EnvBase, policy, *, max_steps: int, episodes: torch.Tensor
         ]
 
     robot_hit = (nxt["collision", "robot"][..., 0] & within).any(1)
-    follower_hit = (nxt["collision", "follower"][..., 0] & within).any(1)
+    follower_contact = nxt["collision", "follower"][..., 0] & within
+    follower_hit = follower_contact.any(1)
+    follower_step = follower_contact.float().argmax(1) + 1  # steps count from 1, as ``steps``
     success = last["success"][:, 0]
     robot = torch.cat((rollout["robot_pose"][:, :1], nxt["robot_pose"]), dim=1)  # (n, T+1, 3)
     follower = torch.cat((rollout["follower_pose"][:, :1], nxt["follower_pose"]), dim=1)
@@ -190,6 +193,7 @@ def run_episodes(env: EnvBase, policy, *, max_steps: int, episodes: torch.Tensor
                 min_follower_clearance_m=float(follower_clear[i]),
                 mean_abs_hitch_angle_rad=float(mean_hitch[i]),
                 max_abs_hitch_angle_rad=float(max_hitch[i]),
+                follower_contact_step=int(follower_step[i]) if bool(follower_hit[i]) else None,
                 robot_xy=robot[i, : k + 1, :2].cpu().numpy(),
                 follower_xy=follower[i, : k + 1, :2].cpu().numpy(),
             )
@@ -213,6 +217,11 @@ def summarize(results: list[EpisodeResult]) -> dict:
     return {
         "episodes": len(results),
         "success_rate": mean("success"),
+        # the goal reached with the follower never touching an obstacle (robot_only agents
+        # reach the goal even when their follower collided: that episode is no success here)
+        "safe_success_rate": float(
+            np.mean([r.success and not r.follower_collision for r in results])
+        ),
         "robot_collision_rate": mean("robot_collision"),
         "follower_collision_rate": mean("follower_collision"),
         "timeout_rate": mean("timeout"),
@@ -245,6 +254,7 @@ def eval_payload(summary: dict, results: list[EpisodeResult], *, trajectories: i
             {
                 "episode": r.episode,
                 "outcome": r.outcome,
+                "follower_contact_step": r.follower_contact_step,
                 "robot_xy": np.round(r.robot_xy, 4).tolist(),
                 "follower_xy": np.round(r.follower_xy, 4).tolist(),
             }
@@ -259,7 +269,14 @@ def trajectory_records(payload: dict, label: str = ""):
     from gdrl.plotting import TrajectoryRecord
 
     return [
-        TrajectoryRecord(t["episode"], t["robot_xy"], t["follower_xy"], t["outcome"], label)
+        TrajectoryRecord(
+            t["episode"],
+            t["robot_xy"],
+            t["follower_xy"],
+            t["outcome"],
+            label,
+            follower_contact=t.get("follower_contact_step"),
+        )
         for t in payload.get("trajectories", [])
     ]
 
@@ -270,7 +287,13 @@ def plot_results(env: EnvBase, results: list[EpisodeResult], path, *, count: int
 
     base = _guide_dog(env)
     records = [
-        TrajectoryRecord(r.episode, r.robot_xy, r.follower_xy, r.outcome)
+        TrajectoryRecord(
+            r.episode,
+            r.robot_xy,
+            r.follower_xy,
+            r.outcome,
+            follower_contact=r.follower_contact_step,
+        )
         for r in results[:count]
         if len(r.robot_xy)
     ]

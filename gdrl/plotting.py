@@ -18,16 +18,47 @@ __all__ = ["TrajectoryRecord", "plot_curve", "plot_trajectories"]
 
 
 class TrajectoryRecord:
-    """One episode to draw: its pool episode, robot and follower paths ``(T, 2)`` and how it ended."""
+    """One episode to draw: its pool episode, robot and follower paths ``(T, 2)``, how it ended and
+    the step of the follower's first contact (its pose there gets a red cross)."""
 
     def __init__(
-        self, episode: int, robot_xy, follower_xy, outcome: str = "", label: str = ""
+        self,
+        episode: int,
+        robot_xy,
+        follower_xy,
+        outcome: str = "",
+        label: str = "",
+        *,
+        follower_contact: int | None = None,
     ) -> None:
         self.episode = int(episode)
         self.robot_xy = np.asarray(robot_xy)
         self.follower_xy = np.asarray(follower_xy)
         self.outcome = outcome
         self.label = label
+        self.follower_contact = follower_contact
+
+
+def _free_extent(pool: ScenarioPool, map_id: int, paths, margin: float = 1.0):
+    """The map's free space and the paths, plus ``margin`` [m]: corridors fill a small part."""
+    grids = pool.grids
+    x0, x1, y0, y1 = grids.extent
+    free = ~grids.occupied[map_id].cpu().numpy()
+    rows, cols = np.nonzero(free)
+    if rows.size == 0:
+        return x0, x1, y0, y1
+    xs = [x0 + cols.min() * grids.resolution, x0 + (cols.max() + 1) * grids.resolution]
+    ys = [y0 + rows.min() * grids.resolution, y0 + (rows.max() + 1) * grids.resolution]
+    for p in paths:
+        if len(p):
+            xs += [p[:, 0].min(), p[:, 0].max()]
+            ys += [p[:, 1].min(), p[:, 1].max()]
+    return (
+        max(min(xs) - margin, x0),
+        min(max(xs) + margin, x1),
+        max(min(ys) - margin, y0),
+        min(max(ys) + margin, y1),
+    )
 
 
 def _save(fig, path: str | Path) -> Path:
@@ -74,8 +105,10 @@ def plot_trajectories(
     *,
     title: str = "",
     columns: int = 2,
+    zoom: bool = True,
 ) -> Path:
-    """One panel per record: map, global path, local targets, robot and follower paths."""
+    """One panel per record: map, global path, local targets, robot and follower paths; ``zoom``
+    crops each panel to the map's free space (and the paths)."""
     if not records:
         raise ValueError("plot_trajectories needs at least one record")
     rows = int(np.ceil(len(records) / columns))
@@ -114,9 +147,23 @@ def plot_trajectories(
                 s=50,
                 zorder=5,
             )
+        if rec.follower_contact is not None and rec.follower_contact < len(rec.follower_xy):
+            ax.scatter(
+                *rec.follower_xy[rec.follower_contact],
+                marker="X",
+                color="red",
+                edgecolors="k",
+                s=70,
+                zorder=6,
+                label="follower contact",
+            )
         ax.set_title(
             " ".join(s for s in (rec.label, f"episode {rec.episode}", rec.outcome) if s), fontsize=9
         )
+        if zoom:
+            lx0, lx1, ly0, ly1 = _free_extent(pool, map_id, (rec.robot_xy, rec.follower_xy))
+            ax.set_xlim(lx0, lx1)
+            ax.set_ylim(ly0, ly1)
         ax.set_aspect("equal")
         ax.set_xlabel("x [m]")
         ax.set_ylabel("y [m]")

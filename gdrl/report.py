@@ -39,6 +39,7 @@ log = logging.getLogger(__name__)
 
 METRICS = (
     "success_rate",
+    "safe_success_rate",
     "robot_collision_rate",
     "follower_collision_rate",
     "timeout_rate",
@@ -100,6 +101,11 @@ def find_runs(root: str | Path) -> list[Run]:
         try:
             payload = json.loads(eval_path.read_text())
             run.summary = payload["summary"]
+            episodes = payload.get("episodes") or []
+            if "safe_success_rate" not in run.summary and episodes:  # eval.json of older runs
+                run.summary["safe_success_rate"] = float(
+                    np.mean([e["success"] and not e["follower_collision"] for e in episodes])
+                )
             run.trajectories = payload.get("trajectories", [])
         except FileNotFoundError:
             run.problem = "no eval.json (the run failed or has not finished)"

@@ -48,6 +48,7 @@ def test_collision_at_the_known_step(tmp_path):
     assert result.time_to_goal_s is None and result.spl == 0.0
     assert result.min_robot_clearance_m == 0.0
     assert result.max_abs_hitch_angle_rad == pytest.approx(0.0, abs=1e-6)  # straight driving
+    assert result.follower_contact_step is None and not result.follower_collision
 
 
 def test_success_time_path_length_and_spl(tmp_path):
@@ -84,6 +85,9 @@ def test_summary_rates_and_time_to_goal_over_successes_only(tmp_path):
     summary = summarize(results)
     assert summary["episodes"] == 2
     assert summary["success_rate"] == 0.5 and summary["robot_collision_rate"] == 0.5
+    assert summary["safe_success_rate"] == 0.5  # the success had no follower contact
+    results[1].follower_collision, results[1].follower_contact_step = True, 3
+    assert summarize(results)["safe_success_rate"] == 0.0  # a goal with the follower hit
     assert summary["mean_time_to_goal_s"] == pytest.approx(13.0)
     assert summary["spl"] == pytest.approx(0.5)
     with pytest.raises(ValueError, match="no episodes"):

@@ -111,3 +111,14 @@ def test_trajectory_figure_needs_paths(tmp_path):
     assert (
         "No trajectory figure: fewer than two variants kept" in write_report(tmp_path).read_text()
     )
+
+
+def test_safe_success_is_derived_from_the_episodes_of_older_runs(tmp_path):
+    for reward, follower in (("paper", [False, False]), ("robot_only", [True, False])):
+        run = make_run(tmp_path, reward, reward, 0, {"success_rate": 1.0})
+        episodes = [{"success": True, "follower_collision": f} for f in follower]
+        (run / "eval.json").write_text(
+            json.dumps({"summary": {"success_rate": 1.0}, "episodes": episodes})
+        )
+    report = write_report(tmp_path).read_text()
+    assert "| safe_success_rate | 1.000 | 0.500 |" in report

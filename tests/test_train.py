@@ -92,6 +92,15 @@ def test_tiny_run_writes_checkpoint_eval_and_plots(tmp_path):
     for key in ("success_rate", "robot_collision_rate", "follower_collision_rate", "mean_return"):
         assert 0 <= summary[key] <= 1 or key == "mean_return"
     assert list((tmp_path / "train").rglob("loss.csv"))
+    # the Fig. 6 paths of the first eval.plot_episodes episodes, start to end
+    paths = written["trajectories"]
+    assert len(paths) == 4 and paths[0]["episode"] == 0
+    assert len(paths[0]["robot_xy"]) == written["episodes"][0]["steps"] + 1
+    # where the time went: the five parts, the simulator's share from TorchRL's Timer
+    share = summary["time_share"]
+    assert set(share) == {"env", "policy", "replay", "learner", "other"}
+    assert abs(sum(share.values()) - 1) < 1e-6 and all(v >= 0 for v in share.values())
+    assert 0 < summary["time_s"]["env"] < summary["train_seconds"]
     ckpt = load_checkpoint(tmp_path / "checkpoint.pt")
     assert ckpt["state"]["frames"] == 1024 and ckpt["state"]["updates"] > 0
 
