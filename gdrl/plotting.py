@@ -114,11 +114,18 @@ def plot_trajectories(
     rows = int(np.ceil(len(records) / columns))
     cols = min(columns, len(records))
     x0, x1, y0, y1 = pool.grids.extent
-    panel_h = 5.2 * (y1 - y0) / (x1 - x0) + 0.6  # panels follow the map's aspect
+    extents = [
+        _free_extent(pool, int(pool.map_index[r.episode]), (r.robot_xy, r.follower_xy))
+        if zoom
+        else (x0, x1, y0, y1)
+        for r in records
+    ]
+    aspect = max((e[3] - e[2]) / (e[1] - e[0]) for e in extents)
+    panel_h = 5.2 * aspect + 0.6  # panels follow the (cropped) maps' aspect
     fig, axes = plt.subplots(rows, cols, figsize=(5.2 * cols, panel_h * rows), squeeze=False)
     for ax in axes.flat[len(records) :]:
         ax.axis("off")
-    for ax, rec in zip(axes.flat, records, strict=False):
+    for ax, rec, extent in zip(axes.flat, records, extents, strict=False):
         map_id = int(pool.map_index[rec.episode])
         _draw_map(ax, pool, map_id)
         route = pool.paths[rec.episode]
@@ -160,10 +167,8 @@ def plot_trajectories(
         ax.set_title(
             " ".join(s for s in (rec.label, f"episode {rec.episode}", rec.outcome) if s), fontsize=9
         )
-        if zoom:
-            lx0, lx1, ly0, ly1 = _free_extent(pool, map_id, (rec.robot_xy, rec.follower_xy))
-            ax.set_xlim(lx0, lx1)
-            ax.set_ylim(ly0, ly1)
+        ax.set_xlim(extent[0], extent[1])
+        ax.set_ylim(extent[2], extent[3])
         ax.set_aspect("equal")
         ax.set_xlabel("x [m]")
         ax.set_ylabel("y [m]")

@@ -43,6 +43,22 @@ def test_d3qn_takes_uint8_frames_and_any_batch_shape():
         D3QN(0)
 
 
+def test_bf16_trunk_keeps_float32_q_values_close_to_fp32():
+    torch.manual_seed(0)
+    fp32 = D3QN(5, frame_stack=4)
+    bf16 = D3QN(5, frame_stack=4, trunk_dtype="bfloat16")
+    bf16.load_state_dict(fp32.state_dict())  # the same weights, only the trunk's precision differs
+    frames = torch.randint(0, 256, (8, 4, 64, 64), dtype=torch.uint8)
+    q32, q16 = fp32(frames), bf16(frames)
+    assert q16.dtype == torch.float32
+    # bf16 keeps 8 mantissa bits: a relative error of about 2^-8 per op, a few of them in series
+    assert torch.allclose(q16, q32, rtol=0.05, atol=0.05 * q32.abs().max().item())
+    q16.sum().backward()  # gradients flow through the autocast trunk to float32 weights
+    assert bf16.features[0].weight.grad.dtype == torch.float32
+    with pytest.raises(ValueError, match="trunk_dtype"):
+        D3QN(5, trunk_dtype="float16")
+
+
 def test_dueling_mlp_is_torchrl_and_uses_eq7():
     net = dueling_mlp(9, num_cells=[32], feature_size=16, head_hidden=8)
     x = torch.randn(4, 70)

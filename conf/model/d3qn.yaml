@@ -10,3 +10,4 @@ network:
   pool: 2
   value_hidden: 256          # the text says 256; Table 2 lists 512
   advantage_hidden: 256
+  trunk_dtype: float32       # bfloat16: the conv trunk under autocast (CPU AMX / GPU); head fp32

@@ -76,6 +76,10 @@ class D3QN(nn.Module):
             2 x 2 max-pools).
         value_hidden, advantage_hidden: hidden units of each stream (the text says 256, the
             table 512).
+        trunk_dtype: ``"float32"``, or ``"bfloat16"`` to run the conv trunk under autocast
+            (oneDNN's bf16 kernels on CPUs with AMX or AVX-512 bf16, tensor cores on GPUs). The
+            features are cast back to float32, so the value and advantage streams, the Q-values
+            and the TD targets keep float32 precision.
     """
 
     def __init__(
@@ -87,10 +91,14 @@ class D3QN(nn.Module):
         pool: int = 2,
         value_hidden: int = 256,
         advantage_hidden: int = 256,
+        trunk_dtype: str = "float32",
     ) -> None:
         super().__init__()
         if frame_stack < 1:
             raise ValueError(f"frame_stack must be >= 1, got {frame_stack}")
+        if trunk_dtype not in ("float32", "bfloat16"):
+            raise ValueError(f"trunk_dtype must be float32 or bfloat16, got {trunk_dtype!r}")
+        self.trunk_dtype = trunk_dtype
         self.features = paper_conv_trunk(frame_stack, num_cells, kernel_size, pool)
         self.head = DuelingHead(num_actions, value_hidden, advantage_hidden)
 
@@ -98,8 +106,12 @@ class D3QN(nn.Module):
         if frames.dtype == torch.uint8:
             frames = frames.float().div_(255.0)
         batch = frames.shape[:-3]
-        features = self.features(frames.reshape(-1, *frames.shape[-3:]))
-        return self.head(features).reshape(*batch, -1)
+        frames = frames.reshape(-1, *frames.shape[-3:])
+        with torch.autocast(
+            frames.device.type, dtype=torch.bfloat16, enabled=self.trunk_dtype == "bfloat16"
+        ):
+            features = self.features(frames)
+        return self.head(features.float()).reshape(*batch, -1)
 
 
 def dueling_mlp(
