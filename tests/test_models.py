@@ -49,10 +49,17 @@ def test_bf16_trunk_keeps_float32_q_values_close_to_fp32():
     bf16 = D3QN(5, frame_stack=4, trunk_dtype="bfloat16")
     bf16.load_state_dict(fp32.state_dict())  # the same weights, only the trunk's precision differs
     frames = torch.randint(0, 256, (8, 4, 64, 64), dtype=torch.uint8)
-    q32, q16 = fp32(frames), bf16(frames)
-    assert q16.dtype == torch.float32
-    # bf16 keeps 8 mantissa bits: a relative error of about 2^-8 per op, a few of them in series
-    assert torch.allclose(q16, q32, rtol=0.05, atol=0.05 * q32.abs().max().item())
+    q16 = bf16(frames)
+    assert q16.dtype == torch.float32 and q16.shape == (8, 5)
+    # the trunk's features: bf16 keeps 8 mantissa bits, about 2^-8 relative error per op
+    x = frames.float() / 255
+    with torch.autocast("cpu", dtype=torch.bfloat16):
+        f16 = bf16.features(x)
+    f32 = fp32.features(x)
+    assert f16.dtype == torch.bfloat16
+    assert ((f16.float() - f32).norm() / f32.norm()).item() < 0.01
+    # the head runs in float32 on the cast features: bf16(frames) == head(features in float32)
+    assert torch.allclose(q16, bf16.head(f16.float()), atol=1e-6)
     q16.sum().backward()  # gradients flow through the autocast trunk to float32 weights
     assert bf16.features[0].weight.grad.dtype == torch.float32
     with pytest.raises(ValueError, match="trunk_dtype"):
