@@ -13,6 +13,9 @@ eval:
   scenario_seed: 100000    # held-out maps (the same default as training's evaluation)
   max_steps: ${oc.select:env.max_steps,300}
   plot_episodes: 4         # trajectories drawn in trajectories.png (0: none)
+  animate: []              # evaluation episodes to animate, e.g. [0,3] -> episode_0.gif, ...
+  animation_format: gif    # gif | mp4 (mp4 needs ffmpeg)
+  fps: 8                   # [frames/s] of the animation (one frame per decision step)
 
 hydra:
   run:

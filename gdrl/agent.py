@@ -144,7 +144,7 @@ def make_replay_buffer(
     )
     # TorchRL's sampler, our stacking: the offline CatFrames that comes with the sampler builds
     # frame-sized masks (cumsum, flips) to pad windows that cross an episode start, about 1 s per
-    # 256 Atari-sized samples here; with strict_length no window crosses one, so stacking is a cat.
+    # 256 samples of 4 x 64 x 64 here; with strict_length no window crosses one, so stacking is a cat.
     transform = partial(
         _stack_slices,
         n=catframes.N,

@@ -2,8 +2,9 @@
 
 The checkpoint's config rebuilds the env, reward and network; ``env.*`` overrides from the
 command line are applied on top of it, so one agent can be evaluated on another scenario or a
-ROS map with a fixed start and goal. Writes ``eval.json`` (summary and every episode) and
-``trajectories.png`` into the run directory and prints a table.
+ROS map with a fixed start and goal. Writes ``eval.json`` (summary and every episode),
+``trajectories.png`` and, for ``eval.animate=[...]``, an animation of each chosen episode into the
+run directory, and prints a table.
 """
 
 from __future__ import annotations
@@ -20,7 +21,13 @@ from omegaconf import DictConfig, OmegaConf
 from gdrl.agent import make_loss, make_qvalue_actor, observation_key
 from gdrl.checkpoint import load_checkpoint, load_loss_state
 from gdrl.envs.factory import make_env
-from gdrl.evaluation import eval_payload, plot_results, run_episodes, summarize
+from gdrl.evaluation import (
+    eval_payload,
+    guide_dog_env,
+    plot_results,
+    run_episodes,
+    summarize,
+)
 from gdrl.train import resolve_device
 
 __all__ = ["evaluate_checkpoint", "format_table", "main"]
@@ -39,13 +46,22 @@ def evaluate_checkpoint(
     seed: int = 0,
     device: str = "cpu",
     plot_episodes: int = 4,
+    animate: list[int] = (),
+    animation_format: str = "gif",
+    fps: int = 8,
 ) -> dict[str, Any]:
     """Greedy evaluation of ``checkpoint`` on ``episodes`` held-out episodes; returns the summary.
 
-    ``env_overrides`` are dot-list strings such as ``"env.scenario=corridor"``.
+    ``env_overrides`` are dot-list strings such as ``"env.scenario=corridor"``. ``animate``: the
+    evaluation episodes to write as ``episode_<i>.gif`` (or ``.mp4``) as well.
     """
     if episodes < 1:
         raise ValueError(f"eval.episodes must be >= 1, got {episodes}")
+    bad = [i for i in animate if not 0 <= int(i) < episodes]
+    if bad:
+        raise ValueError(f"eval.animate: episodes {bad} are not among the {episodes} evaluated")
+    if animation_format not in ("gif", "mp4"):
+        raise ValueError(f"eval.animation_format must be gif or mp4, got {animation_format!r}")
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     payload = load_checkpoint(checkpoint)
@@ -90,6 +106,18 @@ def evaluate_checkpoint(
         count=plot_episodes,
         title=f"{Path(checkpoint).parent.name}: greedy, {episodes} episodes",
     )
+    if animate:
+        from gdrl.plotting import TrajectoryRecord, animate_trajectory
+
+        base = guide_dog_env(env)
+        if base is None:
+            raise ValueError("eval.animate needs gdrl's own env (maps and paths to draw)")
+        for i in animate:
+            r = results[int(i)]
+            record = TrajectoryRecord(r.episode, r.robot_xy, r.follower_xy, r.outcome)
+            animate_trajectory(
+                base.pool, record, out_dir / f"episode_{int(i)}.{animation_format}", fps=fps
+            )
     return summary
 
 
@@ -123,6 +151,9 @@ def main(cfg: DictConfig) -> float:
         seed=int(cfg.seed),
         device=str(cfg.device),
         plot_episodes=int(cfg.eval.plot_episodes),
+        animate=[int(i) for i in cfg.eval.animate],
+        animation_format=str(cfg.eval.animation_format),
+        fps=int(cfg.eval.fps),
     )
     print(format_table(summary))  # the CLI's output; the library functions only log
     log.info("wrote %s", out_dir / "eval.json")

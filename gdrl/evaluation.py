@@ -26,6 +26,7 @@ from gdrl.sim.collision import transform_points
 __all__ = [
     "EpisodeResult",
     "eval_payload",
+    "guide_dog_env",
     "plot_results",
     "run_episodes",
     "summarize",
@@ -75,7 +76,8 @@ class EpisodeResult:
         return row
 
 
-def _guide_dog(env: EnvBase):
+def guide_dog_env(env: EnvBase):
+    """The GuideDogEnv inside ``env`` (under its transforms), or ``None`` for another simulator."""
     base = env.base_env if isinstance(env, TransformedEnv) else env
     return base if hasattr(base, "pool") and hasattr(base, "pair") else None
 
@@ -99,7 +101,7 @@ def run_episodes(env: EnvBase, policy, *, max_steps: int, episodes: torch.Tensor
     geometric metrics are NaN.
     """
     n = env.batch_size[0]
-    base = _guide_dog(env)
+    base = guide_dog_env(env)
     if episodes is None:
         episodes = torch.arange(n)
     start = None
@@ -285,7 +287,7 @@ def plot_results(env: EnvBase, results: list[EpisodeResult], path, *, count: int
     """Fig. 6 style picture of the first ``count`` episodes; ``None`` without gdrl ground truth."""
     from gdrl.plotting import TrajectoryRecord, plot_trajectories
 
-    base = _guide_dog(env)
+    base = guide_dog_env(env)
     records = [
         TrajectoryRecord(
             r.episode,

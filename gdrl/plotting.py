@@ -14,7 +14,7 @@ import numpy as np
 
 from gdrl.world.scenarios import ScenarioPool
 
-__all__ = ["TrajectoryRecord", "plot_curve", "plot_trajectories"]
+__all__ = ["TrajectoryRecord", "animate_trajectory", "plot_curve", "plot_trajectories"]
 
 
 class TrajectoryRecord:
@@ -200,3 +200,56 @@ def plot_curve(
     ax.set_title(title)
     ax.grid(alpha=0.3)
     return _save(fig, path)
+
+
+def animate_trajectory(
+    pool: ScenarioPool, record: TrajectoryRecord, path: str | Path, *, fps: int = 8
+) -> Path:
+    """An animation of one episode (matplotlib's ``FuncAnimation``): the map as in Fig. 6, the
+    robot and follower paths growing, the cane between them. ``.gif`` uses Pillow's writer;
+    ``.mp4`` needs ffmpeg on the PATH."""
+    from matplotlib import animation
+
+    path = Path(path)
+    if path.suffix not in (".gif", ".mp4"):
+        raise ValueError(f"animation format must be .gif or .mp4, got {path.name!r}")
+    if path.suffix == ".mp4" and not animation.FFMpegWriter.isAvailable():
+        raise RuntimeError("an .mp4 needs ffmpeg on the PATH; write a .gif instead")
+    if fps < 1:
+        raise ValueError(f"fps must be >= 1, got {fps}")
+    map_id = int(pool.map_index[record.episode])
+    x0, x1, y0, y1 = _free_extent(pool, map_id, (record.robot_xy, record.follower_xy))
+    fig, ax = plt.subplots(figsize=(5.2, 5.2 * (y1 - y0) / (x1 - x0) + 0.6))
+    _draw_map(ax, pool, map_id)
+    n = int(pool.num_targets[record.episode])
+    targets = pool.targets[record.episode, :n].cpu().numpy()
+    ax.scatter(targets[:, 0], targets[:, 1], marker="*", s=110, color="limegreen", zorder=4)
+    (robot_line,) = ax.plot([], [], color="gold", lw=2.2, label="robot")
+    (follower_line,) = ax.plot([], [], color="red", lw=1.8, label="follower")
+    (cane,) = ax.plot([], [], color="k", lw=1.0, label="cane")
+    ax.set_xlim(x0, x1)
+    ax.set_ylim(y0, y1)
+    ax.set_aspect("equal")
+    ax.legend(loc="upper right", fontsize=7)
+    title = ax.set_title("", fontsize=9)
+    robot, follower = record.robot_xy, record.follower_xy
+
+    def draw(k):
+        robot_line.set_data(robot[: k + 1, 0], robot[: k + 1, 1])
+        follower_line.set_data(follower[: k + 1, 0], follower[: k + 1, 1])
+        cane.set_data([robot[k, 0], follower[k, 0]], [robot[k, 1], follower[k, 1]])
+        end = f", {record.outcome}" if k == len(robot) - 1 and record.outcome else ""
+        title.set_text(f"episode {record.episode}, step {k}{end}")
+        return robot_line, follower_line, cane, title
+
+    frames = min(len(robot), len(follower))
+    movie = animation.FuncAnimation(fig, draw, frames=frames, blit=False)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    writer = (
+        animation.PillowWriter(fps=fps)
+        if path.suffix == ".gif"
+        else animation.FFMpegWriter(fps=fps)
+    )
+    movie.save(path, writer=writer, dpi=80)
+    plt.close(fig)
+    return path

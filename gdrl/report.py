@@ -188,7 +188,7 @@ def _plot_side_by_side(variants: dict[str, list[Run]], path: Path, episodes: int
     """Fig. 6 style: each variant's lowest seed on the same held-out episodes. Returns why it was
     not drawn, or ``None`` once drawn."""
     from gdrl.envs.factory import make_env
-    from gdrl.evaluation import trajectory_records
+    from gdrl.evaluation import guide_dog_env, trajectory_records
     from gdrl.plotting import plot_trajectories
 
     shown = {}
@@ -221,7 +221,7 @@ def _plot_side_by_side(variants: dict[str, list[Run]], path: Path, episodes: int
         pool_size=int(cfg.eval.episodes),
         scenario_seed=int(cfg.eval.scenario_seed),
     )
-    base = env.base_env if hasattr(env, "base_env") else env
+    base = guide_dog_env(env)
     for variant, run in shown.items():
         for rec in by_variant[variant].values():
             rec.label = f"{variant} (seed {run.seed})"

@@ -146,6 +146,18 @@ def test_evaluate_on_a_ros_map_with_fixed_start_and_goal(tmp_path, checkpoint):
     assert summary["episodes"] == 2
 
 
+def test_evaluate_animates_chosen_episodes(tmp_path, checkpoint):
+    from PIL import Image
+
+    from gdrl.evaluate import evaluate_checkpoint
+
+    evaluate_checkpoint(checkpoint, tmp_path, episodes=2, max_steps=12, animate=[1])
+    steps = json.loads((tmp_path / "eval.json").read_text())["episodes"][1]["steps"]
+    with Image.open(tmp_path / "episode_1.gif") as gif:
+        assert gif.n_frames == steps + 1  # the start and one frame per step
+    assert not (tmp_path / "episode_0.gif").exists()
+
+
 def test_evaluate_bad_input(tmp_path, checkpoint):
     from gdrl.checkpoint import CheckpointError
     from gdrl.evaluate import evaluate_checkpoint
@@ -156,3 +168,7 @@ def test_evaluate_bad_input(tmp_path, checkpoint):
         evaluate_checkpoint(checkpoint, tmp_path, env_overrides=["env.scenarioo=corridor"])
     with pytest.raises(ValueError, match="episodes"):
         evaluate_checkpoint(checkpoint, tmp_path, episodes=0)
+    with pytest.raises(ValueError, match="eval.animate"):
+        evaluate_checkpoint(checkpoint, tmp_path, episodes=2, animate=[5])
+    with pytest.raises(ValueError, match="animation_format"):
+        evaluate_checkpoint(checkpoint, tmp_path, episodes=2, animate=[0], animation_format="avi")
