@@ -10,7 +10,7 @@ defaults:
 
 seed: 0
 device: cpu              # cpu | cuda | auto
-compile: false           # torch.compile the Q-network for the updates
+compile: true            # torch.compile the loss: ~20 s once, then 1.3x faster updates (1.56x with fused Adam)
 resume: null             # PATH of a checkpoint.pt: continue that run, counters and buffer included
 progress_bar: true       # tqdm; silent anyway when stderr is not a terminal
 

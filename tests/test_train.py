@@ -31,6 +31,7 @@ TINY = [
     "eval.every_frames=512",
     "checkpoint.every_frames=512",
     "progress_bar=false",
+    "compile=false",  # a compiled loss per test would cost more than the tiny runs (tested below)
 ]
 
 
@@ -148,6 +149,23 @@ def test_learns_what_a_random_policy_cannot(tmp_path):
     )["success_rate"]
     summary = train(cfg, tmp_path)
     assert summary["success_rate"] >= random_success + 0.4, (summary, random_success)
+
+
+def test_compile_falls_back_to_the_eager_loss(tmp_path, monkeypatch, caplog):
+    """compile=true (the default; the learning test above runs it) on a machine where compilation
+    fails: a warning, then the eager loss, and the run completes."""
+
+    def broken_compile(module, **kwargs):
+        def call(*args):
+            raise RuntimeError("no C++ compiler")
+
+        return call
+
+    monkeypatch.setattr(torch, "compile", broken_compile)
+    with caplog.at_level("WARNING", logger="gdrl.train"):
+        summary = train(composed(*TINY, "compile=true"), tmp_path)
+    assert summary["updates"] > 0
+    assert any("no C++ compiler" in r.getMessage() for r in caplog.records)
 
 
 def test_frames_run_with_the_paper_network(tmp_path):
