@@ -20,7 +20,7 @@ $(STAMP): pyproject.toml
 
 install: $(STAMP)
 
-## The main job: train the D3QN agent on the default config (CPU, about 10 minutes).
+## The main job: train the D3QN agent on the default config (about 5 minutes on 2 CPU cores).
 train: $(STAMP)
 	$(PY) -m gdrl.train $(ARGS)
 
@@ -53,6 +53,7 @@ bench: $(BENCH_STAMP)
 	$(PY) benchmarks/scaling.py --json $(BENCH)/scaling.json --plot $(BENCH)/scaling.png
 	$(PY) benchmarks/env_throughput.py --json $(BENCH)/env_throughput.json
 	$(PY) benchmarks/train_throughput.py --json $(BENCH)/train_throughput.json
+	$(PY) benchmarks/learner.py --json $(BENCH)/learner.json
 	$(PY) benchmarks/gpu.py --json $(BENCH)/gpu.json
 
 clean:

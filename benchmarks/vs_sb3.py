@@ -15,7 +15,9 @@ Networks have the same layers: for vectors gdrl's dueling MLP (256, 256, 256 tru
 and advantage streams) and SB3's MLP ``net_arch=[256, 256, 256, 256]`` (SB3's DQN has no dueling
 head); for frames both use the paper's conv trunk (``gdrl.models.paper_conv_trunk``, SB3 through a
 features extractor) with a 256-unit head, on 4 stacked 64 x 64 frames (``VecFrameStack`` for SB3).
-Without stable-baselines3 installed the SB3 rows are reported as skipped.
+Without stable-baselines3 installed the SB3 rows are reported as skipped. Hydra overrides after
+``--`` apply to gdrl's config; with the default ``compile=true`` the loss's compilation (~10 s)
+falls inside the timed loop, which weighs on short runs.
 """
 
 from __future__ import annotations
@@ -123,6 +125,11 @@ def main(argv=None) -> list[dict]:
         "--updates", type=int, help="gradient steps per 1024 frames (default: d3qn_fast's 32)"
     )
     parser.add_argument("--buffer", type=int, default=200_000, help="replay buffer transitions")
+    parser.add_argument(
+        "overrides",
+        nargs="*",
+        help="Hydra overrides of conf/train.yaml for gdrl (e.g. compile=false)",
+    )
     args = parser.parse_args(argv)
     if args.frames < 4096:
         parser.error(f"--frames must be >= 4096 (past the 2048 random frames), got {args.frames}")
@@ -134,10 +141,13 @@ def main(argv=None) -> list[dict]:
     records = []
     print(f"{'trainer':<24} {'obs':>7} {'frames':>7} {'seconds':>8} {'frames/s':>9} {'ratio':>6}")
     for kind in kinds:
-        cfg = train_config(kind, args.frames, updates=args.updates, buffer=args.buffer)
+        cfg = train_config(
+            kind, args.frames, updates=args.updates, buffer=args.buffer, overrides=args.overrides
+        )
         rows = [run_gdrl(cfg), run_sb3(cfg)]
         for row in rows:
             row.update(
+                gdrl_overrides=args.overrides,
                 observation=kind,
                 replay_ratio=cfg.algo.num_updates * cfg.algo.batch_size / cfg.algo.frames_per_batch,
             )

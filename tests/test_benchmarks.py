@@ -20,6 +20,7 @@ BENCH = Path(__file__).resolve().parents[1] / "benchmarks"
         ("scaling.py", ["--batch", "0"], "--batch must be >= 1"),
         ("vs_sb3.py", ["--frames", "10"], "--frames must be >= 4096"),
         ("train_throughput.py", ["--repeats", "0"], "--repeats must be >= 1"),
+        ("learner.py", ["--rounds", "0"], "--rounds and --updates must be >= 1"),
     ],
 )
 def test_nonsense_settings_are_refused(script, args, message):

@@ -153,6 +153,23 @@ def test_compiled_march_matches_eager():
     assert torch.allclose(eager, compiled, atol=1e-4)
 
 
+def test_a_failed_compile_falls_back_to_the_eager_march(monkeypatch):
+    from gdrl.sim import lidar
+
+    def broken(*args):
+        raise RuntimeError("no C++ compiler")
+
+    monkeypatch.setattr(lidar, "_compiled_chunk", lambda: broken)
+    monkeypatch.setattr(lidar, "_compile_failed", [])
+    grids = stack(wall_at_x(12.0))
+    origins = torch.tensor([[10.0, 5.0]])
+    angles = torch.zeros(1, 1)
+    with pytest.warns(RuntimeWarning, match=r"no C\+\+ compiler"):
+        compiled = cast(grids, origins, angles, compile=True)
+    assert torch.equal(compiled, cast(grids, origins, angles))
+    assert compiled[0, 0] == pytest.approx(2.0, abs=1e-3)  # the wall at x = 12 m
+
+
 def test_bad_input():
     grids = stack(open_grid(10, 10))
     with pytest.raises(ValueError, match="num_beams"):

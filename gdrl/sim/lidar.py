@@ -20,7 +20,8 @@ with ``torch.compile`` (about 5 s of compilation once per process, ~1.7x faster 
 from __future__ import annotations
 
 import math
-from functools import cache
+import warnings
+from functools import cache, partial
 
 import torch
 from torch import Tensor
@@ -68,6 +69,26 @@ def _compiled_chunk():
     # One graph per chunk keeps dynamo's per-call overhead (~0.1 ms) off every iteration; dynamic
     # shapes: the compacted march runs on fewer rays every chunk and one graph serves all sizes.
     return torch.compile(_march_chunk, dynamic=True)
+
+
+_compile_failed: list[str] = []  # set once torch.compile has failed in this process
+
+
+def _run_chunk(compile: bool, t, *args):
+    """A chunk of iterations, compiled if asked and possible. A failed compilation (no C++
+    toolchain for the CPU backend, say) warns once and falls back to the eager march, which
+    computes the same ranges."""
+    if compile and not _compile_failed:
+        try:
+            return _compiled_chunk()(t, *args)
+        except Exception as err:
+            _compile_failed.append(str(err))
+            warnings.warn(
+                f"lidar.compile: torch.compile failed ({err}); the ray march runs eagerly",
+                RuntimeWarning,
+                stacklevel=2,
+            )
+    return _march_chunk(t, *args)
 
 
 def cast_rays(
@@ -135,7 +156,7 @@ def cast_rays(
         cell = _cell(torch.addcmul(start, direction, t), positive, low, high)
         return (flat[(cell[1] * row_stride + cell[0] + base).long()] < 0) | (t >= t_max)
 
-    chunk = _compiled_chunk() if compile else _march_chunk
+    chunk = partial(_run_chunk, compile)
     t = torch.zeros_like(angles)
     full, rest = divmod(max_iterations, _CHUNK)
     if compact:
