@@ -1,4 +1,4 @@
-# `make train` until the trainer lands: a scripted policy drives a few worlds and the run writes
+# `make demo`: a scripted policy drives a few worlds and the run writes
 # a Fig. 6 style picture (robot yellow, follower red, obstacles gray, inflated zones dotted,
 # local targets green stars) into its run directory under outputs/.
 defaults:
@@ -13,6 +13,8 @@ policy: pursuit      # pursuit: steer towards the current local target
 env:
   batch_size: [4]
   pool_size: 16
+  lidar:
+    compile: false     # a few short rollouts: compiling would take longer than they do
 
 hydra:
   run:

@@ -8,9 +8,6 @@ defaults:
   - experiment: null
   - _self_
 
-env:
-  lidar:
-    compile: true        # the training worlds step 1.3x faster with the ray march compiled
 seed: 0
 device: cpu              # cpu | cuda | auto
 compile: true            # torch.compile the loss: ~20 s once, then 1.3x faster updates (1.56x with fused Adam)

@@ -31,7 +31,8 @@ TINY = [
     "eval.every_frames=512",
     "checkpoint.every_frames=512",
     "progress_bar=false",
-    "compile=false",  # a compiled loss per test would cost more than the tiny runs (tested below)
+    "compile=false",  # compiling per test would cost more than the tiny runs (tested below)
+    "env.lidar.compile=false",
 ]
 
 

@@ -5,7 +5,7 @@ lidar:
   max_range: 10.0      # [m]
   noise_std: 0.01      # [m]
   max_iterations: 40   # [count] ray-march iterations (exact on the default maps)
-  compile: false       # torch.compile the ray march (a few seconds once, ~2x faster)
+  compile: true        # torch.compile the ray march: ~10 s once, 1.3x faster steps at B = 64
   observation_range: 4.0   # [m] vector obs: ranges (and target distance) clipped to this, / it
 cane_sensor:
   noise_std: 0.01      # [rad] hitch-angle noise
