@@ -34,6 +34,7 @@ from gdrl.agent import (
     observation_key,
 )
 from gdrl.checkpoint import load_checkpoint, load_loss_state, save_checkpoint
+from gdrl.compiling import compile_or_eager
 from gdrl.config import validate_train_config
 from gdrl.envs.factory import make_env
 from gdrl.evaluation import eval_payload, plot_results, run_episodes, summarize
@@ -75,25 +76,6 @@ def build_envs(cfg: DictConfig, device: torch.device):
 def evaluate(actor, eval_env, cfg: DictConfig):
     results = run_episodes(eval_env, actor, max_steps=int(cfg.eval.max_steps))
     return results, summarize(results)
-
-
-def _compiled(loss):
-    """``torch.compile(loss)``, falling back to the eager loss (the same maths) with a warning
-    if compilation fails, e.g. on a machine without a C++ toolchain for the CPU backend."""
-    compiled = torch.compile(loss)
-    current = [compiled]
-
-    def update(batch):
-        try:
-            return current[0](batch)
-        except Exception as err:
-            if current[0] is loss:
-                raise
-            log.warning("compile=true: torch.compile failed (%s); the loss runs eagerly", err)
-            current[0] = loss
-            return loss(batch)
-
-    return update
 
 
 def _env_seconds(data) -> float:
@@ -139,7 +121,8 @@ def train(cfg: DictConfig, run_dir: str | Path) -> dict[str, Any]:
         beta=algo.priority_beta,
         keys=loss_keys(loss),  # only what the loss reads: the env's ground truth stays out
     )
-    update = _compiled(loss) if cfg.compile else loss
+    # a failed compilation warns and falls back to the eager loss (the same maths)
+    update = compile_or_eager(loss, what="compile=true") if cfg.compile else loss
 
     state = {
         "frames": 0,

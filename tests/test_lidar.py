@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from functools import cache
 
 import numpy as np
 import pytest
@@ -159,8 +160,9 @@ def test_a_failed_compile_falls_back_to_the_eager_march(monkeypatch):
     def broken(*args):
         raise RuntimeError("no C++ compiler")
 
-    monkeypatch.setattr(lidar, "_compiled_chunk", lambda: broken)
-    monkeypatch.setattr(lidar, "_compile_failed", [])
+    monkeypatch.setattr(torch, "compile", lambda fn, **kwargs: broken)
+    lidar._compiled_chunk.cache_clear()  # built afresh with the broken compiler, dropped after
+    monkeypatch.setattr(lidar, "_compiled_chunk", cache(lidar._compiled_chunk.__wrapped__))
     grids = stack(wall_at_x(12.0))
     origins = torch.tensor([[10.0, 5.0]])
     angles = torch.zeros(1, 1)

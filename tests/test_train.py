@@ -152,7 +152,7 @@ def test_learns_what_a_random_policy_cannot(tmp_path):
     assert summary["success_rate"] >= random_success + 0.4, (summary, random_success)
 
 
-def test_compile_falls_back_to_the_eager_loss(tmp_path, monkeypatch, caplog):
+def test_compile_falls_back_to_the_eager_loss(tmp_path, monkeypatch):
     """compile=true (the default; the learning test above runs it) on a machine where compilation
     fails: a warning, then the eager loss, and the run completes."""
 
@@ -163,10 +163,9 @@ def test_compile_falls_back_to_the_eager_loss(tmp_path, monkeypatch, caplog):
         return call
 
     monkeypatch.setattr(torch, "compile", broken_compile)
-    with caplog.at_level("WARNING", logger="gdrl.train"):
+    with pytest.warns(RuntimeWarning, match=r"compile=true: torch.compile failed \(no C\+\+"):
         summary = train(composed(*TINY, "compile=true"), tmp_path)
     assert summary["updates"] > 0
-    assert any("no C++ compiler" in r.getMessage() for r in caplog.records)
 
 
 def test_frames_run_with_the_paper_network(tmp_path):

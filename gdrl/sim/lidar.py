@@ -20,12 +20,12 @@ with ``torch.compile`` (about 5 s of compilation once per process, ~1.7x faster 
 from __future__ import annotations
 
 import math
-import warnings
-from functools import cache, partial
+from functools import cache
 
 import torch
 from torch import Tensor
 
+from gdrl.compiling import compile_or_eager
 from gdrl.sim.grid import GridStack
 
 __all__ = ["beam_angles", "cast_rays", "lidar_scan"]
@@ -68,27 +68,8 @@ def _march_chunk(t, *args):
 def _compiled_chunk():
     # One graph per chunk keeps dynamo's per-call overhead (~0.1 ms) off every iteration; dynamic
     # shapes: the compacted march runs on fewer rays every chunk and one graph serves all sizes.
-    return torch.compile(_march_chunk, dynamic=True)
-
-
-_compile_failed: list[str] = []  # set once torch.compile has failed in this process
-
-
-def _run_chunk(compile: bool, t, *args):
-    """A chunk of iterations, compiled if asked and possible. A failed compilation (no C++
-    toolchain for the CPU backend, say) warns once and falls back to the eager march, which
-    computes the same ranges."""
-    if compile and not _compile_failed:
-        try:
-            return _compiled_chunk()(t, *args)
-        except Exception as err:
-            _compile_failed.append(str(err))
-            warnings.warn(
-                f"lidar.compile: torch.compile failed ({err}); the ray march runs eagerly",
-                RuntimeWarning,
-                stacklevel=2,
-            )
-    return _march_chunk(t, *args)
+    # A failed compilation warns once and marches eagerly (the same ranges).
+    return compile_or_eager(_march_chunk, what="lidar.compile", dynamic=True)
 
 
 def cast_rays(
@@ -156,7 +137,7 @@ def cast_rays(
         cell = _cell(torch.addcmul(start, direction, t), positive, low, high)
         return (flat[(cell[1] * row_stride + cell[0] + base).long()] < 0) | (t >= t_max)
 
-    chunk = partial(_run_chunk, compile)
+    chunk = _compiled_chunk() if compile else _march_chunk
     t = torch.zeros_like(angles)
     full, rest = divmod(max_iterations, _CHUNK)
     if compact:
