@@ -19,19 +19,9 @@ def train_config(
     buffer: int | None = None,
     overrides: Sequence[str] = (),
 ):
-    """``conf/train.yaml`` for a timed run: no logger, no evaluation or checkpoint on the way, a
-    2-episode final evaluation (not timed), the paper's CNN for frames."""
-    base = [
-        "logger=none",
-        "progress_bar=false",
-        f"algo.total_frames={frames}",
-        "algo.init_random_frames=2048",
-        "eval.episodes=2",
-        "eval.every_frames=0",
-        "checkpoint.every_frames=0",
-        "checkpoint.save_buffer=false",
-        f"env.observation={observation}",
-    ]
+    """``conf/train.yaml`` for a timed run (``debug=timed``: no logger, no evaluation or
+    checkpoint on the way, a 2-episode final evaluation, not timed), the paper's CNN for frames."""
+    base = ["debug=timed", f"algo.total_frames={frames}", f"env.observation={observation}"]
     if updates is not None:
         base.append(f"algo.num_updates={updates}")
     if buffer is not None:

@@ -16,21 +16,13 @@ import statistics
 import time
 from pathlib import Path
 
-import torch
 from _records import write_records  # benchmarks/ is on sys.path when run as a script
 from _train import train_config
-from hydra.utils import instantiate
+from omegaconf import OmegaConf
 from torchrl.collectors import Collector
 from torchrl.data.postprocs import MultiStep
 
-from gdrl.agent import (
-    loss_keys,
-    make_loss,
-    make_qvalue_actor,
-    make_replay_buffer,
-    make_target_updater,
-    observation_key,
-)
+from gdrl.agent import build_agent
 from gdrl.envs.factory import make_env
 
 VARIANTS = ("eager", "fused Adam", "compiled loss", "fused Adam + compiled loss")
@@ -49,43 +41,25 @@ def main(argv=None) -> list[dict]:
     cfg = train_config("vector")
     algo = cfg.algo
     env = make_env(cfg)
-
-    def agent():
-        network = instantiate(cfg.model.network, num_actions=env.action_spec.space.n)
-        actor = make_qvalue_actor(network, env, observation_key(env), "cpu")
-        loss = make_loss(
-            actor, gamma=algo.gamma, loss_function=algo.loss_function, double_dqn=algo.double_dqn
-        )
-        return actor, loss
-
-    actor, loss = agent()
-    buffer, to_store = make_replay_buffer(
-        env, size=int(algo.buffer_size), batch_size=int(algo.batch_size), keys=loss_keys(loss)
-    )
+    filler = build_agent(cfg, env, "cpu")
     collector = Collector(
         env,
-        actor,
+        filler.actor,
         frames_per_batch=int(algo.frames_per_batch),
         total_frames=int(algo.frames_per_batch) * 20,
         postproc=MultiStep(gamma=algo.gamma, n_steps=int(algo.n_steps)),
     )
     for data in collector:
-        buffer.extend(to_store(data))
+        filler.buffer.extend(filler.to_store(data))
     collector.shutdown()
 
     def variant(name):
-        _, loss = agent()
-        optimizer = torch.optim.Adam(loss.parameters(), lr=algo.lr, fused="fused" in name or None)
-        target = make_target_updater(loss, algo.target_update)
-        update = torch.compile(loss) if "compiled" in name else loss
+        compiled = OmegaConf.merge(cfg, {"compile": "compiled" in name})
+        agent = build_agent(compiled, env, "cpu", fused="fused" in name)
+        agent.buffer = filler.buffer  # every variant samples the same transitions
 
         def step():
-            out = update(buffer.sample())
-            optimizer.zero_grad(set_to_none=True)
-            out["loss"].backward()
-            torch.nn.utils.clip_grad_norm_(loss.parameters(), algo.max_grad_norm)
-            optimizer.step()
-            target.step()
+            agent.update(agent.buffer.sample())
 
         for _ in range(10):  # warm-up, and compilation
             step()

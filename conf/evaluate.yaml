@@ -3,8 +3,10 @@
 # command line are applied on top (e.g. env.scenario=corridor, or a ROS map with env.start/goal).
 defaults:
   - env: guide_dog         # declares the env keys, so env.* overrides are valid
+  - hydra: default
   - _self_
 
+task_name: evaluate
 checkpoint: ???            # PATH of a checkpoint.pt written by gdrl.train
 seed: 0                    # env generator (sensor noise) of the evaluation
 device: cpu                # cpu | cuda | auto
@@ -17,11 +19,3 @@ eval:
   animation_format: gif    # gif | mp4 (mp4 needs ffmpeg)
   fps: 8                   # [frames/s] of the animation (one frame per decision step)
 
-hydra:
-  run:
-    dir: outputs/evaluate/${now:%Y-%m-%d_%H-%M-%S}
-  sweep:
-    dir: outputs/multirun/evaluate/${now:%Y-%m-%d_%H-%M-%S}
-    subdir: ${hydra.job.num}
-  job:
-    chdir: false

@@ -5,14 +5,18 @@ defaults:
   - model: dueling_mlp
   - algo: d3qn_fast
   - logger: csv
-  - experiment: null
+  - hydra: default
   - _self_
+  - experiment: null     # experiment=NAME: a whole setup (conf/experiment/)
+  - debug: null          # debug=tiny: a seconds-long run; debug=timed: what benchmarks time
 
+task_name: train
 seed: 0
 device: cpu              # cpu | cuda | auto
-compile: true            # torch.compile the loss: ~20 s once, then 1.3x faster updates (1.56x with fused Adam)
+compile: true            # torch.compile the loss (a failed compile warns and runs eagerly)
 resume: null             # PATH of a checkpoint.pt: continue that run, counters and buffer included
 progress_bar: true       # tqdm; silent anyway when stderr is not a terminal
+optimized_metric: success_rate  # the eval.json summary key that main returns to sweepers
 
 eval:
   episodes: 64           # [episodes] of the held-out set (pool episodes 0..N-1)
@@ -24,12 +28,3 @@ eval:
 checkpoint:
   every_frames: 250000   # [frames] between checkpoints (0: only at the end)
   save_buffer: true      # keep the replay buffer in the checkpoint, so resume loses nothing
-
-hydra:
-  run:
-    dir: outputs/train/${now:%Y-%m-%d_%H-%M-%S}
-  sweep:
-    dir: outputs/multirun/train/${now:%Y-%m-%d_%H-%M-%S}
-    subdir: ${hydra.job.num}
-  job:
-    chdir: false

@@ -1,17 +1,20 @@
 """gdrl: guide-dog robot navigation with Dueling DQN, on TorchRL.
 
-``import gdrl`` gives the batched TorchRL environment and registers ``gdrl/GuideDog-v0`` with
-gymnasium (one world, for other libraries).
+``import gdrl`` gives the batched TorchRL environment, registers ``gdrl/GuideDog-v0`` with
+gymnasium (one world, for other libraries) and the env and reward schemas with Hydra's
+ConfigStore (for composing gdrl's configs from your own code).
 """
 
 from __future__ import annotations
 
 import gymnasium as _gym
 
+from gdrl import config as _config  # noqa: F401  (registers the Hydra schemas)
+from gdrl.envs.config import GuideDogConfig
 from gdrl.envs.factory import make_env
 from gdrl.envs.guide_dog import GuideDogEnv
 
-__all__ = ["GuideDogEnv", "__version__", "make_env"]
+__all__ = ["GuideDogConfig", "GuideDogEnv", "__version__", "make_env"]
 __version__ = "0.1.0"
 
 if "gdrl/GuideDog-v0" not in _gym.registry:

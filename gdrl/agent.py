@@ -1,9 +1,15 @@
-"""Factories of the D3QN agent from TorchRL parts: Q-value actor, exploration, loss, target
-updater and replay buffer. Each takes plain arguments (or a config node) and an env's specs."""
+"""The D3QN agent from TorchRL parts: Q-value actor, exploration, loss, target updater, optimiser
+and replay buffer.
+
+:func:`build_agent` assembles all of them from a run config (``model``, ``algo``, ``compile``)
+and an env's specs, for training, evaluation and benchmarks alike; :meth:`Agent.update` is one
+gradient step. The ``make_*`` factories it uses take plain arguments, for code of your own.
+"""
 
 from __future__ import annotations
 
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass
 from functools import partial
 from typing import Any
 
@@ -21,9 +27,12 @@ from torchrl.envs import CatFrames, Compose, EnvBase
 from torchrl.modules import EGreedyModule, QValueActor
 from torchrl.objectives import DQNLoss, HardUpdate, SoftUpdate
 
+from gdrl.compiling import compile_or_eager
 from gdrl.envs.factory import STACKED_PIXELS
 
 __all__ = [
+    "Agent",
+    "build_agent",
     "loss_keys",
     "make_exploration",
     "make_loss",
@@ -32,6 +41,104 @@ __all__ = [
     "make_target_updater",
     "observation_key",
 ]
+
+
+# what a checkpoint keeps of the buffer; its transform (the frame stacker) holds no data
+_BUFFER_PARTS = ("storage", "sampler", "writer")
+
+
+@dataclass
+class Agent:
+    """The D3QN agent of a run: what acts, what learns, and what it learns from."""
+
+    actor: QValueActor  # greedy Q-value actor (evaluation)
+    policy: TensorDictSequential  # actor + epsilon-greedy exploration (collection)
+    egreedy: EGreedyModule
+    loss: DQNLoss  # holds the Q-network and its target network
+    target_updater: SoftUpdate | HardUpdate
+    optimizer: torch.optim.Optimizer
+    buffer: ReplayBuffer
+    to_store: Callable  # a collector batch -> what the buffer keeps (see make_replay_buffer)
+    loss_fn: Callable  # the loss module, compiled or eager
+    max_grad_norm: float
+    device: torch.device
+    prioritized: bool = False
+
+    def update(self, batch) -> torch.Tensor:
+        """One gradient step on a sampled ``batch``: loss, backward, clip, Adam, target network,
+        priorities. Returns the (detached) loss."""
+        loss_td = self.loss_fn(batch)
+        self.optimizer.zero_grad(set_to_none=True)
+        loss_td["loss"].backward()
+        torch.nn.utils.clip_grad_norm_(self.loss.parameters(), self.max_grad_norm)
+        self.optimizer.step()
+        self.target_updater.step()
+        if self.prioritized:
+            self.buffer.update_tensordict_priority(batch)
+        return loss_td["loss"].detach()
+
+    def state_dict(self, *, buffer: bool = True) -> dict[str, Any]:
+        """Networks, optimiser, exploration and (with ``buffer``) the replay buffer's contents."""
+        return {
+            "loss": self.loss.state_dict(),  # the Q-network and its target
+            "optimizer": self.optimizer.state_dict(),
+            "egreedy": self.egreedy.state_dict(),
+            "buffer": {p: getattr(self.buffer, p).state_dict() for p in _BUFFER_PARTS}
+            if buffer
+            else None,
+        }
+
+    def load_state_dict(self, payload: Mapping[str, Any], *, what: str) -> None:
+        """The inverse of :meth:`state_dict`; ``what`` names a network that does not fit."""
+        from gdrl.checkpoint import load_loss_state
+
+        load_loss_state(self.loss, payload, what=what)
+        self.optimizer.load_state_dict(payload["optimizer"])
+        self.egreedy.load_state_dict(payload["egreedy"])
+        for part, part_state in (payload.get("buffer") or {}).items():
+            getattr(self.buffer, part).load_state_dict(part_state)
+
+
+def build_agent(cfg, env: EnvBase, device, *, fused: bool | None = None) -> Agent:
+    """The agent of run config ``cfg`` for ``env``: ``cfg.model.network`` (instantiated with the
+    env's action count), ``cfg.algo`` and ``cfg.compile`` (the loss under ``torch.compile``, with
+    an eager fallback). ``fused``: Adam's fused kernel; default on for cpu and cuda."""
+    from hydra.utils import instantiate
+
+    algo, device = cfg.algo, torch.device(device)
+    network = instantiate(cfg.model.network, num_actions=env.action_spec.space.n)
+    actor = make_qvalue_actor(network, env, observation_key(env), device)
+    policy, egreedy = make_exploration(actor, env, algo.exploration, device)
+    loss = make_loss(
+        actor, gamma=algo.gamma, loss_function=algo.loss_function, double_dqn=algo.double_dqn
+    )
+    target_updater = make_target_updater(loss, algo.target_update)
+    if fused is None:
+        fused = device.type in ("cpu", "cuda")
+    optimizer = torch.optim.Adam(loss.parameters(), lr=algo.lr, fused=fused or None)
+    buffer, to_store = make_replay_buffer(
+        env,
+        size=int(algo.buffer_size),
+        batch_size=int(algo.batch_size),
+        prioritized=bool(algo.prioritized),
+        alpha=algo.priority_alpha,
+        beta=algo.priority_beta,
+        keys=loss_keys(loss),  # only what the loss reads: the env's ground truth stays out
+    )
+    return Agent(
+        actor=actor,
+        policy=policy,
+        egreedy=egreedy,
+        loss=loss,
+        target_updater=target_updater,
+        optimizer=optimizer,
+        buffer=buffer,
+        to_store=to_store,
+        loss_fn=compile_or_eager(loss, what="compile=true") if cfg.get("compile") else loss,
+        max_grad_norm=float(algo.max_grad_norm),
+        device=device,
+        prioritized=bool(algo.prioritized),
+    )
 
 
 def observation_key(env: EnvBase) -> str:

@@ -1,10 +1,34 @@
-"""Checks of a training config before anything is built: every message names the key."""
+"""The Hydra side of gdrl's settings: the structured schemas of the ``env`` and ``reward`` groups,
+and the checks of a training config before anything is built (every message names the key).
+
+The env and reward dataclasses (:class:`~gdrl.envs.config.GuideDogConfig`,
+:class:`~gdrl.envs.rewards.RewardConfig`) are stored in Hydra's ConfigStore as
+``env/guide_dog_schema`` and ``reward/reward_schema``; ``conf/env/guide_dog.yaml`` and
+``conf/reward/*.yaml`` start from them, so each default is written once (in the dataclass), a
+misspelt or mistyped key is an error at composition, and the YAML states only what differs.
+Importing :mod:`gdrl` registers them.
+"""
 
 from __future__ import annotations
 
+from hydra.core.config_store import ConfigStore
 from omegaconf import DictConfig
 
-__all__ = ["ConfigError", "validate_train_config"]
+from gdrl.envs.config import GuideDogConfig
+from gdrl.envs.rewards import RewardConfig
+from gdrl.evaluation import SUMMARY_METRICS
+
+__all__ = ["ConfigError", "register_configs", "validate_train_config"]
+
+
+def register_configs() -> None:
+    """Stores the env and reward schemas in Hydra's ConfigStore (idempotent)."""
+    store = ConfigStore.instance()
+    store.store(group="env", name="guide_dog_schema", node=GuideDogConfig)
+    store.store(group="reward", name="reward_schema", node=RewardConfig)
+
+
+register_configs()
 
 
 class ConfigError(ValueError):
@@ -69,5 +93,11 @@ def validate_train_config(cfg: DictConfig) -> None:
             f"model={cfg.model.name} reads env.observation={wanted}, but env.observation={have}"
         )
     _number(cfg.eval, "eval.episodes", minimum=0, integer=True)
+    metric = cfg.get("optimized_metric", "success_rate")
+    if metric not in SUMMARY_METRICS:
+        raise ConfigError(
+            f"optimized_metric={metric!r} is not an evaluation metric; choose one of "
+            f"{list(SUMMARY_METRICS)}"
+        )
     if str(cfg.device) not in ("cpu", "cuda", "auto") and not str(cfg.device).startswith("cuda:"):
         raise ConfigError(f"device must be cpu, cuda or auto, got {cfg.device!r}")

@@ -15,19 +15,12 @@ from pathlib import Path
 from typing import Any
 
 import hydra
-from hydra.utils import instantiate
 from omegaconf import DictConfig, OmegaConf
 
-from gdrl.agent import make_loss, make_qvalue_actor, observation_key
+from gdrl.agent import build_agent
 from gdrl.checkpoint import load_checkpoint, load_loss_state
-from gdrl.envs.factory import make_env
-from gdrl.evaluation import (
-    eval_payload,
-    guide_dog_env,
-    plot_results,
-    run_episodes,
-    summarize,
-)
+from gdrl.envs.factory import env_kind, guide_dog_env, make_env
+from gdrl.evaluation import eval_payload, plot_results, run_episodes, summarize
 from gdrl.train import resolve_device
 
 __all__ = ["evaluate_checkpoint", "format_table", "main"]
@@ -55,40 +48,22 @@ def evaluate_checkpoint(
     ``env_overrides`` are dot-list strings such as ``"env.scenario=corridor"``. ``animate``: the
     evaluation episodes to write as ``episode_<i>.gif`` (or ``.mp4``) as well.
     """
-    if episodes < 1:
-        raise ValueError(f"eval.episodes must be >= 1, got {episodes}")
-    bad = [i for i in animate if not 0 <= int(i) < episodes]
-    if bad:
-        raise ValueError(f"eval.animate: episodes {bad} are not among the {episodes} evaluated")
-    if animation_format not in ("gif", "mp4"):
-        raise ValueError(f"eval.animation_format must be gif or mp4, got {animation_format!r}")
+    _check_request(episodes, animate, animation_format)
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     payload = load_checkpoint(checkpoint)
-    cfg = OmegaConf.create(payload["config"])
-    OmegaConf.set_struct(cfg, True)
-    try:
-        cfg = OmegaConf.merge(cfg, OmegaConf.from_dotlist(list(env_overrides)))
-    except Exception as err:  # omegaconf raises its own key errors; name the override
-        raise ValueError(
-            f"cannot apply {list(env_overrides)} to {checkpoint}'s config: {err}"
-        ) from err
+    cfg = _run_config(payload, env_overrides, checkpoint)
     dev = resolve_device(device)
-    guide_dog = cfg.env.get("kind", "guide_dog") == "guide_dog"
-    extra = {"pool_size": episodes, "scenario_seed": scenario_seed} if guide_dog else {}
+    extra = {"pool_size": episodes, "scenario_seed": scenario_seed}
+    extra = extra if env_kind(cfg) == "guide_dog" else {}
     env = make_env(cfg, batch_size=[episodes], seed=seed, device=dev, **extra)
-    network = instantiate(cfg.model.network, num_actions=env.action_spec.space.n)
-    actor = make_qvalue_actor(network, env, observation_key(env), dev)
-    # the loss module holds the trained Q-network's parameters; built as the run built it
-    algo = cfg.algo
-    loss = make_loss(
-        actor, gamma=algo.gamma, loss_function=algo.loss_function, double_dqn=algo.double_dqn
-    )
+    # the agent as the run built it; its loss module holds the trained Q-network's parameters
+    agent = build_agent(cfg, env, dev)
     load_loss_state(
-        loss, payload, what=f"checkpoint={checkpoint} does not fit env {list(env_overrides)}"
+        agent.loss, payload, what=f"checkpoint={checkpoint} does not fit env {list(env_overrides)}"
     )
     steps = int(max_steps if max_steps is not None else cfg.env.get("max_steps", 300))
-    results = run_episodes(env, actor, max_steps=steps)
+    results = run_episodes(env, agent.actor, max_steps=steps)
     summary = summarize(results)
     summary.update(
         checkpoint=str(checkpoint),
@@ -106,19 +81,40 @@ def evaluate_checkpoint(
         count=plot_episodes,
         title=f"{Path(checkpoint).parent.name}: greedy, {episodes} episodes",
     )
-    if animate:
-        from gdrl.plotting import TrajectoryRecord, animate_trajectory
-
-        base = guide_dog_env(env)
-        if base is None:
-            raise ValueError("eval.animate needs gdrl's own env (maps and paths to draw)")
-        for i in animate:
-            r = results[int(i)]
-            record = TrajectoryRecord(r.episode, r.robot_xy, r.follower_xy, r.outcome)
-            animate_trajectory(
-                base.pool, record, out_dir / f"episode_{int(i)}.{animation_format}", fps=fps
-            )
+    for i in animate:
+        _animate(env, results[int(i)], out_dir / f"episode_{int(i)}.{animation_format}", fps)
     return summary
+
+
+def _check_request(episodes: int, animate, animation_format: str) -> None:
+    if episodes < 1:
+        raise ValueError(f"eval.episodes must be >= 1, got {episodes}")
+    bad = [i for i in animate if not 0 <= int(i) < episodes]
+    if bad:
+        raise ValueError(f"eval.animate: episodes {bad} are not among the {episodes} evaluated")
+    if animation_format not in ("gif", "mp4"):
+        raise ValueError(f"eval.animation_format must be gif or mp4, got {animation_format!r}")
+
+
+def _run_config(payload: dict, env_overrides, checkpoint) -> DictConfig:
+    """The checkpoint's run config with ``env_overrides`` applied; a key it lacks is an error."""
+    cfg = OmegaConf.create(payload["config"])
+    OmegaConf.set_struct(cfg, True)
+    try:
+        return OmegaConf.merge(cfg, OmegaConf.from_dotlist(list(env_overrides)))
+    except Exception as err:  # omegaconf raises its own key errors; name the override
+        raise ValueError(
+            f"cannot apply {list(env_overrides)} to {checkpoint}'s config: {err}"
+        ) from err
+
+
+def _animate(env, result, path: Path, fps: int) -> None:
+    from gdrl.plotting import animate_trajectory
+
+    base = guide_dog_env(env)
+    if base is None:
+        raise ValueError("eval.animate needs gdrl's own env (maps and paths to draw)")
+    animate_trajectory(base.pool, result.record(), path, fps=fps)
 
 
 def format_table(summary: dict[str, Any]) -> str:

@@ -18,20 +18,76 @@ from dataclasses import asdict, dataclass, field
 
 import numpy as np
 import torch
-from tensordict import TensorDict
-from torchrl.envs import EnvBase, ExplorationType, TransformedEnv, set_exploration_type
+from tensordict import TensorDict, TensorDictBase
+from torchrl.envs import EnvBase, ExplorationType, set_exploration_type
 
+from gdrl.envs.factory import guide_dog_env
 from gdrl.sim.collision import transform_points
 
 __all__ = [
+    "SUMMARY_METRICS",
     "EpisodeResult",
+    "episode_success",
     "eval_payload",
     "guide_dog_env",
+    "outcome",
     "plot_results",
     "run_episodes",
+    "safe_success",
     "summarize",
     "trajectory_records",
 ]
+
+# the rates and means of :func:`summarize`, in its order
+SUMMARY_METRICS = (
+    "success_rate",
+    "safe_success_rate",
+    "robot_collision_rate",
+    "follower_collision_rate",
+    "timeout_rate",
+    "mean_return",
+    "mean_steps",
+    "mean_time_to_goal_s",
+    "mean_path_length_m",
+    "spl",
+    "min_robot_clearance_m",
+    "min_follower_clearance_m",
+    "mean_abs_hitch_angle_rad",
+    "max_abs_hitch_angle_rad",
+)
+
+
+def episode_success(step: TensorDictBase) -> torch.Tensor:
+    """Per step ``(..., )`` bool: whether an episode that ends there succeeded. gdrl's
+    ``success`` (the goal reached, the follower unhurt where the reward ends on it); for another
+    simulator (highway-env), an episode that was not terminated, i.e. reached its time limit."""
+    if "success" in step.keys():
+        return step["success"][..., 0]
+    return ~step["terminated"][..., 0]
+
+
+def outcome(*, robot_collision: bool, success: bool, follower_collision: bool) -> str:
+    """How an episode ended, in words (the labels of plots and tables)."""
+    if robot_collision:
+        return "robot collision"
+    if success:
+        return "goal" + (", follower collided" if follower_collision else "")
+    if follower_collision:
+        return "follower collision"
+    return "timeout"
+
+
+def safe_success(episodes) -> float:
+    """The share of ``episodes`` (:class:`EpisodeResult` or ``eval.json`` rows) that reached the
+    goal with the follower never touching an obstacle. A ``robot_only`` agent reaches the goal
+    even when its follower collided: that episode is no safe success."""
+
+    def unhurt(e) -> bool:
+        if isinstance(e, dict):
+            return bool(e["success"] and not e["follower_collision"])
+        return bool(e.success and not e.follower_collision)
+
+    return float(np.mean([unhurt(e) for e in episodes]))
 
 
 @dataclass
@@ -60,26 +116,29 @@ class EpisodeResult:
 
     @property
     def outcome(self) -> str:
-        if self.robot_collision:
-            return "robot collision"
-        if self.success:
-            return "goal" + (", follower collided" if self.follower_collision else "")
-        if self.follower_collision:
-            return "follower collision"
-        return "timeout"
+        return outcome(
+            robot_collision=self.robot_collision,
+            success=self.success,
+            follower_collision=self.follower_collision,
+        )
 
     def row(self) -> dict:
-        row = asdict(self)
-        row.pop("robot_xy")
-        row.pop("follower_xy")
+        row = {k: v for k, v in asdict(self).items() if k not in ("robot_xy", "follower_xy")}
         row["outcome"] = self.outcome
         return row
 
+    def record(self, label: str = ""):
+        """The episode as a :class:`~gdrl.plotting.TrajectoryRecord` to draw or animate."""
+        from gdrl.plotting import TrajectoryRecord
 
-def guide_dog_env(env: EnvBase):
-    """The GuideDogEnv inside ``env`` (under its transforms), or ``None`` for another simulator."""
-    base = env.base_env if isinstance(env, TransformedEnv) else env
-    return base if hasattr(base, "pool") and hasattr(base, "pair") else None
+        return TrajectoryRecord(
+            self.episode,
+            self.robot_xy,
+            self.follower_xy,
+            self.outcome,
+            label,
+            self.follower_contact_step,
+        )
 
 
 def _clearance(base, map_index: torch.Tensor, points: torch.Tensor) -> torch.Tensor:
@@ -92,119 +151,135 @@ def _clearance(base, map_index: torch.Tensor, points: torch.Tensor) -> torch.Ten
     return clearance.reshape(n, t)
 
 
-def run_episodes(env: EnvBase, policy, *, max_steps: int, episodes: torch.Tensor | None = None):
-    """Runs world ``i`` of ``env`` on pool episode ``episodes[i]`` (default ``i``), greedily, to its
-    first end. Returns one :class:`EpisodeResult` per world.
-
-    Any TorchRL env works; without gdrl's ground truth (highway-env, say) a terminated episode
-    counts as a (robot) collision and one that reaches the time limit as a success, and the
-    geometric metrics are NaN.
-    """
+def _rollout(env: EnvBase, policy, max_steps: int, episodes: torch.Tensor | None):
+    """World ``i`` from pool episode ``episodes[i]`` (gdrl's env), greedy, until all are done."""
     n = env.batch_size[0]
-    base = guide_dog_env(env)
-    if episodes is None:
-        episodes = torch.arange(n)
     start = None
-    if base is not None:
+    if guide_dog_env(env) is not None:
+        episodes = torch.arange(n) if episodes is None else episodes
         start = TensorDict(
             {"start_episode": episodes.reshape(n, 1).to(env.device)},
             batch_size=[n],
             device=env.device,
         )
     with torch.no_grad(), set_exploration_type(ExplorationType.DETERMINISTIC):
-        td = env.reset(start)
-        rollout = env.rollout(
+        return env.rollout(
             max_steps,
             policy,
             auto_reset=False,
-            tensordict=td,
+            tensordict=env.reset(start),
             break_when_any_done=False,
             break_when_all_done=True,
         )
+
+
+def run_episodes(env: EnvBase, policy, *, max_steps: int, episodes: torch.Tensor | None = None):
+    """Runs world ``i`` of ``env`` on pool episode ``episodes[i]`` (default ``i``), greedily, to its
+    first end. Returns one :class:`EpisodeResult` per world.
+
+    Any TorchRL env works; without gdrl's ground truth (highway-env, say) a terminated episode
+    counts as a (robot) collision and one that reaches the time limit as a success
+    (:func:`episode_success`), and the geometric metrics are NaN.
+    """
+    rollout = _rollout(env, policy, max_steps, episodes)
+    n, length = rollout.shape[:2]
     nxt = rollout["next"]
     done = nxt["done"][..., 0]
-    length = rollout.shape[1]
     first_end = torch.where(done.any(1), done.float().argmax(1), length - 1)  # (n,)
     steps = torch.arange(length, device=done.device).unsqueeze(0)
     within = steps <= first_end.unsqueeze(1)  # the first episode of each world, (n, T)
-    returns = (nxt["reward"][..., 0] * within).sum(1)
     last = nxt[torch.arange(n), first_end]
     ended = done.any(1)
-    timeout = last["truncated"][:, 0] | ~ended if "truncated" in last.keys() else ~ended
+    common = {
+        "steps": first_end + 1,
+        "episode_return": (nxt["reward"][..., 0] * within).sum(1),
+        "success": episode_success(last),
+        "timeout": last["truncated"][:, 0] | ~ended if "truncated" in last.keys() else ~ended,
+    }
+    base = guide_dog_env(env)
     if base is None:
-        robot_hit = last["terminated"][:, 0] & ended
-        return [
-            EpisodeResult(
-                episode=i,
-                steps=int(first_end[i]) + 1,
-                episode_return=float(returns[i]),
-                success=not bool(robot_hit[i]),
-                robot_collision=bool(robot_hit[i]),
-                follower_collision=False,
-                timeout=bool(timeout[i]),
-            )
-            for i in range(n)
-        ]
+        common["robot_collision"] = ~common["success"]
+        common["follower_collision"] = torch.zeros_like(ended)
+        return [EpisodeResult(episode=i, **_host(common, i)) for i in range(n)]
+    return _guide_dog_results(base, rollout, within, common)
 
-    robot_hit = (nxt["collision", "robot"][..., 0] & within).any(1)
+
+def _host(columns: dict[str, torch.Tensor], i: int) -> dict:
+    """Row ``i`` of per-episode tensors as Python numbers."""
+    return {k: v[i].item() if v.dtype != torch.bool else bool(v[i]) for k, v in columns.items()}
+
+
+def _guide_dog_results(base, rollout, within, common) -> list[EpisodeResult]:
+    """Per-episode results with gdrl's ground truth: collisions, SPL, clearances, hitch angles."""
+    nxt = rollout["next"]
+    n = within.shape[0]
     follower_contact = nxt["collision", "follower"][..., 0] & within
-    follower_hit = follower_contact.any(1)
-    follower_step = follower_contact.float().argmax(1) + 1  # steps count from 1, as ``steps``
-    success = last["success"][:, 0]
     robot = torch.cat((rollout["robot_pose"][:, :1], nxt["robot_pose"]), dim=1)  # (n, T+1, 3)
     follower = torch.cat((rollout["follower_pose"][:, :1], nxt["follower_pose"]), dim=1)
-    moved = (robot[:, 1:, :2] - robot[:, :-1, :2]).norm(dim=-1) * within
-    path_length = moved.sum(1)
     episode_index = rollout["episode_index"][:, 0, 0]
-    shortest = base.pool.path_length[episode_index]
-    spl = success.float() * shortest / torch.maximum(path_length, shortest)
-    map_index = base.pool.map_index[episode_index]
-    # clearances over every pose of the episode, the start included: (n, T + 1)
-    poses = torch.cat((torch.ones_like(within[:, :1]), within), dim=1)
-    robot_points = transform_points(base.pair.robot_points, robot.reshape(-1, 3))
-    follower_points = transform_points(base.pair.follower_points, follower.reshape(-1, 3))
-    inf = torch.tensor(math.inf, device=done.device)
-
-    def smallest_clearance(points):
-        clearance = _clearance(base, map_index, points.reshape(n, length + 1, -1, 2))
-        return torch.where(poses, clearance, inf).amin(1)
-
-    robot_clear = smallest_clearance(robot_points)
-    follower_clear = smallest_clearance(follower_points)
-    hitch = nxt["hitch_angle"][..., 0].abs()
-    mean_hitch = (hitch * within).sum(1) / within.sum(1)
-    max_hitch = torch.where(within, hitch, 0.0).amax(1)
-    dt = base.dt
+    columns = dict(common)
+    columns.update(
+        robot_collision=(nxt["collision", "robot"][..., 0] & within).any(1),
+        follower_collision=follower_contact.any(1),
+        **_path_metrics(base, robot, within, episode_index, columns["success"]),
+        **_clearances(base, robot, follower, within, episode_index),
+        **_hitch_metrics(nxt["hitch_angle"][..., 0].abs(), within),
+    )
+    contact_step = follower_contact.float().argmax(1) + 1  # steps count from 1, as ``steps``
     results = []
     for i in range(n):  # building records for a few dozen evaluation episodes, not the hot path
-        k = int(first_end[i]) + 1
+        row = _host(columns, i)
+        k = row["steps"]
         results.append(
             EpisodeResult(
                 episode=int(episode_index[i]),
-                steps=k,
-                episode_return=float(returns[i]),
-                success=bool(success[i]),
-                robot_collision=bool(robot_hit[i]),
-                follower_collision=bool(follower_hit[i]),
-                timeout=bool(timeout[i]),
-                time_to_goal_s=k * dt if bool(success[i]) else None,
-                path_length_m=float(path_length[i]),
-                shortest_path_m=float(shortest[i]),
-                spl=float(spl[i]),
-                min_robot_clearance_m=float(robot_clear[i]),
-                min_follower_clearance_m=float(follower_clear[i]),
-                mean_abs_hitch_angle_rad=float(mean_hitch[i]),
-                max_abs_hitch_angle_rad=float(max_hitch[i]),
-                follower_contact_step=int(follower_step[i]) if bool(follower_hit[i]) else None,
+                time_to_goal_s=k * base.dt if row["success"] else None,
+                follower_contact_step=int(contact_step[i]) if row["follower_collision"] else None,
                 robot_xy=robot[i, : k + 1, :2].cpu().numpy(),
                 follower_xy=follower[i, : k + 1, :2].cpu().numpy(),
+                **row,
             )
         )
     return results
 
 
+def _path_metrics(base, robot, within, episode_index, success) -> dict[str, torch.Tensor]:
+    """Driven path length, the global path's length and SPL, ``(n,)`` each."""
+    moved = (robot[:, 1:, :2] - robot[:, :-1, :2]).norm(dim=-1) * within
+    path_length = moved.sum(1)
+    shortest = base.pool.path_length[episode_index]
+    spl = success.float() * shortest / torch.maximum(path_length, shortest)
+    return {"path_length_m": path_length, "shortest_path_m": shortest, "spl": spl}
+
+
+def _clearances(base, robot, follower, within, episode_index) -> dict[str, torch.Tensor]:
+    """The smallest clearance of each body over every pose of the episode, the start included."""
+    n, poses_per_world = robot.shape[:2]
+    map_index = base.pool.map_index[episode_index]
+    poses = torch.cat((torch.ones_like(within[:, :1]), within), dim=1)  # (n, T + 1)
+
+    def smallest(body_points, trajectory):
+        points = transform_points(body_points, trajectory.reshape(-1, 3))
+        clearance = _clearance(base, map_index, points.reshape(n, poses_per_world, -1, 2))
+        return torch.where(poses, clearance, math.inf).amin(1)
+
+    return {
+        "min_robot_clearance_m": smallest(base.pair.robot_points, robot),
+        "min_follower_clearance_m": smallest(base.pair.follower_points, follower),
+    }
+
+
+def _hitch_metrics(hitch: torch.Tensor, within: torch.Tensor) -> dict[str, torch.Tensor]:
+    """Mean and largest absolute hitch angle [rad] of each episode, from ``(n, T)`` angles."""
+    return {
+        "mean_abs_hitch_angle_rad": (hitch * within).sum(1) / within.sum(1),
+        "max_abs_hitch_angle_rad": torch.where(within, hitch, 0.0).amax(1),
+    }
+
+
 def summarize(results: list[EpisodeResult]) -> dict:
-    """Rates and means over the episodes (time to goal over the successful ones only)."""
+    """Rates and means over the episodes (time to goal over the successful ones only); the keys
+    are :data:`SUMMARY_METRICS` and ``episodes``."""
     if not results:
         raise ValueError("no episodes to summarize")
 
@@ -216,14 +291,13 @@ def summarize(results: list[EpisodeResult]) -> dict:
         return float(np.mean(values)) if values else None
 
     successes = [r for r in results if r.success]
+    hitch = [
+        r.max_abs_hitch_angle_rad for r in results if not math.isnan(r.max_abs_hitch_angle_rad)
+    ]
     return {
         "episodes": len(results),
         "success_rate": mean("success"),
-        # the goal reached with the follower never touching an obstacle (robot_only agents
-        # reach the goal even when their follower collided: that episode is no success here)
-        "safe_success_rate": float(
-            np.mean([r.success and not r.follower_collision for r in results])
-        ),
+        "safe_success_rate": safe_success(results),
         "robot_collision_rate": mean("robot_collision"),
         "follower_collision_rate": mean("follower_collision"),
         "timeout_rate": mean("timeout"),
@@ -235,20 +309,14 @@ def summarize(results: list[EpisodeResult]) -> dict:
         "min_robot_clearance_m": mean("min_robot_clearance_m"),
         "min_follower_clearance_m": mean("min_follower_clearance_m"),
         "mean_abs_hitch_angle_rad": mean("mean_abs_hitch_angle_rad"),
-        "max_abs_hitch_angle_rad": max(
-            (
-                r.max_abs_hitch_angle_rad
-                for r in results
-                if not math.isnan(r.max_abs_hitch_angle_rad)
-            ),
-            default=None,
-        ),
+        "max_abs_hitch_angle_rad": max(hitch, default=None),
     }
 
 
 def eval_payload(summary: dict, results: list[EpisodeResult], *, trajectories: int) -> dict:
     """What ``eval.json`` holds: the summary, a row per episode, and the robot and follower paths
-    of the first ``trajectories`` episodes (what ``gdrl.report`` draws side by side, Fig. 6)."""
+    of the first ``trajectories`` episodes (what ``gdrl.report`` draws side by side, Fig. 6).
+    Training adds its learning curves (``curves``)."""
     return {
         "summary": summary,
         "episodes": [r.row() for r in results],
@@ -270,35 +338,15 @@ def trajectory_records(payload: dict, label: str = ""):
     """The :class:`~gdrl.plotting.TrajectoryRecord` of each path an ``eval.json`` holds."""
     from gdrl.plotting import TrajectoryRecord
 
-    return [
-        TrajectoryRecord(
-            t["episode"],
-            t["robot_xy"],
-            t["follower_xy"],
-            t["outcome"],
-            label,
-            follower_contact=t.get("follower_contact_step"),
-        )
-        for t in payload.get("trajectories", [])
-    ]
+    return [TrajectoryRecord.from_payload(t, label) for t in payload.get("trajectories", [])]
 
 
 def plot_results(env: EnvBase, results: list[EpisodeResult], path, *, count: int, title: str):
     """Fig. 6 style picture of the first ``count`` episodes; ``None`` without gdrl ground truth."""
-    from gdrl.plotting import TrajectoryRecord, plot_trajectories
+    from gdrl.plotting import plot_trajectories
 
     base = guide_dog_env(env)
-    records = [
-        TrajectoryRecord(
-            r.episode,
-            r.robot_xy,
-            r.follower_xy,
-            r.outcome,
-            follower_contact=r.follower_contact_step,
-        )
-        for r in results[:count]
-        if len(r.robot_xy)
-    ]
+    records = [r.record() for r in results[:count] if len(r.robot_xy)]
     if base is None or not records:
         return None
     return plot_trajectories(base.pool, records, path, title=title)

@@ -4,6 +4,7 @@ obstacles gray, inflated zones dotted, local targets as green stars."""
 from __future__ import annotations
 
 from collections.abc import Sequence
+from dataclasses import dataclass
 from pathlib import Path
 
 import matplotlib
@@ -17,26 +18,34 @@ from gdrl.world.scenarios import ScenarioPool
 __all__ = ["TrajectoryRecord", "animate_trajectory", "plot_curve", "plot_trajectories"]
 
 
+@dataclass
 class TrajectoryRecord:
     """One episode to draw: its pool episode, robot and follower paths ``(T, 2)``, how it ended and
     the step of the follower's first contact (its pose there gets a red cross)."""
 
-    def __init__(
-        self,
-        episode: int,
-        robot_xy,
-        follower_xy,
-        outcome: str = "",
-        label: str = "",
-        *,
-        follower_contact: int | None = None,
-    ) -> None:
-        self.episode = int(episode)
-        self.robot_xy = np.asarray(robot_xy)
-        self.follower_xy = np.asarray(follower_xy)
-        self.outcome = outcome
-        self.label = label
-        self.follower_contact = follower_contact
+    episode: int
+    robot_xy: np.ndarray
+    follower_xy: np.ndarray
+    outcome: str = ""
+    label: str = ""
+    follower_contact: int | None = None
+
+    def __post_init__(self) -> None:
+        self.episode = int(self.episode)
+        self.robot_xy = np.asarray(self.robot_xy)
+        self.follower_xy = np.asarray(self.follower_xy)
+
+    @classmethod
+    def from_payload(cls, path: dict, label: str = "") -> TrajectoryRecord:
+        """A path as ``eval.json`` keeps it (see :func:`gdrl.evaluation.eval_payload`)."""
+        return cls(
+            path["episode"],
+            path["robot_xy"],
+            path["follower_xy"],
+            path["outcome"],
+            label,
+            path.get("follower_contact_step"),
+        )
 
 
 def _free_extent(pool: ScenarioPool, map_id: int, paths, margin: float = 1.0):

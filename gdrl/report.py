@@ -31,6 +31,7 @@ import numpy as np
 import yaml
 from scipy import stats
 
+from gdrl.evaluation import safe_success
 from gdrl.plotting import plt
 
 __all__ = ["Run", "bootstrap_ci", "find_runs", "write_report"]
@@ -102,20 +103,29 @@ def find_runs(root: str | Path) -> list[Run]:
             payload = json.loads(eval_path.read_text())
             run.summary = payload["summary"]
             episodes = payload.get("episodes") or []
-            if "safe_success_rate" not in run.summary and episodes:  # eval.json of older runs
-                run.summary["safe_success_rate"] = float(
-                    np.mean([e["success"] and not e["follower_collision"] for e in episodes])
-                )
+            if "safe_success_rate" not in run.summary and episodes:  # eval.json without it
+                run.summary["safe_success_rate"] = safe_success(episodes)
             run.trajectories = payload.get("trajectories", [])
+            run.reward_curve, run.loss_curve = _curves(payload.get("curves"), run.path)
         except FileNotFoundError:
             run.problem = "no eval.json (the run failed or has not finished)"
         except (json.JSONDecodeError, KeyError, TypeError) as err:
             run.problem = f"corrupt eval.json ({err})"
-        scalars = run.path / "train" / "scalars" / "train"
-        run.reward_curve = _read_curve(scalars / "episode_reward.csv")
-        run.loss_curve = _read_curve(scalars / "loss.csv")
         runs.append(run)
     return runs
+
+
+def _curves(curves: dict | None, run_dir: Path):
+    """``(reward_curve, loss_curve)`` from eval.json's ``curves``; for an eval.json without them,
+    from the CSV logger's files of the run."""
+    if curves is None:
+        scalars = run_dir / "train" / "scalars" / "train"
+        return _read_curve(scalars / "episode_reward.csv"), _read_curve(scalars / "loss.csv")
+
+    def curve(x, y):
+        return (np.asarray(curves[x], float), np.asarray(curves[y], float)) if curves[x] else None
+
+    return curve("frames", "episode_reward"), curve("updates", "loss")
 
 
 def bootstrap_ci(values, confidence: float = 0.95, seed: int = 0) -> tuple[float, float, float]:
@@ -187,8 +197,8 @@ def _held_out_setup(run: Run) -> dict:
 def _plot_side_by_side(variants: dict[str, list[Run]], path: Path, episodes: int = 3) -> str | None:
     """Fig. 6 style: each variant's lowest seed on the same held-out episodes. Returns why it was
     not drawn, or ``None`` once drawn."""
-    from gdrl.envs.factory import make_env
-    from gdrl.evaluation import guide_dog_env, trajectory_records
+    from gdrl.envs.factory import guide_dog_env, make_env
+    from gdrl.evaluation import trajectory_records
     from gdrl.plotting import plot_trajectories
 
     shown = {}
@@ -269,56 +279,8 @@ def write_report(root: str | Path) -> Path:
             f"found {sorted(variants)}.",
             "",
         ]
-    lines += [
-        "## Final evaluation, mean [95% bootstrap CI] over seeds",
-        "",
-        "| metric | " + " | ".join(sorted(variants)) + " |",
-        "|---|" + "---|" * len(variants),
-    ]
-    for metric in METRICS:
-        cells = [
-            _fmt(*bootstrap_ci([r.summary.get(metric) for r in variants[v]]))
-            for v in sorted(variants)
-        ]
-        lines.append(f"| {metric} | " + " | ".join(cells) + " |")
-    lines += ["| seeds | " + " | ".join(str(len(variants[v])) for v in sorted(variants)) + " |", ""]
-    rewards = {
-        v: [r.reward_curve for r in rs if r.reward_curve is not None] for v, rs in variants.items()
-    }
-    losses = {
-        v: [r.loss_curve for r in rs if r.loss_curve is not None] for v, rs in variants.items()
-    }
-    if any(rewards.values()):
-        _plot_bands(
-            rewards,
-            root / "report_reward.png",
-            xlabel="frames",
-            ylabel="episode reward",
-            title="Episode reward, mean and 95% CI over seeds (cf. Fig. 7)",
-        )
-        lines += ["![episode reward](report_reward.png)", ""]
-    if any(losses.values()):
-        _plot_bands(
-            losses,
-            root / "report_loss.png",
-            xlabel="updates",
-            ylabel="Huber loss",
-            title="Loss, mean and 95% CI over seeds (cf. Fig. 8)",
-        )
-        lines += ["![loss](report_loss.png)", ""]
-    why_not = _plot_side_by_side(variants, root / "report_trajectories.png")
-    if why_not is None:
-        lines += [
-            "## Trajectories (cf. Fig. 6)",
-            "",
-            "Each variant's lowest seed on the first held-out episodes; a cross marks a robot "
-            "collision, a dot where the episode ended otherwise.",
-            "",
-            "![trajectories](report_trajectories.png)",
-            "",
-        ]
-    else:
-        lines += [f"No trajectory figure: {why_not}.", ""]
+    lines += _metrics_table(variants) + _curve_figures(root, variants)
+    lines += _trajectory_figure(root, variants)
     problems = [r for r in runs if r.problem]
     if problems:
         lines += ["## Runs left out", ""] + [f"- `{r.path}`: {r.problem}" for r in problems] + [""]
@@ -327,6 +289,61 @@ def write_report(root: str | Path) -> Path:
     path = root / "report.md"
     path.write_text("\n".join(lines))
     return path
+
+
+def _metrics_table(variants: dict[str, list[Run]]) -> list[str]:
+    names = sorted(variants)
+    lines = [
+        "## Final evaluation, mean [95% bootstrap CI] over seeds",
+        "",
+        "| metric | " + " | ".join(names) + " |",
+        "|---|" + "---|" * len(names),
+    ]
+    for metric in METRICS:
+        cells = [_fmt(*bootstrap_ci([r.summary.get(metric) for r in variants[v]])) for v in names]
+        lines.append(f"| {metric} | " + " | ".join(cells) + " |")
+    return [*lines, "| seeds | " + " | ".join(str(len(variants[v])) for v in names) + " |", ""]
+
+
+def _curve_figures(root: Path, variants: dict[str, list[Run]]) -> list[str]:
+    """Figs. 7 and 8 over seeds, from each run's learning curves."""
+    lines = []
+    figures = (
+        ("reward_curve", "report_reward.png", "frames", "episode reward", "Episode reward", 7),
+        ("loss_curve", "report_loss.png", "updates", "Huber loss", "Loss", 8),
+    )
+    for attribute, name, xlabel, ylabel, what, figure in figures:
+        curves = {
+            v: [getattr(r, attribute) for r in rs if getattr(r, attribute) is not None]
+            for v, rs in variants.items()
+        }
+        if not any(curves.values()):
+            continue
+        _plot_bands(
+            curves,
+            root / name,
+            xlabel=xlabel,
+            ylabel=ylabel,
+            title=f"{what}, mean and 95% CI over seeds (cf. Fig. {figure})",
+        )
+        lines += [f"![{ylabel}]({name})", ""]
+    return lines
+
+
+def _trajectory_figure(root: Path, variants: dict[str, list[Run]]) -> list[str]:
+    why_not = _plot_side_by_side(variants, root / "report_trajectories.png")
+    if why_not is not None:
+        return [f"No trajectory figure: {why_not}.", ""]
+    return [
+        "## Trajectories (cf. Fig. 6)",
+        "",
+        "Each variant's lowest seed on the first held-out episodes; a black cross marks a robot "
+        "collision, a dot where the episode ended otherwise, a red cross the follower's first "
+        "contact with an obstacle.",
+        "",
+        "![trajectories](report_trajectories.png)",
+        "",
+    ]
 
 
 def main(argv=None) -> Path:

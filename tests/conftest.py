@@ -1,12 +1,28 @@
+"""Helpers shared by the test modules: small grids and ROS maps, and the real Hydra configs."""
+
 from __future__ import annotations
+
+from pathlib import Path
 
 import numpy as np
 import pytest
 import torch
 import yaml
+from hydra import compose, initialize_config_dir
 from PIL import Image
 
 from gdrl.sim.grid import GridStack
+
+CONF = str(Path(__file__).resolve().parents[1] / "conf")
+
+# a seconds-long training run (conf/debug/tiny.yaml)
+TINY = ["debug=tiny"]
+
+
+def composed(*overrides: str, config_name: str = "train"):
+    """A primary config of conf/ (``train``, ``evaluate``, ``demo``) with ``overrides``."""
+    with initialize_config_dir(config_dir=CONF, version_base="1.3"):
+        return compose(config_name=config_name, overrides=list(overrides))
 
 
 def pytest_collection_modifyitems(config, items):
@@ -16,6 +32,15 @@ def pytest_collection_modifyitems(config, items):
     for item in items:
         if "gpu" in item.keywords:
             item.add_marker(skip)
+
+
+def room_image(h=120, w=160):
+    """Top row first, as in an image: a walled room with a pillar in the top-left quarter."""
+    img = np.zeros((h, w), dtype=bool)
+    img[[0, -1], :] = True
+    img[:, [0, -1]] = True
+    img[10:30, 20:40] = True
+    return img
 
 
 def open_grid(h: int = 100, w: int = 100, wall: bool = True) -> np.ndarray:

@@ -4,19 +4,15 @@ from __future__ import annotations
 
 import subprocess
 import sys
-from pathlib import Path
 
 import pytest
-from hydra import compose, initialize_config_dir
 
 import gdrl
-
-CONF = str(Path(__file__).resolve().parents[1] / "conf")
+from tests.conftest import composed as compose_config
 
 
 def composed(*overrides):
-    with initialize_config_dir(config_dir=CONF, version_base="1.3"):
-        return compose(config_name="demo", overrides=["env.pool_size=4", *overrides])
+    return compose_config("env.pool_size=4", *overrides, config_name="demo")
 
 
 @pytest.mark.parametrize("actions, n", [("meta", 5), ("lattice", 9)])

@@ -11,8 +11,8 @@ from torchrl.envs.utils import check_env_specs
 import gdrl
 from gdrl.envs.rewards import REWARD_TERMS, register_reward_term
 from gdrl.policies import PursuitPolicy
+from tests.conftest import room_image as room
 from tests.conftest import write_ros_map
-from tests.test_world import room
 
 SMALL = dict(pool_size=6)
 
@@ -266,3 +266,32 @@ def test_runs_on_cuda():
     check_env_specs(env)
     td = env.rollout(5)
     assert td["next", "pixels"].device.type == "cuda"
+
+
+def test_a_new_observation_is_a_registered_class():
+    """An observation kind is a class with its specs and observe(); the step is untouched."""
+    from torchrl.data import Bounded
+
+    from gdrl.envs.observations import OBSERVATION_TYPES, ObservationType, register_observation
+
+    @register_observation("ranges_only")
+    class RangesOnly(ObservationType):
+        keys = ("observation",)
+
+        def specs(self, batch_size):
+            lidar = self.config.lidar
+            shape = (*batch_size, lidar.beams)
+            return {"observation": Bounded(0.0, lidar.max_range, shape, device=self.device)}
+
+        def observe(self, percept):
+            return {"observation": percept.lidar_ranges}
+
+    try:
+        env = gdrl.GuideDogEnv(batch_size=[2], observation="ranges_only", **SMALL)
+        check_env_specs(env)
+        td = env.rollout(3)
+        assert torch.equal(td["next", "observation"], td["next", "lidar_ranges"])
+    finally:
+        OBSERVATION_TYPES.pop("ranges_only")
+    with pytest.raises(ValueError, match="env.observation: unknown observation 'ranges_only'"):
+        gdrl.GuideDogEnv(batch_size=[2], observation="ranges_only", **SMALL)

@@ -12,7 +12,7 @@ import torch
 
 import gdrl
 from gdrl.evaluation import run_episodes, summarize
-from tests.conftest import write_ros_map
+from tests.conftest import TINY, composed, write_ros_map
 
 
 def faster(td):
@@ -97,7 +97,6 @@ def test_summary_rates_and_time_to_goal_over_successes_only(tmp_path):
 @pytest.fixture(scope="module")
 def checkpoint(tmp_path_factory):
     from gdrl.train import train
-    from tests.test_train import TINY, composed
 
     out = tmp_path_factory.mktemp("run")
     train(composed(*TINY), out)

@@ -122,3 +122,22 @@ def test_safe_success_is_derived_from_the_episodes_of_older_runs(tmp_path):
         )
     report = write_report(tmp_path).read_text()
     assert "| safe_success_rate | 1.000 | 0.500 |" in report
+
+
+def test_learning_curves_come_from_eval_json_with_any_logger(tmp_path):
+    """Runs trained with logger=none have no CSV files: the curves in eval.json draw Figs. 7/8."""
+    curves = {"frames": [1000, 2000, 3000], "episode_reward": [0.5, 1.0, 1.5], "success": [0, 0, 1]}
+    curves.update(updates=[10, 20], loss=[1.0, 0.5])
+    for variant in ("paper", "robot_only"):
+        for seed in range(2):
+            run = make_run(
+                tmp_path, f"{variant}{seed}", variant, seed, {"success_rate": 1.0}, curve=False
+            )
+            payload = json.loads((run / "eval.json").read_text())
+            (run / "eval.json").write_text(json.dumps({**payload, "curves": curves}))
+    runs = find_runs(tmp_path)
+    x, y = runs[0].reward_curve
+    assert x.tolist() == [1000, 2000, 3000] and y.tolist() == [0.5, 1.0, 1.5]
+    assert runs[0].loss_curve[1].tolist() == [1.0, 0.5]
+    write_report(tmp_path)
+    assert (tmp_path / "report_reward.png").is_file() and (tmp_path / "report_loss.png").is_file()

@@ -5,40 +5,15 @@ from __future__ import annotations
 import json
 import subprocess
 import sys
-from pathlib import Path
 
 import pytest
 import torch
-from hydra import compose, initialize_config_dir
 from hydra.utils import instantiate
 
 from gdrl.checkpoint import CheckpointError, load_checkpoint
 from gdrl.config import ConfigError
 from gdrl.train import train
-
-CONF = str(Path(__file__).resolve().parents[1] / "conf")
-
-TINY = [
-    "env.batch_size=[8]",
-    "env.pool_size=8",
-    "algo.total_frames=1024",
-    "algo.frames_per_batch=256",
-    "algo.init_random_frames=256",
-    "algo.batch_size=32",
-    "algo.num_updates=2",
-    "eval.episodes=4",
-    "eval.max_steps=40",
-    "eval.every_frames=512",
-    "checkpoint.every_frames=512",
-    "progress_bar=false",
-    "compile=false",  # compiling per test would cost more than the tiny runs (tested below)
-    "env.lidar.compile=false",
-]
-
-
-def composed(*overrides):
-    with initialize_config_dir(config_dir=CONF, version_base="1.3"):
-        return compose(config_name="train", overrides=list(overrides))
+from tests.conftest import TINY, composed
 
 
 @pytest.mark.parametrize("model", ["dueling_mlp", "d3qn"])
@@ -105,6 +80,28 @@ def test_tiny_run_writes_checkpoint_eval_and_plots(tmp_path):
     assert 0 < summary["time_s"]["env"] < summary["train_seconds"]
     ckpt = load_checkpoint(tmp_path / "checkpoint.pt")
     assert ckpt["state"]["frames"] == 1024 and ckpt["state"]["updates"] > 0
+
+
+def test_tiny_run_at_seed_0_gives_its_pinned_summary(tmp_path):
+    """``debug=tiny`` at seed 0 on the pinned torch: the held-out summary is a pure function of
+    the config. Pinned so that a change to the maths, or to which random numbers are drawn in
+    which order, shows up here (the default ``make train`` at seed 0 reproduces its eval.json
+    the same way)."""
+    summary = train(composed(*TINY), tmp_path)
+    assert (summary["frames"], summary["updates"], summary["episodes"]) == (1024, 8, 4)
+    assert summary["success_rate"] == 0.0
+    assert summary["robot_collision_rate"] == 0.75
+    assert summary["follower_collision_rate"] == 0.25
+    assert summary["mean_steps"] == 17.25
+    expected = {
+        "mean_return": 0.5076581612229347,
+        "mean_path_length_m": 3.0444376915693283,
+        "min_robot_clearance_m": 0.025,
+        "min_follower_clearance_m": 0.875,
+        "mean_abs_hitch_angle_rad": 0.21974919363856316,
+        "max_abs_hitch_angle_rad": 0.780897855758667,
+    }
+    assert {k: summary[k] for k in expected} == pytest.approx(expected, rel=1e-5)
 
 
 def test_n_step_targets_run(tmp_path):
@@ -202,6 +199,7 @@ def test_resume_continues_the_counters(tmp_path):
         ("algo.target_update.kind=sometimes", ConfigError, "algo.target_update.kind"),
         ("env.frame_stack=0", ValueError, "env.frame_stack"),
         ("model=d3qn", ConfigError, "env.observation"),
+        ("optimized_metric=speed", ConfigError, "optimized_metric"),
         ("resume=/nowhere/checkpoint.pt", CheckpointError, "does not exist"),
     ],
 )
@@ -263,7 +261,7 @@ def test_same_agent_trains_on_highway_env(tmp_path, model, observation):
 def test_ablation_multirun_through_joblib(tmp_path):
     """experiment=ablation_follower: both rewards x seeds, corridor scenario, in parallel jobs."""
     sweep = tmp_path / "sweep"
-    tiny = [o for o in TINY if not o.startswith("eval.every")] + ["eval.every_frames=0"]
+    tiny = [*TINY, "eval.every_frames=0"]
     result = subprocess.run(
         [
             sys.executable,

@@ -11,18 +11,10 @@ from gdrl.sim.robot import GuidePair, RobotConfig
 from gdrl.world.planning import GridPlanner, NoPathError, local_targets
 from gdrl.world.ros_map import MapFileError, load_ros_map
 from gdrl.world.scenarios import ScenarioError, build_pool
+from tests.conftest import room_image as room
 from tests.conftest import write_ros_map
 
 PAIR = GuidePair(RobotConfig(), spacing=0.1)
-
-
-def room(h=120, w=160):
-    """Top row first, as in an image: a walled room with a pillar in the top-left quarter."""
-    img = np.zeros((h, w), dtype=bool)
-    img[[0, -1], :] = True
-    img[:, [0, -1]] = True
-    img[10:30, 20:40] = True
-    return img
 
 
 def test_ros_map_resolution_origin_and_row_flip(tmp_path):

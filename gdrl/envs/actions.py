@@ -24,25 +24,50 @@ steady circle exists whenever ``turn_radius`` clears the jackknife limit
 
 from __future__ import annotations
 
-from collections.abc import Sequence
 from dataclasses import dataclass
 
 import torch
 from torch import Tensor
 
+from gdrl.sim.robot import RobotConfig
+
 __all__ = ["ACTION_SETS", "ActionConfig", "ActionSet", "make_action_set"]
 
 
-@dataclass(frozen=True)
+@dataclass
 class ActionConfig:
     kind: str = "meta"  # meta | lattice
-    target_speeds: Sequence[float] = (
-        0.12,
-        0.24,
-        0.36,
-    )  # [m/s] the levels FASTER/SLOWER move between
+    target_speeds: tuple[float, ...] = (0.12, 0.24, 0.36)  # [m/s] levels FASTER/SLOWER move between
     turn_radius: float = 2.0  # [m] path radius of LEFT/RIGHT
     initial_speed_level: int = 0  # index into target_speeds at reset
+
+    def validate(self, prefix: str = "env.actions", *, robot: RobotConfig) -> None:
+        if self.kind not in ACTION_SETS:
+            raise ValueError(
+                f"{prefix}.kind: unknown action set {self.kind!r}; choose one of {sorted(ACTION_SETS)}"
+            )
+        speeds = list(self.target_speeds)
+        if (
+            not speeds
+            or any(not 0 < s <= robot.max_speed for s in speeds)
+            or speeds != sorted(speeds)
+        ):
+            raise ValueError(
+                f"{prefix}.target_speeds must be increasing, in (0, robot.max_speed="
+                f"{robot.max_speed}] m/s; got {speeds}"
+            )
+        if not 0 <= self.initial_speed_level < len(speeds):
+            raise ValueError(
+                f"{prefix}.initial_speed_level must index target_speeds, got "
+                f"{self.initial_speed_level}"
+            )
+        limit = robot.turn_radius_limit
+        if self.turn_radius < limit:
+            raise ValueError(
+                f"{prefix}.turn_radius={self.turn_radius} m is below the jackknife limit "
+                f"sqrt(cane_length^2 - hitch_offset^2) = {limit:.3f} m: the follower would have no "
+                "steady circle"
+            )
 
 
 @dataclass(frozen=True)
@@ -84,6 +109,6 @@ ACTION_SETS = {"meta": _meta, "lattice": _lattice}
 def make_action_set(kind: str) -> ActionSet:
     if kind not in ACTION_SETS:
         raise ValueError(
-            f"actions.kind: unknown action set {kind!r}; choose one of {sorted(ACTION_SETS)}"
+            f"env.actions.kind: unknown action set {kind!r}; choose one of {sorted(ACTION_SETS)}"
         )
     return ACTION_SETS[kind]()

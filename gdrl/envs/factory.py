@@ -9,7 +9,15 @@ from torchrl.envs import CatFrames, EnvBase, TransformedEnv
 
 from gdrl.envs.guide_dog import GuideDogEnv
 
-__all__ = ["STACKED_PIXELS", "env_kwargs_from_config", "frame_stacker", "make_env", "stack_frames"]
+__all__ = [
+    "STACKED_PIXELS",
+    "env_kind",
+    "env_kwargs_from_config",
+    "frame_stacker",
+    "guide_dog_env",
+    "make_env",
+    "stack_frames",
+]
 
 
 def _to_container(node: Any) -> Any:
@@ -28,7 +36,6 @@ def _reward_kwargs(reward: Mapping[str, Any] | None) -> dict[str, Any] | None:
         return None
     reward = dict(reward)
     custom = reward.pop("custom_terms", None) or {}
-    reward.pop("name", None)  # a label for logs and reports, not a parameter
     terms = {}
     for name, spec in custom.items():
         from hydra.utils import get_method, instantiate
@@ -74,6 +81,17 @@ def stack_frames(env: GuideDogEnv) -> EnvBase:
     return TransformedEnv(env, frame_stacker(env.frame_stack))
 
 
+def env_kind(cfg: Mapping[str, Any]) -> str:
+    """Which simulator a run config (or its ``env`` node) builds: ``guide_dog`` or ``highway``."""
+    return str(cfg.get("env", cfg).get("kind", "guide_dog"))
+
+
+def guide_dog_env(env: EnvBase) -> GuideDogEnv | None:
+    """The ``GuideDogEnv`` inside ``env`` (under its transforms), or ``None`` for another simulator."""
+    base = env.base_env if isinstance(env, TransformedEnv) else env
+    return base if isinstance(base, GuideDogEnv) else None
+
+
 def make_env(cfg: Mapping[str, Any] | None = None, **overrides: Any) -> EnvBase:
     """The environment of a Hydra config, with frame stacking for ``observation=frames``.
 
@@ -82,7 +100,7 @@ def make_env(cfg: Mapping[str, Any] | None = None, **overrides: Any) -> EnvBase:
     """
     cfg = _to_container(cfg) if cfg is not None else {}
     env_cfg = cfg.get("env", cfg)
-    if env_cfg.get("kind") == "highway":  # another simulator for the same agent
+    if env_kind(cfg) == "highway":  # another simulator for the same agent
         from gdrl.envs.highway import make_highway_env
 
         return make_highway_env(**{**env_cfg, **overrides})  # an unknown key is a TypeError

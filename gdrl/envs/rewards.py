@@ -30,7 +30,7 @@ and give it a weight, ``reward.weights.NAME``.
 
 from __future__ import annotations
 
-from collections.abc import Callable, Mapping
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -51,7 +51,8 @@ class RewardContext:
     """What a reward term may read, for ``B`` worlds after the step. Shapes ``(B,)`` unless noted.
 
     ``state`` is ``(B, 4)`` ``(x1, y1, theta1, theta2)``; ``follower_position`` ``(B, 2)``;
-    ``lidar_ranges`` ``(B, beams)`` [m]; ``extras`` holds anything an env subclass adds.
+    ``lidar_ranges`` ``(B, beams)`` [m]. An env subclass that senses more (pedestrians, say)
+    subclasses this context and fills its own fields in ``_reward_context``.
     """
 
     speed: Tensor  # [m/s]
@@ -72,7 +73,6 @@ class RewardContext:
     state: Tensor
     follower_position: Tensor
     lidar_ranges: Tensor
-    extras: dict[str, Any] = field(default_factory=dict)
 
 
 RewardFunction = Callable[[RewardContext], Tensor]
@@ -138,15 +138,17 @@ def follower_in_margin(ctx: RewardContext) -> Tensor:
     return ctx.follower_in_margin.float()
 
 
-@dataclass(frozen=True)
+@dataclass
 class RewardConfig:
     """Weights by term name, and whether a follower collision ends the episode.
 
     ``paper`` (robot + follower, eq. 4 with a3 > 0) is the default; ``robot_only`` sets the
-    follower weight to 0 and lets a follower collision pass (it is still recorded).
+    follower weight to 0 and lets a follower collision pass (it is still recorded). This is also
+    the schema of Hydra's ``reward`` group; ``name`` labels the variant in logs and reports.
     """
 
-    weights: Mapping[str, float] = field(
+    name: str = "paper"
+    weights: dict[str, float] = field(
         default_factory=lambda: {
             "speed": 0.05,  # a1
             "robot_collision": -1.0,  # -a2
@@ -160,7 +162,8 @@ class RewardConfig:
         }
     )
     terminate_on_follower_collision: bool = True
-    custom_terms: Mapping[str, RewardFunction] = field(default_factory=dict)
+    # NAME: a RewardFunction (in Hydra: {_target_: pkg.mod.fn, _partial_: true}, or a dotted path)
+    custom_terms: dict[str, Any] = field(default_factory=dict)
 
     def resolve(self) -> dict[str, RewardFunction]:
         """All terms the env emits (built-in, registered, custom), checking every weight names one."""

@@ -108,10 +108,6 @@ class GridStack:
         )
 
     @property
-    def num_maps(self) -> int:
-        return self.occupied.shape[0]
-
-    @property
     def shape(self) -> tuple[int, int]:
         return tuple(self.occupied.shape[1:])  # type: ignore[return-value]
 

@@ -108,12 +108,39 @@ def cast_rays(
         raise ValueError(f"max_iterations must be >= 1, got {max_iterations}")
     if compact is None:
         compact = angles.device.type == "cpu"
+    shape = angles.shape
+    angles = angles.reshape(-1)
+    rays, shared = _rays(grids, map_index, origins, angles, per_world=shape[-1])
+    t_max = max_range / grids.resolution
+    low, high, flat, row_stride = shared
+
+    def finished(t, start, direction, positive, offset, inverse, base):
+        cell = _cell(torch.addcmul(start, direction, t), positive, low, high)
+        return (flat[(cell[1] * row_stride + cell[0] + base).long()] < 0) | (t >= t_max)
+
+    chunk = _compiled_chunk() if compile else _march_chunk
+    t = torch.zeros_like(angles)
+    if compact:
+        t = _march_compacted(t, rays, shared, chunk, max_iterations, finished)
+    else:
+        full, rest = divmod(max_iterations, _CHUNK)
+        for _ in range(full):  # all rays of all worlds advance together
+            t = chunk(t, *rays, *shared)
+        for _ in range(rest):
+            t = _march(t, *rays, *shared)
+    ranges = (t.clamp(max=t_max) * grids.resolution).reshape(shape)
+    if return_converged:
+        return ranges, finished(t, *rays).reshape(shape)
+    return ranges
+
+
+def _rays(grids: GridStack, map_index: Tensor, origins: Tensor, angles: Tensor, per_world: int):
+    """The march's per-ray inputs ``(start, direction, positive, offset, inverse, base)``, last dim
+    ``N`` (flat ``angles``), and the shared ones ``(low, high, field, row_stride)``."""
     h, w = grids.shape
     field = grids.march_field
     row_stride = w + 2
-    shape = angles.shape
-    angles = angles.reshape(-1)
-    start = grids.cell_coordinates(origins).T.repeat_interleave(shape[-1], dim=1)  # (2, N)
+    start = grids.cell_coordinates(origins).T.repeat_interleave(per_world, dim=1)  # (2, N)
     direction = torch.stack((torch.cos(angles), torch.sin(angles)))
     # A point on a cell boundary belongs to the cell the ray enters, and a zero component counts
     # as positive: the distance to the boundary the ray runs along (or nearly along) is then
@@ -127,43 +154,29 @@ def cast_rays(
     high = torch.tensor([float(w), float(h)], device=angles.device).view(2, 1)
     # Flat index of cell (0, 0) of each ray's map in the padded field.
     base = (map_index * field[0].numel() + row_stride + 1).to(angles.dtype)
-    base = base.repeat_interleave(shape[-1])
-    flat = field.reshape(-1)
-    t_max = max_range / grids.resolution
-    rays = (start, direction, positive, offset, inverse, base)  # per ray, last dim N
-    shared = (low, high, flat, row_stride)
+    base = base.repeat_interleave(per_world)
+    rays = (start, direction, positive, offset, inverse, base)
+    return rays, (low, high, field.reshape(-1), row_stride)
 
-    def finished(t, start, direction, positive, offset, inverse, base):
-        cell = _cell(torch.addcmul(start, direction, t), positive, low, high)
-        return (flat[(cell[1] * row_stride + cell[0] + base).long()] < 0) | (t >= t_max)
 
-    chunk = _compiled_chunk() if compile else _march_chunk
-    t = torch.zeros_like(angles)
+def _march_compacted(t, rays, shared, chunk, max_iterations: int, finished):
+    """The march with finished rays dropped after every chunk of iterations (CPU)."""
     full, rest = divmod(max_iterations, _CHUNK)
-    if compact:
-        active = torch.arange(angles.numel(), device=angles.device)
-        sub, sub_t = rays, t
-        for i in range(full + (rest > 0)):
-            if i < full:
-                sub_t = chunk(sub_t, *sub, *shared)
-            else:
-                for _ in range(rest):
-                    sub_t = _march(sub_t, *sub, *shared)
-            t[active] = sub_t
-            keep = ~finished(sub_t, *sub)
-            if not keep.any():  # a host read: free on the CPU, where this path runs by default
-                break
-            active, sub_t = active[keep], sub_t[keep]
-            sub = tuple(r[..., keep] for r in sub)
-    else:
-        for _ in range(full):  # all rays of all worlds advance together
-            t = chunk(t, *rays, *shared)
-        for _ in range(rest):
-            t = _march(t, *rays, *shared)
-    ranges = (t.clamp(max=t_max) * grids.resolution).reshape(shape)
-    if return_converged:
-        return ranges, finished(t, *rays).reshape(shape)
-    return ranges
+    active = torch.arange(t.numel(), device=t.device)
+    sub, sub_t = rays, t
+    for i in range(full + (rest > 0)):
+        if i < full:
+            sub_t = chunk(sub_t, *sub, *shared)
+        else:
+            for _ in range(rest):
+                sub_t = _march(sub_t, *sub, *shared)
+        t[active] = sub_t
+        keep = ~finished(sub_t, *sub)
+        if not keep.any():  # a host read: free on the CPU, where this path runs by default
+            break
+        active, sub_t = active[keep], sub_t[keep]
+        sub = tuple(r[..., keep] for r in sub)
+    return t
 
 
 def lidar_scan(

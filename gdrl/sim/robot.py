@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import copy
 import math
 from dataclasses import dataclass
 
@@ -21,7 +22,7 @@ from gdrl.sim.grid import GridStack
 __all__ = ["GuidePair", "RobotConfig"]
 
 
-@dataclass(frozen=True)
+@dataclass
 class RobotConfig:
     """Physical parameters; defaults from the paper's Table 1 where it gives them."""
 
@@ -36,6 +37,11 @@ class RobotConfig:
     @property
     def hitch(self) -> float:
         return self.length / 2 if self.hitch_offset is None else self.hitch_offset
+
+    @property
+    def turn_radius_limit(self) -> float:
+        """The smallest robot turn radius [m] with a steady follower circle (no jackknife)."""
+        return math.sqrt(max(self.cane_length**2 - self.hitch**2, 0.0))
 
     def validate(self, prefix: str = "robot") -> None:
         for name in ("length", "width", "max_speed", "max_accel", "cane_length", "follower_radius"):
@@ -131,4 +137,13 @@ class GuidePair:
 
     def turn_radius_limit(self) -> float:
         """The smallest robot turn radius [m] with a steady follower circle (no jackknife)."""
-        return math.sqrt(max(self.robot.cane_length**2 - self.robot.hitch**2, 0.0))
+        return self.robot.turn_radius_limit
+
+    def to(self, device: torch.device | str) -> GuidePair:
+        """The same pair with its sample points on ``device`` (``self`` if already there)."""
+        if self.robot_points.device == torch.device(device):
+            return self
+        moved = copy.copy(self)
+        for name in ("robot_points", "follower_points", "cane_points"):
+            setattr(moved, name, getattr(self, name).to(device))
+        return moved

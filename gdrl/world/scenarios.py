@@ -45,18 +45,38 @@ class ScenarioError(ValueError):
     """A scenario setting that cannot produce valid episodes; the message names the setting."""
 
 
-@dataclass(frozen=True)
+def _check_range(bounds, name: str, minimum: float) -> None:
+    if len(bounds) != 2 or not minimum <= bounds[0] <= bounds[1]:
+        raise ScenarioError(
+            f"{name}: expected [low, high] with {minimum} <= low <= high, got {list(bounds)}"
+        )
+
+
+@dataclass
 class RandomConfig:
     num_obstacles: tuple[int, int] = (8, 16)  # [count] drawn uniformly per map
     obstacle_size: tuple[float, float] = (0.6, 3.0)  # [m] side lengths, drawn per side
     min_goal_distance: float = 8.0  # [m] shortest-path distance start -> goal
 
+    def validate(self, prefix: str = "env.random") -> None:
+        _check_range(self.num_obstacles, f"{prefix}.num_obstacles", 0)
+        _check_range(self.obstacle_size, f"{prefix}.obstacle_size", 0)
+        if self.min_goal_distance < 0:
+            raise ScenarioError(
+                f"{prefix}.min_goal_distance must be >= 0, got {self.min_goal_distance}"
+            )
 
-@dataclass(frozen=True)
+
+@dataclass
 class CorridorConfig:
     width: tuple[float, float] = (1.8, 2.6)  # [m] free width, drawn per map
     segments: tuple[int, int] = (3, 5)  # [count] straight pieces, 90 degree turns between
     segment_length: tuple[float, float] = (4.0, 9.0)  # [m] centre-line length of a piece
+
+    def validate(self, prefix: str = "env.corridor") -> None:
+        _check_range(self.width, f"{prefix}.width", 0)
+        _check_range(self.segments, f"{prefix}.segments", 1)
+        _check_range(self.segment_length, f"{prefix}.segment_length", 0)
 
 
 @dataclass
@@ -269,14 +289,44 @@ def build_pool(
     resolution: float = 0.2,
     safety_margin: float = 0.3,
     target_spacing: float = 2.0,
-    random: RandomConfig = RandomConfig(),
-    corridor: CorridorConfig = CorridorConfig(),
+    random: RandomConfig | None = None,
+    corridor: CorridorConfig | None = None,
     map_file: str | None = None,
     start: Sequence[float] | None = None,
     goal: Sequence[float] | None = None,
     device: torch.device | str = "cpu",
 ) -> ScenarioPool:
     """Builds the episode pool of ``scenario`` (see the module docstring)."""
+    _check_request(scenario, pool_size, map_size, map_file, start, goal)
+    random = random or RandomConfig()
+    corridor = corridor or CorridorConfig()
+    rng = np.random.default_rng(seed)
+
+    def map_episodes(occupied, origin=(0.0, 0.0), res=resolution) -> _MapEpisodes:
+        grids = GridStack.from_numpy(
+            occupied, resolution=res, origin=origin, safety_margin=safety_margin
+        )
+        return _MapEpisodes(occupied, grids, pair)
+
+    if scenario == "map":
+        ros = load_ros_map(map_file)
+        on_map = map_episodes(ros.occupied, ros.origin, ros.resolution)
+        episodes = _map_file_episodes(on_map, rng, pool_size, map_file, start, goal, random)
+        maps, res, origin = [ros.occupied], ros.resolution, ros.origin
+    else:
+        shape = (int(map_size[0]), int(map_size[1]))
+        scenery = random if scenario == "random" else corridor
+        maps, episodes = _generated_episodes(
+            scenario, rng, shape, resolution, scenery, pool_size, map_episodes, pair
+        )
+        res, origin = resolution, (0.0, 0.0)
+    grids = GridStack.from_numpy(
+        np.stack(maps), resolution=res, origin=origin, safety_margin=safety_margin, device=device
+    )
+    return _as_pool(grids, episodes, target_spacing, device)
+
+
+def _check_request(scenario, pool_size, map_size, map_file, start, goal) -> None:
     if scenario not in SCENARIOS:
         raise ScenarioError(
             f"env.scenario: unknown scenario {scenario!r}; choose one of {SCENARIOS}"
@@ -288,79 +338,71 @@ def build_pool(
             "env.start, env.goal and env.map_file are used by env.scenario=map only, "
             f"not by scenario={scenario!r}"
         )
+    if scenario == "map" and map_file is None:
+        raise ScenarioError("env.scenario=map needs env.map_file=PATH.yaml (a ROS map_server YAML)")
     if len(map_size) != 2 or min(map_size) < 8:
         raise ScenarioError(
             f"env.map_size: expected [rows, cols] of at least 8, got {list(map_size)}"
         )
-    rng = np.random.default_rng(seed)
-    shape = (int(map_size[0]), int(map_size[1]))
-    episodes: list[_Episode] = []
-    maps: list[np.ndarray] = []
 
-    def map_episodes(occupied, origin=(0.0, 0.0), res=resolution) -> _MapEpisodes:
-        grids = GridStack.from_numpy(
-            occupied, resolution=res, origin=origin, safety_margin=safety_margin
-        )
-        return _MapEpisodes(occupied, grids, pair)
 
-    if scenario == "map":
-        if map_file is None:
-            raise ScenarioError(
-                "env.scenario=map needs env.map_file=PATH.yaml (a ROS map_server YAML)"
-            )
-        ros = load_ros_map(map_file)
-        maps.append(ros.occupied)
-        on_map = map_episodes(ros.occupied, ros.origin, ros.resolution)
-        _validate_fixed(on_map, start, goal)
-        if start is not None and goal is not None:
-            try:
-                episode = on_map.episode(start[:2], goal, yaw=float(start[2]))
-            except NoPathError as err:
-                raise ScenarioError(f"env.start -> env.goal on {map_file}: {err}") from err
-            episodes.append(episode)
+def _map_file_episodes(on_map: _MapEpisodes, rng, pool_size, map_file, start, goal, random):
+    """The episodes on one ROS map: the fixed start and goal, or ``pool_size`` drawn ones."""
+    _validate_fixed(on_map, start, goal)
+    if start is not None and goal is not None:
+        try:
+            return [on_map.episode(start[:2], goal, yaw=float(start[2]))]
+        except NoPathError as err:
+            raise ScenarioError(f"env.start -> env.goal on {map_file}: {err}") from err
+    min_goal = 0.0 if goal is not None else random.min_goal_distance
+    episodes = []
+    for _ in range(pool_size):  # a few hundred plans at most, once per env
+        if start is not None:
+            episode = _fixed_start_random_goal(on_map, rng, start, min_goal)
         else:
-            min_goal = 0.0 if goal is not None else random.min_goal_distance
-            for _ in range(pool_size):  # a few hundred plans at most, once per env
-                if start is not None:
-                    episode = _fixed_start_random_goal(on_map, rng, start, min_goal)
-                else:
-                    episode = on_map.random_episode(rng, min_goal, goal=goal)
-                if episode is None:
-                    what = "start pose" if start is None else "goal"
-                    raise ScenarioError(
-                        f"env.map_file={map_file}: no collision-free {what} with a path found "
-                        f"(robot {pair.robot.length} x {pair.robot.width} m, cane "
-                        f"{pair.robot.cane_length} m, safety_margin {safety_margin} m)"
-                    )
-                episodes.append(episode)
-        res, origin = ros.resolution, ros.origin
-    else:
-        res, origin = resolution, (0.0, 0.0)
-        attempts = 0
-        while len(episodes) < pool_size:  # one map per episode, built once per env
-            attempts += 1
-            if attempts > 20 * pool_size + 20:
-                raise ScenarioError(
-                    f"env.scenario={scenario}: could not build valid episodes (tried {attempts - 1} "
-                    f"maps); make the map larger or the obstacles fewer"
-                )
-            if scenario == "random":
-                occupied = random_map(rng, shape, resolution, random)
-                episode = map_episodes(occupied).random_episode(
-                    rng, random.min_goal_distance, tries=10
-                )
-            else:
-                occupied, line, width = corridor_map(rng, shape, resolution, corridor)
-                episode = _corridor_episode(map_episodes(occupied), line, width, pair)
-            if episode is None:
-                continue
-            episode.map_id = len(maps)
-            maps.append(occupied)
-            episodes.append(episode)
+            episode = on_map.random_episode(rng, min_goal, goal=goal)
+        if episode is None:
+            robot = on_map.pair.robot
+            what = "start pose" if start is None else "goal"
+            raise ScenarioError(
+                f"env.map_file={map_file}: no collision-free {what} with a path found "
+                f"(robot {robot.length} x {robot.width} m, cane {robot.cane_length} m, "
+                f"safety_margin {on_map.grids.safety_margin} m)"
+            )
+        episodes.append(episode)
+    return episodes
 
-    grids = GridStack.from_numpy(
-        np.stack(maps), resolution=res, origin=origin, safety_margin=safety_margin, device=device
-    )
+
+def _generated_episodes(scenario, rng, shape, resolution, scenery, pool_size, map_episodes, pair):
+    """``pool_size`` maps of a generated scenario with one valid episode each."""
+    maps, episodes, attempts = [], [], 0
+    while len(episodes) < pool_size:  # one map per episode, built once per env
+        attempts += 1
+        if attempts > 20 * pool_size + 20:
+            raise ScenarioError(
+                f"env.scenario={scenario}: could not build valid episodes (tried {attempts - 1} "
+                f"maps); make the map larger or the obstacles fewer"
+            )
+        if scenario == "random":
+            occupied = random_map(rng, shape, resolution, scenery)
+            episode = map_episodes(occupied).random_episode(
+                rng, scenery.min_goal_distance, tries=10
+            )
+        else:
+            occupied, line, width = corridor_map(rng, shape, resolution, scenery)
+            episode = _corridor_episode(map_episodes(occupied), line, width, pair)
+        if episode is None:
+            continue
+        episode.map_id = len(maps)
+        maps.append(occupied)
+        episodes.append(episode)
+    return maps, episodes
+
+
+def _as_pool(
+    grids: GridStack, episodes: list[_Episode], target_spacing: float, device
+) -> ScenarioPool:
+    """The episodes as device tensors, local targets padded with the goal."""
     all_targets = [local_targets(e.path, target_spacing) for e in episodes]
     t_max = max(len(t) for t in all_targets)
     padded = np.stack(

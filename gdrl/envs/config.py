@@ -1,0 +1,183 @@
+"""The settings of a guide-dog world, written once: these dataclasses are ``GuideDogEnv``'s
+keyword arguments and the schema of Hydra's ``env`` group (see :mod:`gdrl.config`), so
+``gdrl.GuideDogEnv()`` is the world of the default config and the YAML files state only what
+differs from it.
+
+Every value with a unit says it; every dataclass checks itself with ``validate(prefix)``, naming
+the key that is wrong.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import typing
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+from gdrl.envs.actions import ActionConfig
+from gdrl.envs.observations import OBSERVATION_TYPES
+from gdrl.sim.robot import RobotConfig
+from gdrl.world.scenarios import SCENARIOS, CorridorConfig, RandomConfig
+
+__all__ = ["CaneSensorConfig", "GuideDogConfig", "LidarConfig", "from_mapping"]
+
+
+@dataclass
+class LidarConfig:
+    """The 2D LiDAR (:mod:`gdrl.sim.lidar`)."""
+
+    beams: int = 64  # [count] over 360 degrees, beam 0 ahead, counter-clockwise
+    max_range: float = 10.0  # [m] (Table 1)
+    noise_std: float = 0.01  # [m] Gaussian range noise
+    max_iterations: int = 40  # [count] ray-march iterations (exact on the default maps)
+    # torch.compile the ray march once per process; a failed compile warns and runs eagerly
+    compile: bool = True
+    # [m] vector observation: ranges (and the target distance) clipped to this, divided by it;
+    # None: max_range
+    observation_range: float | None = 4.0
+
+    @property
+    def obs_range(self) -> float:
+        """[m] the range the vector observation is normalised by."""
+        return self.observation_range or self.max_range
+
+    def validate(self, prefix: str = "env.lidar") -> None:
+        if self.beams < 1 or not self.max_range > 0 or self.noise_std < 0:
+            raise ValueError(
+                f"{prefix}: need beams >= 1, max_range > 0, noise_std >= 0; got {self}"
+            )
+        if self.max_iterations < 1:
+            raise ValueError(f"{prefix}.max_iterations must be >= 1, got {self.max_iterations}")
+        if not 0 < self.obs_range <= self.max_range:
+            raise ValueError(
+                f"{prefix}.observation_range must be in (0, max_range={self.max_range}], "
+                f"got {self.observation_range}"
+            )
+
+
+@dataclass
+class CaneSensorConfig:
+    """The angle sensors at the cane's base, from which the robot knows the hitch angle."""
+
+    noise_std: float = 0.01  # [rad] Gaussian noise
+
+    def validate(self, prefix: str = "env.cane_sensor") -> None:
+        if self.noise_std < 0:
+            raise ValueError(f"{prefix}.noise_std must be >= 0, got {self.noise_std}")
+
+
+@dataclass
+class GuideDogConfig:
+    """A guide-dog world: ``GuideDogEnv(**fields)`` and Hydra's ``env`` node, key for key.
+
+    Scenario settings (``random``, ``corridor``, ``map_file``, ``start``, ``goal``) are described
+    in :mod:`gdrl.world.scenarios`, the robot in :class:`gdrl.sim.robot.RobotConfig`, the actions
+    in :mod:`gdrl.envs.actions`.
+    """
+
+    batch_size: list[int] = field(default_factory=lambda: [64])  # [worlds] stepped together
+    device: str = "cpu"  # cpu | cuda | cuda:N
+    seed: int = 0  # the env's torch.Generator: episode draws and sensor noise
+    scenario: str = "random"  # random | corridor | map
+    scenario_seed: int | None = None  # seed of the set of maps; None: seed
+    pool_size: int = 256  # [episodes] built once (maps, for random/corridor); worlds draw from them
+    map_size: list[int] = field(default_factory=lambda: [100, 100])  # [cells] rows, cols
+    resolution: float = 0.2  # [m/cell]: the paper's 20 m x 20 m map
+    safety_margin: float = 0.3  # [m] obstacle inflation (the paper's dotted zones), for planning
+    random: RandomConfig = field(default_factory=RandomConfig)
+    corridor: CorridorConfig = field(default_factory=CorridorConfig)
+    map_file: str | None = None  # scenario=map: a ROS map_server YAML (PGM/PNG image)
+    start: list[float] | None = None  # scenario=map: [x, y, yaw] [m, m, rad]
+    goal: list[float] | None = None  # scenario=map: [x, y] [m]
+    observation: str = "vector"  # vector | frames | any registered in gdrl.envs.observations
+    frame_size: int = 64  # [px] frames: side of the egocentric image
+    frame_extent: float = 12.8  # [m] frames: side of the area the image covers
+    frame_stack: int = 4  # [frames] stacked with TorchRL's CatFrames (frames only)
+    dt: float = 0.5  # [s] decision period
+    substeps: int = 4  # [count] RK4 steps of the follower per dt
+    max_steps: int = 300  # [steps] time limit (truncation): 150 s
+    target_spacing: float = 2.0  # [m] between local targets along the global path
+    target_radius: float = 0.5  # [m] a local target (and the goal) counts as reached within this
+    collide_cane: bool = False  # also check the cane segment, as part of the follower
+    robot: RobotConfig = field(default_factory=RobotConfig)
+    lidar: LidarConfig = field(default_factory=LidarConfig)
+    cane_sensor: CaneSensorConfig = field(default_factory=CaneSensorConfig)
+    actions: ActionConfig = field(default_factory=ActionConfig)
+
+    @property
+    def worlds(self) -> int:
+        return int(self.batch_size[0])
+
+    def validate(self, prefix: str = "env") -> None:
+        """Checks every setting that needs no map; the scenario checks its own when it builds."""
+        if len(self.batch_size) != 1 or self.batch_size[0] < 1:
+            raise ValueError(f"{prefix}.batch_size must be [B] with B >= 1, got {self.batch_size}")
+        if self.scenario not in SCENARIOS:
+            raise ValueError(
+                f"{prefix}.scenario: unknown scenario {self.scenario!r}; choose one of {SCENARIOS}"
+            )
+        if self.observation not in OBSERVATION_TYPES:
+            raise ValueError(
+                f"{prefix}.observation: unknown observation {self.observation!r}; "
+                f"choose one of {sorted(OBSERVATION_TYPES)}"
+            )
+        if self.frame_stack < 1:
+            raise ValueError(f"{prefix}.frame_stack must be >= 1, got {self.frame_stack}")
+        for name in ("dt", "target_radius", "max_steps", "substeps", "pool_size", "resolution"):
+            if not getattr(self, name) > 0:
+                raise ValueError(f"{prefix}.{name} must be > 0, got {getattr(self, name)}")
+        self.robot.validate(f"{prefix}.robot")
+        self.lidar.validate(f"{prefix}.lidar")
+        self.cane_sensor.validate(f"{prefix}.cane_sensor")
+        self.actions.validate(f"{prefix}.actions", robot=self.robot)
+        self.random.validate(f"{prefix}.random")
+        self.corridor.validate(f"{prefix}.corridor")
+        step = self.robot.max_speed * self.dt
+        smallest = min(self.robot.width, self.robot.length, 2 * self.robot.follower_radius)
+        if step > smallest / 2:
+            raise ValueError(
+                f"{prefix}.dt={self.dt} s: a step of robot.max_speed * dt = {step:.3f} m exceeds "
+                f"half the smallest body extent ({smallest / 2:.3f} m); collisions could be "
+                "missed (tunnelling)"
+            )
+        reach = self.robot.hitch + self.robot.cane_length + self.robot.follower_radius
+        if self.observation == "frames" and reach > self.frame_extent / 2:
+            raise ValueError(
+                f"{prefix}.robot.cane_length={self.robot.cane_length} m is too long for "
+                f"{prefix}.frame_extent={self.frame_extent} m: the follower ({reach:.2f} m behind "
+                f"the robot) would be outside the frame; make frame_extent > {2 * reach:.2f} m"
+            )
+
+
+def from_mapping(cls, value: Any, prefix: str):
+    """A config dataclass ``cls`` from a mapping (a dict or a Hydra node), nested dataclasses
+    included; an instance passes through. Unknown keys are an error naming ``prefix.key``."""
+    if value is None:
+        return cls()
+    if isinstance(value, cls):
+        return value
+    if not isinstance(value, Mapping):
+        raise TypeError(f"{prefix} must be a mapping, got {type(value).__name__}")
+    hints = typing.get_type_hints(cls)
+    known = {f.name for f in dataclasses.fields(cls)}
+    unknown = sorted(set(value) - known)
+    if unknown:
+        raise ValueError(f"{prefix}: unknown key(s) {unknown}; known keys are {sorted(known)}")
+    converted = {}
+    for key, item in value.items():
+        if dataclasses.is_dataclass(hints[key]):
+            item = from_mapping(hints[key], item, f"{prefix}.{key}")
+        elif isinstance(item, Sequence) and not isinstance(item, str):
+            item = _sequence_type(hints[key])(item)
+        converted[key] = item
+    return cls(**converted)
+
+
+def _sequence_type(hint) -> type:
+    """``tuple`` for a field annotated ``tuple[...]`` (or ``tuple[...] | None``), else ``list``:
+    a config node's lists become what the dataclass holds, so configs compare equal."""
+    for option in (hint, *typing.get_args(hint)):
+        if typing.get_origin(option) is tuple:
+            return tuple
+    return list

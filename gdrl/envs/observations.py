@@ -1,0 +1,159 @@
+"""Observation kinds, HighwayEnv style: each is a class with its specs and its ``observe()``.
+
+The env senses once per step into a :class:`Percept` (what the robot knows, in its own frame);
+an observation kind turns that into the tensors the agent reads. A new observation (say, one
+with pedestrians) is a new class registered with :func:`register_observation`, selected with
+``env.observation=NAME``; the env's step is untouched.
+
+Built-in kinds:
+
+* ``vector``: ``"observation"`` ``(B, R + 7)`` in [-1, 1]: LiDAR ranges / ``lidar.observation_range``
+  clipped to 1; the follower's position in the robot frame (from the sensed hitch angle) /
+  (cane + hitch); speed / its top level; turn rate / its top value; the local target's
+  direction in the robot frame (cos, sin) and its distance / ``lidar.observation_range``
+  clipped to 1.
+* ``frames``: ``"pixels"`` ``(B, 1, S, S)`` uint8, the paper's egocentric situation-assessment
+  image (:mod:`gdrl.sim.raster`); :func:`gdrl.make_env` stacks ``frame_stack`` of them.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, ClassVar
+
+import torch
+from torch import Tensor
+from torchrl.data import Bounded, TensorSpec
+
+from gdrl.sim.raster import EgocentricRaster
+
+if TYPE_CHECKING:
+    from gdrl.envs.config import GuideDogConfig
+
+__all__ = [
+    "OBSERVATION_TYPES",
+    "FramesObservation",
+    "ObservationType",
+    "Percept",
+    "VectorObservation",
+    "register_observation",
+]
+
+
+@dataclass
+class Percept:
+    """What the robot senses after a step, for ``B`` worlds, in its own frame (x ahead, y left).
+
+    Its sensors, not ground truth: the LiDAR with its noise, the follower from the noisy hitch
+    angle. The local target is known (the robot's planner places it).
+    """
+
+    lidar_ranges: Tensor  # (B, R) [m]
+    follower: Tensor  # (B, 2) [m] the follower's position
+    target: Tensor  # (B, 2) [m] the current local target
+    speed: Tensor  # (B,) [m/s]
+    turn_rate: Tensor  # (B,) [rad/s]
+
+
+class ObservationType:
+    """An observation kind for worlds of ``config``.
+
+    ``speed_scale`` [m/s] and ``turn_rate_scale`` [rad/s] are the largest speed and turn rate the
+    action set commands (to normalise by).
+    """
+
+    keys: ClassVar[tuple[str, ...]] = ()
+
+    def __init__(
+        self,
+        config: GuideDogConfig,
+        *,
+        speed_scale: float,
+        turn_rate_scale: float,
+        device: torch.device,
+    ) -> None:
+        self.config = config
+        self.speed_scale = speed_scale
+        self.turn_rate_scale = turn_rate_scale
+        self.device = device
+
+    def specs(self, batch_size: torch.Size) -> dict[str, TensorSpec]:
+        """The spec of each key :meth:`observe` writes, batch dims first."""
+        raise NotImplementedError
+
+    def observe(self, percept: Percept) -> dict[str, Tensor]:
+        """The observation tensors of ``percept``, one per key of :meth:`specs`."""
+        raise NotImplementedError
+
+
+OBSERVATION_TYPES: dict[str, type[ObservationType]] = {}
+
+
+def register_observation(name: str):
+    """Class decorator: makes an :class:`ObservationType` selectable as ``env.observation=name``."""
+
+    def decorate(cls: type[ObservationType]) -> type[ObservationType]:
+        if name in OBSERVATION_TYPES and OBSERVATION_TYPES[name] is not cls:
+            raise ValueError(f"observation {name!r} is already registered")
+        OBSERVATION_TYPES[name] = cls
+        return cls
+
+    return decorate
+
+
+@register_observation("vector")
+class VectorObservation(ObservationType):
+    """LiDAR, follower, speed, turn rate and target as one vector (module docstring)."""
+
+    keys = ("observation",)
+    extra = 7  # follower (2), speed, turn rate, target direction (2) and distance
+
+    def specs(self, batch_size):
+        size = self.config.lidar.beams + self.extra
+        return {"observation": Bounded(-1.0, 1.0, (*batch_size, size), device=self.device)}
+
+    def observe(self, percept):
+        cfg = self.config
+        scale = cfg.lidar.obs_range
+        distance = percept.target.norm(dim=-1, keepdim=True).clamp_min(1e-6)
+        vector = torch.cat(
+            (
+                (percept.lidar_ranges / scale).clamp(max=1.0),
+                percept.follower / (cfg.robot.cane_length + cfg.robot.hitch),
+                (percept.speed / self.speed_scale).unsqueeze(-1),
+                (percept.turn_rate / self.turn_rate_scale).unsqueeze(-1),
+                percept.target / distance,  # direction (cos, sin) in the robot frame
+                (distance / scale).clamp(max=1.0),
+            ),
+            dim=-1,
+        )
+        return {"observation": vector}
+
+
+@register_observation("frames")
+class FramesObservation(ObservationType):
+    """The paper's egocentric image of the LiDAR hits, the follower and the target."""
+
+    keys = ("pixels",)
+
+    def __init__(self, config, **kwargs) -> None:
+        super().__init__(config, **kwargs)
+        self.raster = EgocentricRaster(
+            size=config.frame_size,
+            extent=config.frame_extent,
+            num_beams=config.lidar.beams,
+            max_range=config.lidar.max_range,
+            follower_radius=config.robot.follower_radius,
+            target_radius=0.3,
+            device=self.device,
+        )
+
+    def specs(self, batch_size):
+        s = self.config.frame_size
+        shape = (*batch_size, 1, s, s)
+        return {"pixels": Bounded(0, 255, shape, dtype=torch.uint8, device=self.device)}
+
+    def observe(self, percept):
+        return {
+            "pixels": self.raster.render(percept.lidar_ranges, percept.follower, percept.target)
+        }

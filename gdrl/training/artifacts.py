@@ -1,0 +1,50 @@
+"""What a finished run leaves in its directory: ``eval.json`` (the held-out summary, every
+episode, the paths drawn in Fig. 6 and the learning curves, so the report needs no logger's
+files), ``episode_reward.png`` (cf. Fig. 7), ``loss.png`` (cf. Fig. 8) and ``trajectories.png``."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+from torchrl.envs import EnvBase
+
+from gdrl.evaluation import EpisodeResult, eval_payload, plot_results
+from gdrl.plotting import plot_curve
+from gdrl.training.state import LearningCurves
+
+__all__ = ["write_artifacts"]
+
+
+def write_artifacts(
+    run_dir: Path,
+    *,
+    summary: dict,
+    results: list[EpisodeResult],
+    curves: LearningCurves,
+    eval_env: EnvBase,
+    plot_episodes: int,
+    title: str,
+) -> None:
+    payload = eval_payload(summary, results, trajectories=plot_episodes)
+    payload["curves"] = curves.as_dict()
+    (run_dir / "eval.json").write_text(json.dumps(payload, indent=2))
+    if curves.frames:
+        plot_curve(
+            curves.frames,
+            curves.episode_reward,
+            run_dir / "episode_reward.png",
+            xlabel="frames",
+            ylabel="episode reward",
+            title="Episode reward (cf. Fig. 7)",
+        )
+    if curves.updates:
+        plot_curve(
+            curves.updates,
+            curves.loss,
+            run_dir / "loss.png",
+            xlabel="updates",
+            ylabel="Huber loss",
+            title="Loss (cf. Fig. 8)",
+        )
+    plot_results(eval_env, results, run_dir / "trajectories.png", count=plot_episodes, title=title)

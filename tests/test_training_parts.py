@@ -1,0 +1,65 @@
+"""The parts of the training app: phase timers, batch metrics, the agent's state round trip."""
+
+from __future__ import annotations
+
+import time
+
+import pytest
+import torch
+from tensordict import TensorDict
+
+import gdrl
+from gdrl.agent import build_agent
+from gdrl.training import PhaseTimer, TrainState, batch_metrics, timed
+from tests.conftest import TINY, composed
+
+
+def test_phase_timer_books_blocks_and_moves_measured_parts():
+    timer = PhaseTimer(("env", "policy"))
+    with timer("policy"):
+        time.sleep(0.02)
+    timer.move(0.005, "policy", "env")
+    assert timer.seconds["env"] == 0.005
+    assert timer.seconds["policy"] >= 0.015
+    assert sum(timer.shares().values()) == pytest.approx(1.0)
+    assert [x for x in timed(range(3), timer, "env")] == [0, 1, 2]
+
+
+def test_batch_metrics_of_a_hand_made_batch():
+    done = torch.tensor([[False, True], [True, True]]).unsqueeze(-1)
+    nxt = TensorDict(
+        {
+            "done": done,
+            "terminated": done,
+            "episode_reward": torch.tensor([[0.0, 2.0], [4.0, 6.0]]).unsqueeze(-1),
+            "success": torch.tensor([[False, True], [False, False]]).unsqueeze(-1),
+            "collision": {
+                "robot": torch.tensor([[False, False], [True, False]]).unsqueeze(-1),
+                "follower": torch.tensor([[True, False], [False, False]]).unsqueeze(-1),
+            },
+            "reward_terms": {"speed": torch.full((2, 2, 1), 0.5)},
+        },
+        batch_size=[2, 2],
+    )
+    metrics = batch_metrics(TensorDict({"next": nxt}, batch_size=[2, 2]))
+    assert metrics["train/episode_reward"] == pytest.approx(4.0)  # (2 + 4 + 6) / 3 ended
+    assert metrics["train/success"] == pytest.approx(1 / 3)
+    assert metrics["train/robot_collision"] == pytest.approx(1 / 3)
+    assert metrics["train/follower_collision_per_step"] == pytest.approx(0.25)
+    assert metrics["train/reward_terms/speed"] == 0.5
+
+
+def test_train_state_round_trip_restores_networks_counters_and_curves():
+    cfg = composed(*TINY)
+    env = gdrl.make_env(cfg)
+    state = TrainState(build_agent(cfg, env, "cpu"), frames=512, updates=3)
+    state.curves.add_episodes(512, 1.5, 0.25)
+    state.curves.add_loss(3, 0.7)
+    payload = state.state_dict(buffer=False)
+    torch.manual_seed(1)  # another initialisation
+    other = TrainState(build_agent(cfg, env, "cpu"))
+    other.load_state_dict(payload, what="test")
+    assert (other.frames, other.updates) == (512, 3)
+    assert other.curves == state.curves
+    for a, b in zip(state.agent.loss.parameters(), other.agent.loss.parameters(), strict=True):
+        assert torch.equal(a, b)
