@@ -31,28 +31,14 @@ import numpy as np
 import yaml
 from scipy import stats
 
-from gdrl.evaluation import safe_success
+from gdrl.evaluation import SUMMARY_METRICS, safe_success
 from gdrl.plotting import plt
 
 __all__ = ["Run", "bootstrap_ci", "find_runs", "write_report"]
 
 log = logging.getLogger(__name__)
 
-METRICS = (
-    "success_rate",
-    "safe_success_rate",
-    "robot_collision_rate",
-    "follower_collision_rate",
-    "timeout_rate",
-    "mean_time_to_goal_s",
-    "mean_path_length_m",
-    "spl",
-    "min_robot_clearance_m",
-    "min_follower_clearance_m",
-    "mean_abs_hitch_angle_rad",
-    "max_abs_hitch_angle_rad",
-    "mean_return",
-)
+METRICS = SUMMARY_METRICS  # the rows of the table: every rate and mean of an evaluation
 
 
 @dataclass
@@ -197,7 +183,7 @@ def _held_out_setup(run: Run) -> dict:
 def _plot_side_by_side(variants: dict[str, list[Run]], path: Path, episodes: int = 3) -> str | None:
     """Fig. 6 style: each variant's lowest seed on the same held-out episodes. Returns why it was
     not drawn, or ``None`` once drawn."""
-    from gdrl.envs.factory import guide_dog_env, make_env
+    from gdrl.envs.factory import env_kind, guide_dog_env, make_env
     from gdrl.evaluation import trajectory_records
     from gdrl.plotting import plot_trajectories
 
@@ -213,7 +199,7 @@ def _plot_side_by_side(variants: dict[str, list[Run]], path: Path, episodes: int
     except Exception as err:  # a config that no longer builds: say so, report the rest
         return f"a run's config could not be read ({err})"
     first = next(iter(setups.values()))
-    if first["env"] is None or first["env"].get("kind", "guide_dog") != "guide_dog":
+    if first["env"] is None or env_kind(first) != "guide_dog":
         return "the runs are not guide-dog runs (no maps to draw)"
     if any(s != first for s in setups.values()):
         return "the variants were evaluated on different held-out settings (env or eval differ)"

@@ -14,7 +14,8 @@ The x and y parts of every ray are stacked in one ``(2, N)`` tensor so an iterat
 dozen tensor ops. On the CPU, finished rays are dropped every 8 iterations (most rays finish in a
 few; reading how many are left is free there, where on an accelerator it would be a host sync, so
 accelerators march every ray the full count). ``compile=True`` fuses an iteration into one kernel
-with ``torch.compile`` (about 5 s of compilation once per process, ~1.7x faster scans on CPU).
+with ``torch.compile`` (a few seconds of compilation once per process; the speed-up is measured in
+``docs/performance.md``).
 """
 
 from __future__ import annotations
