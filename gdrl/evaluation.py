@@ -44,6 +44,7 @@ SUMMARY_METRICS = (
     "safe_success_rate",
     "robot_collision_rate",
     "follower_collision_rate",
+    "jackknife_rate",
     "timeout_rate",
     "mean_return",
     "mean_steps",
@@ -66,26 +67,30 @@ def episode_success(step: TensorDictBase) -> torch.Tensor:
     return ~step["terminated"][..., 0]
 
 
-def outcome(*, robot_collision: bool, success: bool, follower_collision: bool) -> str:
+def outcome(
+    *, robot_collision: bool, success: bool, follower_collision: bool, jackknife: bool = False
+) -> str:
     """How an episode ended, in words (the labels of plots and tables)."""
     if robot_collision:
         return "robot collision"
+    hurt = ", follower collided" if follower_collision else ", jackknifed" if jackknife else ""
     if success:
-        return "goal" + (", follower collided" if follower_collision else "")
+        return "goal" + hurt
     if follower_collision:
         return "follower collision"
+    if jackknife:
+        return "jackknife"
     return "timeout"
 
 
 def safe_success(episodes) -> float:
     """The share of ``episodes`` (:class:`EpisodeResult` or ``eval.json`` rows) that reached the
-    goal with the follower never touching an obstacle. A ``robot_only`` agent reaches the goal
-    even when its follower collided: that episode is no safe success."""
+    goal with the follower unhurt: never touching an obstacle, never jackknifed. A ``robot_only``
+    agent reaches the goal even when its follower collided: that episode is no safe success."""
 
     def unhurt(e) -> bool:
-        if isinstance(e, dict):
-            return bool(e["success"] and not e["follower_collision"])
-        return bool(e.success and not e.follower_collision)
+        e = e if isinstance(e, dict) else asdict(e)
+        return bool(e["success"] and not e["follower_collision"] and not e.get("jackknife"))
 
     return float(np.mean([unhurt(e) for e in episodes]))
 
@@ -102,6 +107,7 @@ class EpisodeResult:
     robot_collision: bool
     follower_collision: bool
     timeout: bool
+    jackknife: bool = False  # the hitch angle passed robot.max_hitch_angle during the episode
     time_to_goal_s: float | None = None
     path_length_m: float = math.nan
     shortest_path_m: float = math.nan
@@ -120,6 +126,7 @@ class EpisodeResult:
             robot_collision=self.robot_collision,
             success=self.success,
             follower_collision=self.follower_collision,
+            jackknife=self.jackknife,
         )
 
     def row(self) -> dict:
@@ -221,6 +228,9 @@ def _guide_dog_results(base, rollout, within, common) -> list[EpisodeResult]:
     columns.update(
         robot_collision=(nxt["collision", "robot"][..., 0] & within).any(1),
         follower_collision=follower_contact.any(1),
+        jackknife=(nxt["collision", "jackknife"][..., 0] & within).any(1)
+        if ("collision", "jackknife") in nxt.keys(True)
+        else torch.zeros_like(within[:, 0]),
         **_path_metrics(base, robot, within, episode_index, columns["success"]),
         **_clearances(base, robot, follower, within, episode_index),
         **_hitch_metrics(nxt["hitch_angle"][..., 0].abs(), within),
@@ -300,6 +310,7 @@ def summarize(results: list[EpisodeResult]) -> dict:
         "safe_success_rate": safe_success(results),
         "robot_collision_rate": mean("robot_collision"),
         "follower_collision_rate": mean("follower_collision"),
+        "jackknife_rate": mean("jackknife"),
         "timeout_rate": mean("timeout"),
         "mean_return": mean("episode_return"),
         "mean_steps": mean("steps"),

@@ -31,12 +31,14 @@ def test_sensor_groups(sensors):
 def test_reward_groups_are_the_ablation():
     paper = gdrl.make_env(composed("reward=paper"))
     robot_only = gdrl.make_env(composed("reward=robot_only"))
-    follower_terms = {"follower_collision", "follower_in_margin"}
+    follower_terms = {"follower_collision", "follower_in_margin", "jackknife"}
     for name in follower_terms:
         assert paper.reward_config.weights[name] < 0
         assert robot_only.reward_config.weights[name] == 0
     assert paper.reward_config.terminate_on_follower_collision
+    assert paper.reward_config.terminate_on_jackknife
     assert not robot_only.reward_config.terminate_on_follower_collision
+    assert not robot_only.reward_config.terminate_on_jackknife
     same = {k: v for k, v in paper.reward_config.weights.items() if k not in follower_terms}
     assert all(robot_only.reward_config.weights[k] == v for k, v in same.items())
 

@@ -83,11 +83,11 @@ def test_tiny_run_writes_checkpoint_eval_and_plots(tmp_path):
 
 
 def test_tiny_run_at_seed_0_gives_its_pinned_summary(tmp_path):
-    """``debug=tiny`` at seed 0 on the pinned torch: the held-out summary is a pure function of
-    the config. Pinned so that a change to the maths, or to which random numbers are drawn in
-    which order, shows up here (the default ``make train`` at seed 0 reproduces its eval.json
-    the same way)."""
-    summary = train(composed(*TINY), tmp_path)
+    """``debug=tiny`` at seed 0 on the pinned torch, with the fixed-radius arcs: the held-out
+    summary is a pure function of the config, and these are the numbers gdrl gave before it
+    turned by rate (``env/actions=arc`` reproduces earlier results). Pinned so that a change to
+    the maths, or to which random numbers are drawn in which order, shows up here."""
+    summary = train(composed(*TINY, "env/actions=arc"), tmp_path)
     assert (summary["frames"], summary["updates"], summary["episodes"]) == (1024, 8, 4)
     assert summary["success_rate"] == 0.0
     assert summary["robot_collision_rate"] == 0.75

@@ -36,6 +36,7 @@ def test_batch_metrics_of_a_hand_made_batch():
             "collision": {
                 "robot": torch.tensor([[False, False], [True, False]]).unsqueeze(-1),
                 "follower": torch.tensor([[True, False], [False, False]]).unsqueeze(-1),
+                "jackknife": torch.tensor([[False, False], [False, True]]).unsqueeze(-1),
             },
             "reward_terms": {"speed": torch.full((2, 2, 1), 0.5)},
         },
@@ -46,6 +47,7 @@ def test_batch_metrics_of_a_hand_made_batch():
     assert metrics["train/success"] == pytest.approx(1 / 3)
     assert metrics["train/robot_collision"] == pytest.approx(1 / 3)
     assert metrics["train/follower_collision_per_step"] == pytest.approx(0.25)
+    assert metrics["train/jackknife_per_step"] == pytest.approx(0.25)
     assert metrics["train/reward_terms/speed"] == 0.5
 
 

@@ -60,8 +60,10 @@ class GuideDogEnv(EnvBase):
     end are reset by TorchRL's partial-reset machinery (``"_reset"``), as part of
     ``step_and_maybe_reset`` and therefore of every collector.
 
-    An episode is ``terminated`` on a robot collision, on reaching the goal, and on a follower
-    collision when ``reward.terminate_on_follower_collision``; ``truncated`` after ``max_steps``.
+    An episode is ``terminated`` on a robot collision, on reaching the goal, on a follower
+    collision when ``reward.terminate_on_follower_collision`` and on a jackknife (the hitch angle
+    past ``robot.max_hitch_angle``) when ``reward.terminate_on_jackknife``; ``truncated`` after
+    ``max_steps``.
 
     Args:
         config: a :class:`~gdrl.envs.config.GuideDogConfig` (or a mapping of its keys); every
@@ -80,7 +82,8 @@ class GuideDogEnv(EnvBase):
     * ground truth, always: ``robot_pose`` ``(B, 3)``, ``follower_pose`` ``(B, 3)``,
       ``lidar_ranges`` ``(B, R)`` [m], ``hitch_angle`` ``(B, 1)``, ``speed``, ``turn_rate`` ``(B, 1)``,
       ``local_target`` ``(B, 2)``, ``target_index``, ``episode_index``, ``map_index`` ``(B, 1)``,
-      ``("collision", "robot")``, ``("collision", "follower")``, ``success`` ``(B, 1)`` bool,
+      ``("collision", "robot")``, ``("collision", "follower")``, ``("collision", "jackknife")``,
+      ``success`` ``(B, 1)`` bool,
       ``("reward_terms", name)`` ``(B, 1)`` for every term.
     * reward ``(B, 1)``; done, terminated, truncated ``(B, 1)`` bool.
 
@@ -192,7 +195,7 @@ class GuideDogEnv(EnvBase):
         self.action_set = make_action_set(cfg.kind).to(self.device)
         self.target_speeds = torch.tensor(list(cfg.target_speeds), device=self.device)
         self.min_speed, self.max_speed = cfg.target_speeds[0], cfg.target_speeds[-1]
-        self.max_turn_rate = self.max_speed / cfg.turn_radius
+        self.max_turn_rate = cfg.top_turn_rate
 
     def _make_specs(self) -> None:
         b, dev = self.batch_size, self.device
@@ -219,7 +222,9 @@ class GuideDogEnv(EnvBase):
             episode_index=index(),
             map_index=index(),
             success=flag(),
-            collision=Composite(robot=flag(), follower=flag(), shape=b, device=dev),
+            collision=Composite(
+                robot=flag(), follower=flag(), jackknife=flag(), shape=b, device=dev
+            ),
             reward_terms=Composite({n: real(1) for n in self.reward_terms}, shape=b, device=dev),
             shape=b,
             device=dev,
@@ -339,7 +344,7 @@ class GuideDogEnv(EnvBase):
             terminated=false.clone(),
             truncated=false.clone(),
             success=false.clone(),
-            collision={"robot": false.clone(), "follower": false.clone()},
+            collision={k: false.clone() for k in ("robot", "follower", "jackknife")},
             reward_terms={
                 name: torch.zeros(n, 1, device=self.device) for name in self.reward_terms
             },
@@ -362,16 +367,14 @@ class GuideDogEnv(EnvBase):
             terminated=terminated.unsqueeze(-1),
             truncated=truncated.unsqueeze(-1),
             success=success.unsqueeze(-1),
-            collision={
-                "robot": contact["robot"].unsqueeze(-1),
-                "follower": contact["follower"].unsqueeze(-1),
-            },
+            collision={k: contact[k].unsqueeze(-1) for k in ("robot", "follower", "jackknife")},
             reward_terms=terms,
         )
         return TensorDict(out, batch_size=self.batch_size, device=self.device)
 
     def _apply_action(self, action: Tensor) -> None:
-        """Speed level, speed (rate limited by ``robot.max_accel``) and turn rate of ``(B,)`` actions."""
+        """Speed level, speed and turn rate of ``(B,)`` actions; speed and turn rate move towards
+        their commands within ``robot.max_accel`` and ``robot.max_angular_accel``."""
         acts = self.action_set
         levels = len(self.target_speeds) - 1
         self._speed_level = (self._speed_level + acts.speed_change[action]).clamp(0, levels)
@@ -380,7 +383,12 @@ class GuideDogEnv(EnvBase):
             -max_change, max_change
         )
         self._speed = self._speed + change
-        self._turn_rate = acts.turn[action] * self._speed / self.action_config.turn_radius
+        command = self.action_config.commanded_turn_rate(acts.turn[action], self._speed)
+        max_turn_change = self.robot.angular_accel_limit * self.dt
+        # clamp, not an addition: a command within reach is met exactly (arcs stay exact arcs)
+        self._turn_rate = command.clamp(
+            self._turn_rate - max_turn_change, self._turn_rate + max_turn_change
+        )
 
     def _move(self) -> Tensor:
         """Moves the pair by one ``dt``; returns the robot's position before, ``(B, 2)``."""
@@ -398,9 +406,13 @@ class GuideDogEnv(EnvBase):
         return old_xy
 
     def _contacts(self) -> dict[str, Tensor]:
-        """Collisions and margin-zone entries of robot and follower, ``(B,)`` bool each."""
+        """Collisions and margin-zone entries of robot and follower, and the jackknife (the hitch
+        angle past ``robot.max_hitch_angle``), ``(B,)`` bool each."""
         map_index = self.pool.map_index[self._episode]
-        return self.pair.contacts(self.pool.grids, map_index, self._state)
+        contact = self.pair.contacts(self.pool.grids, map_index, self._state)
+        hitch = kinematics.hitch_angle(self._state).abs()
+        contact["jackknife"] = hitch > self.robot.max_hitch_angle
+        return contact
 
     def _advance_targets(self, old_xy: Tensor, *, robot_hit: Tensor) -> _TargetProgress:
         """Moves each world on to its next local target once the current one is reached."""
@@ -429,7 +441,10 @@ class GuideDogEnv(EnvBase):
 
     def _end_conditions(self, contact, progress: _TargetProgress):
         """``(terminated, truncated, success)``, ``(B,)`` bool each."""
-        follower_ends = contact["follower"] & self.reward_config.terminate_on_follower_collision
+        rules = self.reward_config
+        follower_ends = (contact["follower"] & rules.terminate_on_follower_collision) | (
+            contact["jackknife"] & rules.terminate_on_jackknife
+        )
         terminated = contact["robot"] | progress.goal | follower_ends
         truncated = (self._steps >= self.max_steps) & ~terminated
         return terminated, truncated, progress.goal & ~follower_ends
@@ -447,6 +462,7 @@ class GuideDogEnv(EnvBase):
             dt=self.dt,
             robot_collision=contact["robot"],
             follower_collision=contact["follower"],
+            jackknife=contact["jackknife"],
             heading_error=heading_error,
             target_reached=progress.reached,
             goal_reached=progress.goal,

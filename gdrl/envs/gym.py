@@ -47,6 +47,7 @@ class GuideDogGymEnv(gym.Env):
         info = {k: td.get(k)[0].cpu().numpy() for k in _INFO_KEYS}
         info["robot_collision"] = bool(td.get(("collision", "robot"))[0])
         info["follower_collision"] = bool(td.get(("collision", "follower"))[0])
+        info["jackknife"] = bool(td.get(("collision", "jackknife"))[0])
         info["reward_terms"] = {k: float(v[0]) for k, v in td.get("reward_terms").items()}
         return info
 

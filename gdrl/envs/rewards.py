@@ -12,6 +12,7 @@ Built-in terms (all ``(B,)`` float tensors):
  speed                ``(v - v_min) / (v_max - v_min)`` in ``[0, 1]``          eq. 4, ``a1``
  robot_collision      1 when the robot's footprint touches an obstacle          eq. 4, ``a2``
  follower_collision   1 when the follower (and cane, if checked) touches one    eq. 4, ``a3``
+ jackknife            1 when the hitch angle exceeds ``robot.max_hitch_angle``
  heading              ``cos`` of the angle from the heading to the target:      §3.1
                       +1 aligned, falling to -1 as the angle grows
  target_reached       1 on the step a local target is reached                  §4 green stars
@@ -62,6 +63,7 @@ class RewardContext:
     dt: float  # [s]
     robot_collision: Tensor  # bool
     follower_collision: Tensor  # bool
+    jackknife: Tensor  # bool, the hitch angle past robot.max_hitch_angle
     heading_error: Tensor  # [rad] in (-pi, pi]
     target_reached: Tensor  # bool
     goal_reached: Tensor  # bool
@@ -107,6 +109,11 @@ def follower_collision(ctx: RewardContext) -> Tensor:
     return ctx.follower_collision.float()
 
 
+@register_reward_term("jackknife")
+def jackknife(ctx: RewardContext) -> Tensor:
+    return ctx.jackknife.float()
+
+
 @register_reward_term("heading")
 def heading(ctx: RewardContext) -> Tensor:
     return torch.cos(ctx.heading_error)
@@ -140,10 +147,10 @@ def follower_in_margin(ctx: RewardContext) -> Tensor:
 
 @dataclass
 class RewardConfig:
-    """Weights by term name, and whether a follower collision ends the episode.
+    """Weights by term name, and whether a follower collision or a jackknife ends the episode.
 
     ``paper`` (robot + follower, eq. 4 with a3 > 0) is the default; ``robot_only`` sets the
-    follower weight to 0 and lets a follower collision pass (it is still recorded). This is also
+    follower's weights to 0 and lets its collisions and jackknifes pass (they are still recorded). This is also
     the schema of Hydra's ``reward`` group; ``name`` labels the variant in logs and reports.
     """
 
@@ -153,6 +160,7 @@ class RewardConfig:
             "speed": 0.05,  # a1
             "robot_collision": -1.0,  # -a2
             "follower_collision": -1.0,  # -a3
+            "jackknife": -1.0,  # the cane pulling the person sideways hurts them as a wall does
             "heading": 0.02,
             "target_reached": 0.1,
             "goal_reached": 1.0,
@@ -162,6 +170,7 @@ class RewardConfig:
         }
     )
     terminate_on_follower_collision: bool = True
+    terminate_on_jackknife: bool = True
     # NAME: a RewardFunction (in Hydra: {_target_: pkg.mod.fn, _partial_: true}, or a dotted path)
     custom_terms: dict[str, Any] = field(default_factory=dict)
 

@@ -33,10 +33,29 @@ class RobotConfig:
     cane_length: float = 1.5  # [m] hitch to follower (Table 1)
     hitch_offset: float | None = None  # [m] behind the centre; None: the rear edge, length / 2
     follower_radius: float = 0.25  # [m] the person, a disc
+    # [rad/s] the fastest turn; None: 2 max_speed / width, a differential drive spinning on the
+    # spot with its wheels at top speed (1.44 rad/s for Table 1's robot)
+    max_turn_rate: float | None = None
+    # [rad/s^2] turn-rate changes are rate limited by this; None: 2 max_accel / width, the
+    # wheels' acceleration limit turned into a spin (2.0 rad/s^2)
+    max_angular_accel: float | None = None
+    # [rad] the hitch angle beyond which the cane pulls the person sideways instead of along
+    # (a jackknife): 1.35 rad = 77 degrees, with the cane nearly across the robot's heading
+    max_hitch_angle: float = 1.35
 
     @property
     def hitch(self) -> float:
         return self.length / 2 if self.hitch_offset is None else self.hitch_offset
+
+    @property
+    def turn_rate_limit(self) -> float:
+        """[rad/s] ``max_turn_rate``, or a differential drive's on-the-spot limit."""
+        return self.max_turn_rate or 2 * self.max_speed / self.width
+
+    @property
+    def angular_accel_limit(self) -> float:
+        """[rad/s^2] ``max_angular_accel``, or the wheels' acceleration turned into a spin."""
+        return self.max_angular_accel or 2 * self.max_accel / self.width
 
     @property
     def turn_radius_limit(self) -> float:
@@ -49,6 +68,14 @@ class RobotConfig:
                 raise ValueError(f"{prefix}.{name} must be > 0, got {getattr(self, name)}")
         if self.hitch < 0:
             raise ValueError(f"{prefix}.hitch_offset must be >= 0 [m], got {self.hitch_offset}")
+        for name in ("max_turn_rate", "max_angular_accel"):
+            value = getattr(self, name)
+            if value is not None and not value > 0:
+                raise ValueError(f"{prefix}.{name} must be > 0 or null, got {value}")
+        if not 0 < self.max_hitch_angle < math.pi:
+            raise ValueError(
+                f"{prefix}.max_hitch_angle must be in (0, pi) [rad], got {self.max_hitch_angle}"
+            )
         # The follower's disc must clear the robot's footprint when the cane is straight.
         reach = self.hitch - self.length / 2 + self.cane_length - self.follower_radius
         if reach <= 0:

@@ -26,9 +26,10 @@ def batch_metrics(data: TensorDictBase) -> dict[str, float | None]:
         "train/episode_reward": _mean(nxt["episode_reward"][..., 0][done]),
         "train/success": _mean(episode_success(nxt)[done]),
     }
-    if ("collision", "robot") in nxt.keys(True):
+    if ("collision", "jackknife") in nxt.keys(True):
         metrics["train/robot_collision"] = _mean(nxt["collision", "robot"][..., 0][done])
         metrics["train/follower_collision_per_step"] = _mean(nxt["collision", "follower"])
+        metrics["train/jackknife_per_step"] = _mean(nxt["collision", "jackknife"])
     for name, value in nxt.get("reward_terms", {}).items():
         metrics[f"train/reward_terms/{name}"] = float(value.mean())
     return metrics
