@@ -19,11 +19,13 @@ from omegaconf import DictConfig, OmegaConf
 
 from gdrl.agent import build_agent
 from gdrl.checkpoint import load_checkpoint, load_loss_state
+from gdrl.envs.config import GuideDogConfig
 from gdrl.envs.factory import env_kind, guide_dog_env, make_env
+from gdrl.envs.rewards import RewardConfig
 from gdrl.evaluation import eval_payload, plot_results, run_episodes, summarize
 from gdrl.train import resolve_device
 
-__all__ = ["evaluate_checkpoint", "format_table", "main"]
+__all__ = ["evaluate_checkpoint", "format_table", "main", "with_current_schema"]
 
 log = logging.getLogger(__name__)
 
@@ -97,8 +99,9 @@ def _check_request(episodes: int, animate, animation_format: str) -> None:
 
 
 def _run_config(payload: dict, env_overrides, checkpoint) -> DictConfig:
-    """The checkpoint's run config with ``env_overrides`` applied; a key it lacks is an error."""
-    cfg = OmegaConf.create(payload["config"])
+    """The checkpoint's run config, on today's schema (:func:`with_current_schema`), with
+    ``env_overrides`` applied; a key the schema lacks is an error."""
+    cfg = with_current_schema(OmegaConf.create(payload["config"]))
     OmegaConf.set_struct(cfg, True)
     try:
         return OmegaConf.merge(cfg, OmegaConf.from_dotlist(list(env_overrides)))
@@ -106,6 +109,23 @@ def _run_config(payload: dict, env_overrides, checkpoint) -> DictConfig:
         raise ValueError(
             f"cannot apply {list(env_overrides)} to {checkpoint}'s config: {err}"
         ) from err
+
+
+def with_current_schema(cfg: DictConfig) -> DictConfig:
+    """A guide-dog run config from any gdrl version on the current env and reward schemas, so
+    every key exists and can be overridden. A setting an older run did not have takes the
+    meaning it had then: turns on fixed-radius arcs, no jackknife term and no episode end on it."""
+    if env_kind(cfg) != "guide_dog":
+        return cfg
+    env = OmegaConf.to_container(cfg.env, resolve=True)
+    reward = OmegaConf.to_container(cfg.reward, resolve=True)
+    env.setdefault("actions", {}).setdefault("turn_model", "arc")
+    if "terminate_on_jackknife" not in reward:
+        reward["terminate_on_jackknife"] = False
+        reward.setdefault("weights", {}).setdefault("jackknife", 0.0)
+    cfg.env = OmegaConf.merge(OmegaConf.structured(GuideDogConfig), env)
+    cfg.reward = OmegaConf.merge(OmegaConf.structured(RewardConfig), reward)
+    return cfg
 
 
 def _animate(env, result, path: Path, fps: int) -> None:

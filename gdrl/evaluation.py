@@ -107,7 +107,6 @@ class EpisodeResult:
     robot_collision: bool
     follower_collision: bool
     timeout: bool
-    jackknife: bool = False  # the hitch angle passed robot.max_hitch_angle during the episode
     time_to_goal_s: float | None = None
     path_length_m: float = math.nan
     shortest_path_m: float = math.nan
@@ -117,6 +116,7 @@ class EpisodeResult:
     mean_abs_hitch_angle_rad: float = math.nan
     max_abs_hitch_angle_rad: float = math.nan
     follower_contact_step: int | None = None  # the step of the follower's first contact
+    jackknife: bool = False  # the hitch angle passed robot.max_hitch_angle during the episode
     robot_xy: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)), repr=False)
     follower_xy: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)), repr=False)
 

@@ -323,9 +323,9 @@ def _trajectory_figure(root: Path, variants: dict[str, list[Run]]) -> list[str]:
     return [
         "## Trajectories (cf. Fig. 6)",
         "",
-        "Each variant's lowest seed on the first held-out episodes; a black cross marks a robot "
-        "collision, a dot where the episode ended otherwise, a red cross the follower's first "
-        "contact with an obstacle.",
+        "Each variant's lowest seed on the first held-out episodes; a black cross marks an end "
+        "on a collision (robot or follower), a dot any other end, a red cross the follower's "
+        "first contact with an obstacle.",
         "",
         "![trajectories](report_trajectories.png)",
         "",

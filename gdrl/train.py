@@ -255,7 +255,8 @@ def main(cfg: DictConfig) -> float:
     except Exception:
         log.exception("training failed; run directory %s", run_dir)
         raise
-    return float(summary[cfg.optimized_metric])
+    value = summary[cfg.optimized_metric]
+    return float("nan") if value is None else float(value)  # None: e.g. no success to time
 
 
 if __name__ == "__main__":

@@ -15,7 +15,7 @@ def composed(*overrides):
     return compose_config("env.pool_size=4", *overrides, config_name="demo")
 
 
-@pytest.mark.parametrize("actions, n", [("meta", 5), ("lattice", 9)])
+@pytest.mark.parametrize("actions, n", [("meta", 5), ("lattice", 9), ("arc", 5)])
 def test_action_groups_set_the_action_count(actions, n):
     env = gdrl.make_env(composed(f"env/actions={actions}"))
     assert env.action_spec.space.n == n

@@ -41,6 +41,17 @@ def test_default_env_observes_what_the_default_config_env_observes():
 
 
 def test_variants_state_only_what_differs():
+    import yaml
+
+    from tests.conftest import CONF
+
+    for name, keys in (
+        ("sensors/ideal", {"defaults", "lidar", "cane_sensor"}),
+        ("robot/igdr", set()),
+    ):
+        raw = yaml.safe_load(open(f"{CONF}/env/{name}.yaml")) or {}
+        assert set(raw) == keys, name
+    assert yaml.safe_load(open(f"{CONF}/env/sensors/ideal.yaml"))["lidar"] == {"noise_std": 0.0}
     ideal = composed("env/sensors=ideal").env
     assert ideal.lidar.noise_std == 0.0 and ideal.cane_sensor.noise_std == 0.0
     # everything else is the default sensor
@@ -50,6 +61,7 @@ def test_variants_state_only_what_differs():
     }
     robot_only = composed("reward=robot_only").reward
     assert robot_only.weights.follower_collision == 0 and robot_only.weights.speed == 0.05
+    assert robot_only.weights.jackknife == 0 and not robot_only.terminate_on_jackknife
 
 
 def test_config_object_and_keywords_build_the_same_world():
@@ -60,17 +72,28 @@ def test_config_object_and_keywords_build_the_same_world():
         batch_size=[2], pool_size=2, scenario="corridor", lidar={"compile": False}
     )
     assert by_object.config == by_keywords.config
-    # keywords on top of a config object replace those keys only
-    assert gdrl.GuideDogEnv(config, max_steps=7).config.max_steps == 7
+    # keywords on top of a config object replace those keys only, nested ones included
+    config.lidar.beams = 16
+    on_top = resolve_config(config, {"max_steps": 7, "lidar": {"noise_std": 0.0}})
+    assert on_top.max_steps == 7 and on_top.lidar.noise_std == 0.0
+    assert on_top.lidar.beams == 16 and not on_top.lidar.compile
+    assert dataclasses.replace(on_top, max_steps=config.max_steps, lidar=config.lidar) == config
 
 
 @pytest.mark.parametrize(
-    "key, value, message",
+    "override, message",
     [
-        ("env.lidar.beams", "many", "beams"),  # a mistyped value is a Hydra error
-        ("env.robot.cane_lenght", 1.2, "cane_lenght"),  # and so is a misspelt key
+        ("env.lidar.beams=many", "beams"),  # the schema types every key
+        ("env.robot.cane_length=long", "cane_length"),
+        ("reward.terminate_on_jackknife=maybe", "terminate_on_jackknife"),
     ],
 )
-def test_schema_refuses_bad_keys_at_composition(key, value, message):
+def test_schema_refuses_mistyped_values_at_composition(override, message):
     with pytest.raises(Exception, match=message):
-        composed(f"{key}={value}")
+        composed(override)
+
+
+def test_a_forced_new_key_is_refused_by_the_env():
+    """``+key=value`` makes Hydra add a key past the schema; the env still names it."""
+    with pytest.raises(ValueError, match="cane_lenght"):
+        gdrl.make_env(composed("+env.robot.cane_lenght=1.2", "env.pool_size=2"))

@@ -279,8 +279,6 @@ def test_a_new_observation_is_a_registered_class():
 
     @register_observation("ranges_only")
     class RangesOnly(ObservationType):
-        keys = ("observation",)
-
         def specs(self, batch_size):
             lidar = self.config.lidar
             shape = (*batch_size, lidar.beams)

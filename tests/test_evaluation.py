@@ -171,3 +171,36 @@ def test_evaluate_bad_input(tmp_path, checkpoint):
         evaluate_checkpoint(checkpoint, tmp_path, episodes=2, animate=[5])
     with pytest.raises(ValueError, match="animation_format"):
         evaluate_checkpoint(checkpoint, tmp_path, episodes=2, animate=[0], animation_format="avi")
+
+
+def test_checkpoints_of_earlier_versions_keep_their_meaning(tmp_path, checkpoint):
+    """A run config without the turn model or the jackknife settings (gdrl before rate turns)
+    is evaluated as it was trained: arcs, no jackknife term, no episode end on it; and the new
+    keys can still be overridden."""
+    import torch
+
+    from gdrl.evaluate import evaluate_checkpoint, with_current_schema
+
+    payload = torch.load(checkpoint, weights_only=False)
+    config = payload["config"]
+    del config["env"]["actions"]["turn_model"], config["env"]["actions"]["turn_rate"]
+    for key in ("max_turn_rate", "max_angular_accel", "max_hitch_angle"):
+        del config["env"]["robot"][key]
+    del config["reward"]["terminate_on_jackknife"], config["reward"]["weights"]["jackknife"]
+    old = tmp_path / "old.pt"
+    torch.save(payload, old)
+    from omegaconf import OmegaConf
+
+    upgraded = with_current_schema(OmegaConf.create(config))
+    assert upgraded.env.actions.turn_model == "arc" and upgraded.env.robot.max_hitch_angle == 1.35
+    assert upgraded.reward.weights.jackknife == 0 and not upgraded.reward.terminate_on_jackknife
+    summary = evaluate_checkpoint(old, tmp_path / "a", episodes=2, plot_episodes=0)
+    assert summary["episodes"] == 2
+    rate = evaluate_checkpoint(
+        old,
+        tmp_path / "b",
+        episodes=2,
+        plot_episodes=0,
+        env_overrides=["env.actions.turn_model=rate"],
+    )
+    assert rate["episodes"] == 2

@@ -104,6 +104,28 @@ def test_tiny_run_at_seed_0_gives_its_pinned_summary(tmp_path):
     assert {k: summary[k] for k in expected} == pytest.approx(expected, rel=1e-5)
 
 
+PINNED_RATE = {
+    "success_rate": 0.0,
+    "safe_success_rate": 0.0,
+    "robot_collision_rate": 0.25,
+    "follower_collision_rate": 0.25,
+    "jackknife_rate": 0.0,
+    "mean_return": 3.0368205457925797,
+    "mean_steps": 25.75,
+    "mean_path_length_m": 4.574998423457146,
+    "min_robot_clearance_m": 0.7359772268682718,
+    "min_follower_clearance_m": 0.875,
+}
+
+
+def test_tiny_run_with_rate_turns_gives_its_pinned_summary(tmp_path):
+    """``debug=tiny`` at seed 0 on the default turn model, pinned the same way (a regression pin:
+    these are the numbers of the rate turns as first built)."""
+    summary = train(composed(*TINY), tmp_path)
+    pinned = {k: summary[k] for k in PINNED_RATE}
+    assert pinned == pytest.approx(PINNED_RATE, rel=1e-5), pinned
+
+
 def test_n_step_targets_run(tmp_path):
     summary = train(composed(*TINY, "algo.n_steps=3"), tmp_path)
     assert summary["frames"] == 1024

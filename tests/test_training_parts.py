@@ -57,11 +57,14 @@ def test_train_state_round_trip_restores_networks_counters_and_curves():
     state = TrainState(build_agent(cfg, env, "cpu"), frames=512, updates=3)
     state.curves.add_episodes(512, 1.5, 0.25)
     state.curves.add_loss(3, 0.7)
+    state.agent.egreedy.step(50_000)  # a third of the way down the epsilon schedule
     payload = state.state_dict(buffer=False)
     torch.manual_seed(1)  # another initialisation
     other = TrainState(build_agent(cfg, env, "cpu"))
     other.load_state_dict(payload, what="test")
     assert (other.frames, other.updates) == (512, 3)
     assert other.curves == state.curves
+    assert float(state.agent.egreedy.eps) < 1.0
+    assert float(other.agent.egreedy.eps) == pytest.approx(float(state.agent.egreedy.eps))
     for a, b in zip(state.agent.loss.parameters(), other.agent.loss.parameters(), strict=True):
         assert torch.equal(a, b)

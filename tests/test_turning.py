@@ -166,3 +166,25 @@ def test_arc_and_rate_settings_are_checked():
         )
     with pytest.raises(ValueError, match="max_turn_rate"):
         gdrl.GuideDogEnv(batch_size=[1], pool_size=1, robot={"max_turn_rate": 0.3})
+
+
+def test_arcs_that_would_jackknife_or_not_be_arcs_are_refused():
+    from gdrl.sim.robot import RobotConfig
+
+    robot = RobotConfig()
+    # a held 2 m arc settles at the closed-form steady hitch angle, under the limit
+    v = 0.36
+    out = run(torch.tensor([0.0, 0.0, 0.0, 0.0], dtype=torch.float64), v, v / 2.0, 0.5, 400, h=0.35)
+    assert float(K.hitch_angle(out)) == pytest.approx(robot.steady_hitch_angle(2.0), abs=1e-6)
+    assert robot.steady_hitch_angle(2.0) < robot.max_hitch_angle < robot.steady_hitch_angle(1.55)
+    with pytest.raises(ValueError, match="a held turn would jackknife"):
+        gdrl.GuideDogEnv(
+            batch_size=[1], pool_size=1, actions={"turn_model": "arc", "turn_radius": 1.55}
+        )
+    with pytest.raises(ValueError, match="the arcs would not be arcs"):
+        gdrl.GuideDogEnv(
+            batch_size=[1],
+            pool_size=1,
+            actions={"turn_model": "arc"},
+            robot={"max_angular_accel": 0.5},
+        )

@@ -54,8 +54,10 @@ class ActionConfig:
     kind: str = "meta"  # meta | lattice
     turn_model: str = "rate"  # rate: LEFT/RIGHT command +-turn_rate; arc: +-v / turn_radius
     target_speeds: tuple[float, ...] = (0.12, 0.24, 0.36)  # [m/s] levels FASTER/SLOWER move between
-    # [rad/s] rate turns: a 90 degree turn in 2.6 s, under half the robot's on-the-spot limit
-    # (2 max_speed / width = 1.44 rad/s), a pace a person on a cane can follow
+    # [rad/s] rate turns: under half the robot's on-the-spot limit (2 max_speed / width =
+    # 1.44 rad/s). Held, no turn rate above v / sqrt(L^2 - h^2) (0.25 rad/s at top speed) has a
+    # steady follower circle: LEFT held at 0.6 rad/s jackknifes after 1.9 to 2.5 s (66 to 86
+    # degrees of turn), so a corner is turns with straight steps between them
     turn_rate: float = 0.6
     turn_radius: float = 2.0  # [m] arc turns: the path radius of LEFT/RIGHT
     initial_speed_level: int = 0  # index into target_speeds at reset
@@ -82,6 +84,15 @@ class ActionConfig:
                 f"{prefix}.turn_radius={self.turn_radius} m is below the jackknife limit "
                 f"sqrt(cane_length^2 - hitch_offset^2) = {limit:.3f} m: the follower would have no "
                 "steady circle"
+            )
+        if (
+            self.turn_model == "arc"
+            and robot.steady_hitch_angle(self.turn_radius) >= robot.max_hitch_angle
+        ):
+            raise ValueError(
+                f"{prefix}.turn_radius={self.turn_radius} m: the follower's steady circle has a "
+                f"hitch angle of {robot.steady_hitch_angle(self.turn_radius):.3f} rad, past "
+                f"robot.max_hitch_angle={robot.max_hitch_angle} rad: a held turn would jackknife"
             )
 
     def _validate_speeds(self, prefix: str, robot: RobotConfig) -> None:

@@ -134,12 +134,20 @@ class GuideDogConfig:
         self.random.validate(f"{prefix}.random")
         self.corridor.validate(f"{prefix}.corridor")
         step = self.robot.max_speed * self.dt
-        smallest = min(self.robot.width, self.robot.length, 2 * self.robot.follower_radius)
-        if step > smallest / 2:
+        if step > self.robot.min_extent / 2:
             raise ValueError(
                 f"{prefix}.dt={self.dt} s: a step of robot.max_speed * dt = {step:.3f} m exceeds "
-                f"half the smallest body extent ({smallest / 2:.3f} m); collisions could be "
-                "missed (tunnelling)"
+                f"half the smallest body extent ({self.robot.min_extent / 2:.3f} m); collisions "
+                "could be missed (tunnelling)"
+            )
+        arcs = self.actions
+        swing = 2 * max(arcs.target_speeds) / arcs.turn_radius  # [rad/s] LEFT at top speed to RIGHT
+        if arcs.turn_model == "arc" and self.robot.angular_accel_limit * self.dt < swing:
+            raise ValueError(
+                f"{prefix}.robot.max_angular_accel: arcs of {arcs.turn_radius} m switch the turn "
+                f"rate by up to {swing:.3f} rad/s in a step, more than max_angular_accel * dt = "
+                f"{self.robot.angular_accel_limit * self.dt:.3f} rad/s allows; the arcs would not "
+                "be arcs"
             )
         reach = self.robot.hitch + self.robot.cane_length + self.robot.follower_radius
         if self.observation == "frames" and reach > self.frame_extent / 2:

@@ -44,6 +44,10 @@ def resolve_config(config: GuideDogConfig | Mapping | None, overrides: Mapping) 
     overrides = dict(overrides)
     if isinstance(overrides.get("batch_size"), int):
         overrides["batch_size"] = [overrides["batch_size"]]
+    for key, value in overrides.items():  # a nested mapping changes only the keys it names
+        current = getattr(config, key, None)
+        if dataclasses.is_dataclass(current) and isinstance(value, Mapping):
+            overrides[key] = {**dataclasses.asdict(current), **value}
     given = from_mapping(GuideDogConfig, overrides, "env")  # checks and converts every key
     return dataclasses.replace(config, **{k: getattr(given, k) for k in overrides})
 
@@ -422,7 +426,7 @@ class GuideDogEnv(EnvBase):
         distance_after = (target_before - new_xy).norm(dim=-1)
         is_last = self._target_index >= pool.num_targets[self._episode] - 1
         # A local target also counts once passed: the robot is nearer the next target than this
-        # one is. With a 2 m turn radius, a target missed by a little would otherwise cost a loop.
+        # one is. A target missed by a little would otherwise cost a loop back to it.
         # The goal must be reached (within target_radius).
         following = pool.targets[
             self._episode, (self._target_index + 1).clamp(max=pool.targets.shape[1] - 1)

@@ -19,7 +19,7 @@ Built-in kinds:
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, ClassVar
+from typing import TYPE_CHECKING
 
 import torch
 from torch import Tensor
@@ -62,8 +62,6 @@ class ObservationType:
     action set commands (to normalise by).
     """
 
-    keys: ClassVar[tuple[str, ...]] = ()
-
     def __init__(
         self,
         config: GuideDogConfig,
@@ -105,7 +103,6 @@ def register_observation(name: str):
 class VectorObservation(ObservationType):
     """LiDAR, follower, speed, turn rate and target as one vector (module docstring)."""
 
-    keys = ("observation",)
     extra = 7  # follower (2), speed, turn rate, target direction (2) and distance
 
     def specs(self, batch_size):
@@ -133,8 +130,6 @@ class VectorObservation(ObservationType):
 @register_observation("frames")
 class FramesObservation(ObservationType):
     """The paper's egocentric image of the LiDAR hits, the follower and the target."""
-
-    keys = ("pixels",)
 
     def __init__(self, config, **kwargs) -> None:
         super().__init__(config, **kwargs)

@@ -47,6 +47,13 @@ class RobotConfig:
     def hitch(self) -> float:
         return self.length / 2 if self.hitch_offset is None else self.hitch_offset
 
+    def steady_hitch_angle(self, turn_radius: float) -> float:
+        """[rad] the hitch angle of the follower's steady circle while the robot turns on
+        ``turn_radius`` [m] (``>= turn_radius_limit``): ``atan(h / R) + asin(L / sqrt(R^2 + h^2))``,
+        from ``phi' = 0`` at ``omega = v / R``."""
+        h, length = self.hitch, self.cane_length
+        return math.atan2(h, turn_radius) + math.asin(length / math.hypot(turn_radius, h))
+
     @property
     def turn_rate_limit(self) -> float:
         """[rad/s] ``max_turn_rate``, or a differential drive's on-the-spot limit."""
@@ -58,8 +65,13 @@ class RobotConfig:
         return self.max_angular_accel or 2 * self.max_accel / self.width
 
     @property
+    def min_extent(self) -> float:
+        """The smallest body dimension [m]; a step must not exceed half of it (no tunnelling)."""
+        return min(self.width, self.length, 2 * self.follower_radius)
+
+    @property
     def turn_radius_limit(self) -> float:
-        """The smallest robot turn radius [m] with a steady follower circle (no jackknife)."""
+        """The smallest robot turn radius [m] with a steady follower circle at all."""
         return math.sqrt(max(self.cane_length**2 - self.hitch**2, 0.0))
 
     def validate(self, prefix: str = "robot") -> None:
@@ -110,11 +122,6 @@ class GuidePair:
         cane_visible = max(robot.cane_length - robot.follower_radius, spacing)
         self.cane_points = segment_points(cane_visible, spacing).to(device)
 
-    @property
-    def min_extent(self) -> float:
-        """The smallest body dimension [m]; a step must not exceed half of it (no tunnelling)."""
-        return min(self.robot.width, self.robot.length, 2 * self.robot.follower_radius)
-
     def follower_pose(self, state: Tensor) -> Tensor:
         """``(B, 3)`` follower ``(x, y, theta2)``."""
         xy = kinematics.follower_position(
@@ -161,10 +168,6 @@ class GuidePair:
     def straight_state(self, pose: Tensor) -> Tensor:
         """The state ``(B, 4)`` of robot ``pose`` ``(B, 3)`` with the follower straight behind."""
         return torch.cat((pose, pose[:, 2:3]), dim=-1)
-
-    def turn_radius_limit(self) -> float:
-        """The smallest robot turn radius [m] with a steady follower circle (no jackknife)."""
-        return self.robot.turn_radius_limit
 
     def to(self, device: torch.device | str) -> GuidePair:
         """The same pair with its sample points on ``device`` (``self`` if already there)."""
