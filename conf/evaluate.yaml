@@ -1,13 +1,17 @@
-# python -m gdrl.evaluate checkpoint=PATH [env.KEY=VALUE ...] eval.episodes=N
-# The checkpoint's own config rebuilds env, reward and network; env.* overrides given on the
+# python -m gdrl.evaluate checkpoint=PATH [env.KEY=VALUE ...] eval.episodes=N   (an agent)
+# python -m gdrl.evaluate policy=pursuit [env.KEY=VALUE ...] [reward=...]         (a baseline)
+# A checkpoint's own config rebuilds env, reward and network; env.* overrides given on the
 # command line are applied on top (e.g. env.scenario=corridor, or a ROS map with env.start/goal).
+# A baseline runs on the env and reward composed here.
 defaults:
   - env: guide_dog         # declares the env keys, so env.* overrides are valid
+  - reward: paper          # a baseline's episode ends (a checkpoint brings its own)
+  - policy: null           # a baseline of conf/policy/ instead of a checkpoint
   - hydra: default
   - _self_
 
 task_name: evaluate
-checkpoint: ???            # PATH of a checkpoint.pt written by gdrl.train
+checkpoint: null           # PATH of a checkpoint.pt written by gdrl.train
 seed: 0                    # env generator (sensor noise) of the evaluation
 device: cpu                # cpu | cuda | auto
 eval:

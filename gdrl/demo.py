@@ -1,7 +1,7 @@
 """A scripted rollout that writes a Fig. 6 style picture: ``python -m gdrl.demo [overrides]``.
 
 It exercises the whole world (scenario, kinematics, LiDAR, collisions, targets, reward) with
-:class:`gdrl.policies.PursuitPolicy`, which ignores obstacles and the follower: its pictures show
+:class:`gdrl.baselines.PursuitPolicy`, which ignores obstacles and the follower: its pictures show
 why the follower needs the agent's attention (it cuts inside every turn). The policy runs through
 the same evaluation as a trained agent (:func:`gdrl.evaluation.run_episodes`), so ``eval.json``
 has the same metrics; ``demo.json`` is its row per episode.
@@ -16,9 +16,9 @@ from pathlib import Path
 import hydra
 from omegaconf import DictConfig
 
+from gdrl.baselines import PursuitPolicy
 from gdrl.envs.factory import make_env
 from gdrl.evaluation import eval_payload, plot_results, run_episodes, summarize
-from gdrl.policies import PursuitPolicy
 
 __all__ = ["main", "run_demo"]
 

@@ -22,10 +22,16 @@ from gdrl.checkpoint import load_checkpoint, load_loss_state
 from gdrl.envs.config import GuideDogConfig
 from gdrl.envs.factory import env_kind, guide_dog_env, make_env
 from gdrl.envs.rewards import RewardConfig
-from gdrl.evaluation import eval_payload, plot_results, run_episodes, summarize
+from gdrl.evaluation import TimedPolicy, eval_payload, plot_results, run_episodes, summarize
 from gdrl.train import resolve_device
 
-__all__ = ["evaluate_checkpoint", "format_table", "main", "with_current_schema"]
+__all__ = [
+    "evaluate_checkpoint",
+    "evaluate_policy",
+    "format_table",
+    "main",
+    "with_current_schema",
+]
 
 log = logging.getLogger(__name__)
 
@@ -51,38 +57,102 @@ def evaluate_checkpoint(
     evaluation episodes to write as ``episode_<i>.gif`` (or ``.mp4``) as well.
     """
     _check_request(episodes, animate, animation_format)
-    out_dir = Path(out_dir)
-    out_dir.mkdir(parents=True, exist_ok=True)
     payload = load_checkpoint(checkpoint)
     cfg = _run_config(payload, env_overrides, checkpoint)
     dev = resolve_device(device)
-    extra = {"pool_size": episodes, "scenario_seed": scenario_seed}
-    extra = extra if env_kind(cfg) == "guide_dog" else {}
-    env = make_env(cfg, batch_size=[episodes], seed=seed, device=dev, **extra)
+    env = _held_out_env(cfg, episodes, scenario_seed, seed, dev)
     # the agent as the run built it; its loss module holds the trained Q-network's parameters
     agent = build_agent(cfg, env, dev)
     load_loss_state(
         agent.loss, payload, what=f"checkpoint={checkpoint} does not fit env {list(env_overrides)}"
     )
     steps = int(max_steps if max_steps is not None else cfg.env.get("max_steps", 300))
-    results = run_episodes(env, agent.actor, max_steps=steps)
-    summary = summarize(results)
-    summary.update(
-        checkpoint=str(checkpoint),
-        env_overrides=list(env_overrides),
-        scenario_seed=scenario_seed,
-        reward=str(cfg.reward.get("name", "")),
+    facts = {
+        "checkpoint": str(checkpoint),
+        "env_overrides": list(env_overrides),
+        "scenario_seed": scenario_seed,
+        "reward": str(cfg.reward.get("name", "")),
+    }
+    title = f"{Path(checkpoint).parent.name}: greedy, {episodes} episodes"
+    return _evaluate(
+        env,
+        agent.actor,
+        steps,
+        Path(out_dir),
+        facts,
+        title,
+        plot_episodes,
+        animate,
+        animation_format,
+        fps,
     )
+
+
+def evaluate_policy(
+    cfg: DictConfig,
+    out_dir: str | Path,
+    *,
+    episodes: int = 64,
+    scenario_seed: int = 100000,
+    max_steps: int = 300,
+    seed: int = 0,
+    device: str = "cpu",
+    plot_episodes: int = 4,
+    animate: list[int] = (),
+    animation_format: str = "gif",
+    fps: int = 8,
+) -> dict[str, Any]:
+    """A baseline, ``cfg.policy`` (``conf/policy/*.yaml``: its ``name`` and a ``build`` factory
+    called with the env), on the held-out episodes of ``cfg.env`` and ``cfg.reward``."""
+    _check_request(episodes, animate, animation_format)
+    env = _held_out_env(cfg, episodes, scenario_seed, seed, resolve_device(device))
+    policy = hydra.utils.instantiate(cfg.policy.build)(guide_dog_env(env))
+    name = str(cfg.policy.name)
+    facts = {"policy": name, "scenario_seed": scenario_seed, "reward": str(cfg.reward.name)}
+    title = f"{name}: {episodes} episodes, scenario={cfg.env.scenario}"
+    return _evaluate(
+        env,
+        policy,
+        max_steps,
+        Path(out_dir),
+        facts,
+        title,
+        plot_episodes,
+        animate,
+        animation_format,
+        fps,
+    )
+
+
+def _held_out_env(cfg: DictConfig, episodes: int, scenario_seed: int, seed: int, device):
+    extra = {"pool_size": episodes, "scenario_seed": scenario_seed}
+    extra = extra if env_kind(cfg) == "guide_dog" else {}
+    return make_env(cfg, batch_size=[episodes], seed=seed, device=device, **extra)
+
+
+def _evaluate(
+    env,
+    policy,
+    max_steps,
+    out_dir: Path,
+    facts,
+    title,
+    plot_episodes,
+    animate,
+    animation_format,
+    fps,
+) -> dict[str, Any]:
+    """Runs ``policy`` on every world of ``env`` once and writes eval.json, the picture and the
+    animations into ``out_dir``; returns the summary (with ``facts`` and the decision time)."""
+    out_dir.mkdir(parents=True, exist_ok=True)
+    timed = TimedPolicy(policy)
+    results = run_episodes(env, timed, max_steps=max_steps)
+    summary = summarize(results)
+    summary.update(decision_ms_per_step=timed.ms_per_step, **facts)
     (out_dir / "eval.json").write_text(
         json.dumps(eval_payload(summary, results, trajectories=plot_episodes), indent=2)
     )
-    plot_results(
-        env,
-        results,
-        out_dir / "trajectories.png",
-        count=plot_episodes,
-        title=f"{Path(checkpoint).parent.name}: greedy, {episodes} episodes",
-    )
+    plot_results(env, results, out_dir / "trajectories.png", count=plot_episodes, title=title)
     for i in animate:
         _animate(env, results[int(i)], out_dir / f"episode_{int(i)}.{animation_format}", fps)
     return summary
@@ -149,28 +219,37 @@ def format_table(summary: dict[str, Any]) -> str:
 
 @hydra.main(version_base="1.3", config_path="../conf", config_name="evaluate")
 def main(cfg: DictConfig) -> float:
-    task = hydra.core.hydra_config.HydraConfig.get().overrides.task
-    groups = [o for o in task if o.split("=", 1)[0].startswith("env/")]
-    if groups:
+    hydra_cfg = hydra.core.hydra_config.HydraConfig.get()
+    out_dir = Path(hydra_cfg.runtime.output_dir)
+    if (cfg.checkpoint is None) == (cfg.get("policy") is None):
         raise ValueError(
-            f"{groups}: group overrides do not apply to a checkpoint's env; use env.KEY=VALUE"
+            "evaluate: give checkpoint=PATH (a trained agent) or policy=NAME (a baseline)"
         )
-    env_overrides = [o.lstrip("+") for o in task if o.lstrip("+").startswith("env.")]
-    out_dir = Path(hydra.core.hydra_config.HydraConfig.get().runtime.output_dir)
-    summary = evaluate_checkpoint(
-        cfg.checkpoint,
-        out_dir,
-        env_overrides=env_overrides,
-        episodes=int(cfg.eval.episodes),
-        scenario_seed=int(cfg.eval.scenario_seed),
-        max_steps=int(cfg.eval.max_steps),
-        seed=int(cfg.seed),
-        device=str(cfg.device),
-        plot_episodes=int(cfg.eval.plot_episodes),
-        animate=[int(i) for i in cfg.eval.animate],
-        animation_format=str(cfg.eval.animation_format),
-        fps=int(cfg.eval.fps),
-    )
+    common = {
+        "episodes": int(cfg.eval.episodes),
+        "scenario_seed": int(cfg.eval.scenario_seed),
+        "max_steps": int(cfg.eval.max_steps),
+        "seed": int(cfg.seed),
+        "device": str(cfg.device),
+        "plot_episodes": int(cfg.eval.plot_episodes),
+        "animate": [int(i) for i in cfg.eval.animate],
+        "animation_format": str(cfg.eval.animation_format),
+        "fps": int(cfg.eval.fps),
+    }
+    if cfg.checkpoint is None:
+        summary = evaluate_policy(cfg, out_dir, **common)
+    else:
+        task = hydra_cfg.overrides.task
+        groups = [o for o in task if o.split("=", 1)[0].startswith(("env/", "reward"))]
+        if groups:
+            raise ValueError(
+                f"{groups}: group and reward overrides do not apply to a checkpoint's env and "
+                "reward; use env.KEY=VALUE"
+            )
+        env_overrides = [o.lstrip("+") for o in task if o.lstrip("+").startswith("env.")]
+        summary = evaluate_checkpoint(
+            cfg.checkpoint, out_dir, env_overrides=env_overrides, **common
+        )
     print(format_table(summary))  # the CLI's output; the library functions only log
     log.info("wrote %s", out_dir / "eval.json")
     return float(summary["success_rate"])

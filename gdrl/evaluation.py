@@ -14,6 +14,7 @@ Follower collisions are measured the same way whatever reward the agent was trai
 from __future__ import annotations
 
 import math
+import time
 from dataclasses import asdict, dataclass, field
 
 import numpy as np
@@ -27,6 +28,7 @@ from gdrl.sim.collision import transform_points
 __all__ = [
     "SUMMARY_METRICS",
     "EpisodeResult",
+    "TimedPolicy",
     "episode_success",
     "eval_payload",
     "guide_dog_env",
@@ -56,6 +58,28 @@ SUMMARY_METRICS = (
     "mean_abs_hitch_angle_rad",
     "max_abs_hitch_angle_rad",
 )
+
+
+class TimedPolicy:
+    """``policy`` with the wall time of its calls; one call decides for every world at once, so
+    :attr:`ms_per_step` is the decision time of a batched step (on the CPU; an accelerator's
+    asynchronous work is not waited for)."""
+
+    def __init__(self, policy) -> None:
+        self.policy = policy
+        self.seconds = 0.0
+        self.calls = 0
+
+    def __call__(self, td: TensorDictBase) -> TensorDictBase:
+        start = time.perf_counter()
+        out = self.policy(td)
+        self.seconds += time.perf_counter() - start
+        self.calls += 1
+        return out
+
+    @property
+    def ms_per_step(self) -> float:
+        return 1000 * self.seconds / max(self.calls, 1)
 
 
 def episode_success(step: TensorDictBase) -> torch.Tensor:

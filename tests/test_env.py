@@ -9,8 +9,8 @@ import torch
 from torchrl.envs.utils import check_env_specs
 
 import gdrl
+from gdrl.baselines import PursuitPolicy
 from gdrl.envs.rewards import REWARD_TERMS, register_reward_term
-from gdrl.policies import PursuitPolicy
 from tests.conftest import room_image as room
 from tests.conftest import write_ros_map
 

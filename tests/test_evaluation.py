@@ -9,6 +9,7 @@ import sys
 import numpy as np
 import pytest
 import torch
+from tensordict import TensorDict
 
 import gdrl
 from gdrl.evaluation import run_episodes, summarize
@@ -204,3 +205,39 @@ def test_checkpoints_of_earlier_versions_keep_their_meaning(tmp_path, checkpoint
         env_overrides=["env.actions.turn_model=rate"],
     )
     assert rate["episodes"] == 2
+
+
+def test_a_baseline_is_evaluated_like_an_agent(tmp_path):
+    """policy=pursuit with no checkpoint: the same eval.json, with the decision time per step;
+    the pursuit's actions are those of the scripted policy it has always been."""
+    import torch
+
+    from gdrl.baselines import PursuitPolicy
+    from gdrl.evaluate import evaluate_policy
+
+    cfg = composed("policy=pursuit", "env.lidar.compile=false", config_name="evaluate")
+    summary = evaluate_policy(cfg, tmp_path, episodes=4, max_steps=60, plot_episodes=2)
+    written = json.loads((tmp_path / "eval.json").read_text())
+    assert written["summary"]["policy"] == "pursuit" and len(written["episodes"]) == 4
+    assert summary["decision_ms_per_step"] > 0
+    # turn towards the target (left of the heading), otherwise FASTER
+    td = TensorDict(
+        {
+            "robot_pose": torch.tensor([[0.0, 0.0, 0.0], [0.0, 0.0, 0.0], [0.0, 0.0, 0.0]]),
+            "local_target": torch.tensor([[1.0, 1.0], [1.0, -1.0], [2.0, 0.1]]),
+        },
+        batch_size=[3],
+    )
+    meta = gdrl.GuideDogEnv(batch_size=[1], pool_size=1, lidar={"compile": False}).action_set
+    assert PursuitPolicy(meta)(td)["action"].tolist() == [0, 2, 3]  # LEFT, RIGHT, FASTER
+
+
+def test_evaluate_needs_a_checkpoint_or_a_policy(tmp_path):
+    for extra in ([], ["policy=pursuit", "checkpoint=x.pt"]):
+        result = subprocess.run(
+            [sys.executable, "-m", "gdrl.evaluate", f"hydra.run.dir={tmp_path}", *extra],
+            capture_output=True,
+            text=True,
+            timeout=120,
+        )
+        assert result.returncode != 0 and "checkpoint=PATH" in result.stderr, extra
