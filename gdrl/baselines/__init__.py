@@ -8,6 +8,7 @@ Each documents what it knows that a learned agent does not (``knows``). A policy
 
 from __future__ import annotations
 
+from gdrl.baselines.lookahead import LookaheadPolicy
 from gdrl.baselines.pursuit import PursuitPolicy
 
-__all__ = ["PursuitPolicy"]
+__all__ = ["LookaheadPolicy", "PursuitPolicy"]

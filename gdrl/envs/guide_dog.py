@@ -377,22 +377,23 @@ class GuideDogEnv(EnvBase):
         return TensorDict(out, batch_size=self.batch_size, device=self.device)
 
     def _apply_action(self, action: Tensor) -> None:
-        """Speed level, speed and turn rate of ``(B,)`` actions; speed and turn rate move towards
-        their commands within ``robot.max_accel`` and ``robot.max_angular_accel``."""
-        acts = self.action_set
-        levels = len(self.target_speeds) - 1
-        self._speed_level = (self._speed_level + acts.speed_change[action]).clamp(0, levels)
-        max_change = self.robot.max_accel * self.dt
-        change = (self.target_speeds[self._speed_level] - self._speed).clamp(
-            -max_change, max_change
+        """Speed level, speed and turn rate of ``(B,)`` actions (see :meth:`commands`)."""
+        self._speed_level, self._speed, self._turn_rate = self.commands(
+            self._speed_level, self._speed, self._turn_rate, action
         )
-        self._speed = self._speed + change
-        command = self.action_config.commanded_turn_rate(acts.turn[action], self._speed)
+
+    def commands(self, level: Tensor, speed: Tensor, turn_rate: Tensor, action: Tensor):
+        """The speed level, speed [m/s] and turn rate [rad/s] after ``action``, for any batch of
+        worlds (a planner's rollouts too): speed and turn rate move towards their commands within
+        ``robot.max_accel`` and ``robot.max_angular_accel``. A pure function of its inputs."""
+        acts = self.action_set
+        level = (level + acts.speed_change[action]).clamp(0, len(self.target_speeds) - 1)
+        max_change = self.robot.max_accel * self.dt
+        speed = speed + (self.target_speeds[level] - speed).clamp(-max_change, max_change)
+        command = self.action_config.commanded_turn_rate(acts.turn[action], speed)
         max_turn_change = self.robot.angular_accel_limit * self.dt
         # clamp, not an addition: a command within reach is met exactly (arcs stay exact arcs)
-        self._turn_rate = command.clamp(
-            self._turn_rate - max_turn_change, self._turn_rate + max_turn_change
-        )
+        return level, speed, command.clamp(turn_rate - max_turn_change, turn_rate + max_turn_change)
 
     def _move(self) -> Tensor:
         """Moves the pair by one ``dt``; returns the robot's position before, ``(B, 2)``."""
