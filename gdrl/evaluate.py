@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import json
 import logging
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -26,6 +27,7 @@ from gdrl.evaluation import TimedPolicy, eval_payload, plot_results, run_episode
 from gdrl.train import resolve_device
 
 __all__ = [
+    "EvalOptions",
     "evaluate_checkpoint",
     "evaluate_policy",
     "format_table",
@@ -36,136 +38,99 @@ __all__ = [
 log = logging.getLogger(__name__)
 
 
-def evaluate_checkpoint(
-    checkpoint: str | Path,
-    out_dir: str | Path,
-    *,
-    env_overrides: list[str] = (),
-    episodes: int = 64,
-    scenario_seed: int = 100000,
-    max_steps: int | None = None,
-    seed: int = 0,
-    device: str = "cpu",
-    plot_episodes: int = 4,
-    animate: list[int] = (),
-    animation_format: str = "gif",
-    fps: int = 8,
-) -> dict[str, Any]:
-    """Greedy evaluation of ``checkpoint`` on ``episodes`` held-out episodes; returns the summary.
+@dataclass
+class EvalOptions:
+    """How an evaluation runs and what it writes: the ``eval.*`` keys of ``conf/evaluate.yaml``."""
 
-    ``env_overrides`` are dot-list strings such as ``"env.scenario=corridor"``. ``animate``: the
-    evaluation episodes to write as ``episode_<i>.gif`` (or ``.mp4``) as well.
+    episodes: int = 64  # [episodes] pool episodes 0..N-1 of the held-out set
+    scenario_seed: int = 100000  # the held-out maps
+    max_steps: int | None = None  # [steps] per episode; None: the env's max_steps
+    seed: int = 0  # the env's generator (sensor noise)
+    device: str = "cpu"
+    plot_episodes: int = 4  # trajectories drawn in trajectories.png
+    animate: tuple[int, ...] = ()  # evaluation episodes written as episode_<i>.<format>
+    animation_format: str = "gif"  # gif | mp4 (mp4 needs ffmpeg)
+    fps: int = 8  # [frames/s] of the animations
+
+    def validate(self) -> None:
+        if self.episodes < 1:
+            raise ValueError(f"eval.episodes must be >= 1, got {self.episodes}")
+        bad = [i for i in self.animate if not 0 <= int(i) < self.episodes]
+        if bad:
+            raise ValueError(
+                f"eval.animate: episodes {bad} are not among the {self.episodes} evaluated"
+            )
+        if self.animation_format not in ("gif", "mp4"):
+            raise ValueError(
+                f"eval.animation_format must be gif or mp4, got {self.animation_format!r}"
+            )
+
+
+def evaluate_checkpoint(
+    checkpoint: str | Path, out_dir: str | Path, *, env_overrides: list[str] = (), **options
+) -> dict[str, Any]:
+    """Greedy evaluation of ``checkpoint`` on held-out episodes; returns the summary.
+
+    ``env_overrides`` are dot-list strings such as ``"env.scenario=corridor"``; ``options`` are
+    :class:`EvalOptions` keys (``episodes``, ``animate``, ...).
     """
-    _check_request(episodes, animate, animation_format)
+    opts = EvalOptions(**options)
+    opts.validate()
     payload = load_checkpoint(checkpoint)
     cfg = _run_config(payload, env_overrides, checkpoint)
-    dev = resolve_device(device)
-    env = _held_out_env(cfg, episodes, scenario_seed, seed, dev)
+    env = _held_out_env(cfg, opts)
     # the agent as the run built it; its loss module holds the trained Q-network's parameters
-    agent = build_agent(cfg, env, dev)
+    agent = build_agent(cfg, env, env.device)
     load_loss_state(
         agent.loss, payload, what=f"checkpoint={checkpoint} does not fit env {list(env_overrides)}"
     )
-    steps = int(max_steps if max_steps is not None else cfg.env.get("max_steps", 300))
     facts = {
         "checkpoint": str(checkpoint),
         "env_overrides": list(env_overrides),
-        "scenario_seed": scenario_seed,
+        "scenario_seed": opts.scenario_seed,
         "reward": str(cfg.reward.get("name", "")),
     }
-    title = f"{Path(checkpoint).parent.name}: greedy, {episodes} episodes"
-    return _evaluate(
-        env,
-        agent.actor,
-        steps,
-        Path(out_dir),
-        facts,
-        title,
-        plot_episodes,
-        animate,
-        animation_format,
-        fps,
-    )
+    title = f"{Path(checkpoint).parent.name}: greedy, {opts.episodes} episodes"
+    return _evaluate(env, agent.actor, cfg, Path(out_dir), opts, facts, title)
 
 
-def evaluate_policy(
-    cfg: DictConfig,
-    out_dir: str | Path,
-    *,
-    episodes: int = 64,
-    scenario_seed: int = 100000,
-    max_steps: int = 300,
-    seed: int = 0,
-    device: str = "cpu",
-    plot_episodes: int = 4,
-    animate: list[int] = (),
-    animation_format: str = "gif",
-    fps: int = 8,
-) -> dict[str, Any]:
+def evaluate_policy(cfg: DictConfig, out_dir: str | Path, **options) -> dict[str, Any]:
     """A baseline, ``cfg.policy`` (``conf/policy/*.yaml``: its ``name`` and a ``build`` factory
-    called with the env), on the held-out episodes of ``cfg.env`` and ``cfg.reward``."""
-    _check_request(episodes, animate, animation_format)
-    env = _held_out_env(cfg, episodes, scenario_seed, seed, resolve_device(device))
+    called with the env), on the held-out episodes of ``cfg.env`` and ``cfg.reward``;
+    ``options`` are :class:`EvalOptions` keys."""
+    opts = EvalOptions(**options)
+    opts.validate()
+    env = _held_out_env(cfg, opts)
     policy = hydra.utils.instantiate(cfg.policy.build)(guide_dog_env(env))
     name = str(cfg.policy.name)
-    facts = {"policy": name, "scenario_seed": scenario_seed, "reward": str(cfg.reward.name)}
-    title = f"{name}: {episodes} episodes, scenario={cfg.env.scenario}"
-    return _evaluate(
-        env,
-        policy,
-        max_steps,
-        Path(out_dir),
-        facts,
-        title,
-        plot_episodes,
-        animate,
-        animation_format,
-        fps,
-    )
+    facts = {"policy": name, "scenario_seed": opts.scenario_seed, "reward": str(cfg.reward.name)}
+    title = f"{name}: {opts.episodes} episodes, scenario={cfg.env.scenario}"
+    return _evaluate(env, policy, cfg, Path(out_dir), opts, facts, title)
 
 
-def _held_out_env(cfg: DictConfig, episodes: int, scenario_seed: int, seed: int, device):
-    extra = {"pool_size": episodes, "scenario_seed": scenario_seed}
+def _held_out_env(cfg: DictConfig, opts: EvalOptions):
+    extra = {"pool_size": opts.episodes, "scenario_seed": opts.scenario_seed}
     extra = extra if env_kind(cfg) == "guide_dog" else {}
-    return make_env(cfg, batch_size=[episodes], seed=seed, device=device, **extra)
+    device = resolve_device(opts.device)
+    return make_env(cfg, batch_size=[opts.episodes], seed=opts.seed, device=device, **extra)
 
 
-def _evaluate(
-    env,
-    policy,
-    max_steps,
-    out_dir: Path,
-    facts,
-    title,
-    plot_episodes,
-    animate,
-    animation_format,
-    fps,
-) -> dict[str, Any]:
+def _evaluate(env, policy, cfg, out_dir: Path, opts: EvalOptions, facts, title) -> dict[str, Any]:
     """Runs ``policy`` on every world of ``env`` once and writes eval.json, the picture and the
     animations into ``out_dir``; returns the summary (with ``facts`` and the decision time)."""
     out_dir.mkdir(parents=True, exist_ok=True)
+    steps = opts.max_steps if opts.max_steps is not None else cfg.env.get("max_steps", 300)
     timed = TimedPolicy(policy)
-    results = run_episodes(env, timed, max_steps=max_steps)
+    results = run_episodes(env, timed, max_steps=int(steps))
     summary = summarize(results)
     summary.update(decision_ms_per_step=timed.ms_per_step, **facts)
-    (out_dir / "eval.json").write_text(
-        json.dumps(eval_payload(summary, results, trajectories=plot_episodes), indent=2)
-    )
-    plot_results(env, results, out_dir / "trajectories.png", count=plot_episodes, title=title)
-    for i in animate:
-        _animate(env, results[int(i)], out_dir / f"episode_{int(i)}.{animation_format}", fps)
+    payload = eval_payload(summary, results, trajectories=opts.plot_episodes)
+    (out_dir / "eval.json").write_text(json.dumps(payload, indent=2))
+    plot_results(env, results, out_dir / "trajectories.png", count=opts.plot_episodes, title=title)
+    for i in opts.animate:
+        path = out_dir / f"episode_{int(i)}.{opts.animation_format}"
+        _animate(env, results[int(i)], path, opts.fps)
     return summary
-
-
-def _check_request(episodes: int, animate, animation_format: str) -> None:
-    if episodes < 1:
-        raise ValueError(f"eval.episodes must be >= 1, got {episodes}")
-    bad = [i for i in animate if not 0 <= int(i) < episodes]
-    if bad:
-        raise ValueError(f"eval.animate: episodes {bad} are not among the {episodes} evaluated")
-    if animation_format not in ("gif", "mp4"):
-        raise ValueError(f"eval.animation_format must be gif or mp4, got {animation_format!r}")
 
 
 def _run_config(payload: dict, env_overrides, checkpoint) -> DictConfig:
@@ -232,7 +197,7 @@ def main(cfg: DictConfig) -> float:
         "seed": int(cfg.seed),
         "device": str(cfg.device),
         "plot_episodes": int(cfg.eval.plot_episodes),
-        "animate": [int(i) for i in cfg.eval.animate],
+        "animate": tuple(int(i) for i in cfg.eval.animate),
         "animation_format": str(cfg.eval.animation_format),
         "fps": int(cfg.eval.fps),
     }
