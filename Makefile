@@ -54,6 +54,7 @@ bench: $(BENCH_STAMP)
 	$(PY) benchmarks/env_throughput.py --json $(BENCH)/env_throughput.json
 	$(PY) benchmarks/train_throughput.py --json $(BENCH)/train_throughput.json
 	$(PY) benchmarks/learner.py --json $(BENCH)/learner.json
+	$(PY) benchmarks/baselines.py --json $(BENCH)/baselines.json
 	$(PY) benchmarks/gpu.py --json $(BENCH)/gpu.json
 
 clean:

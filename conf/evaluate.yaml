@@ -1,5 +1,5 @@
 # python -m gdrl.evaluate checkpoint=PATH [env.KEY=VALUE ...] eval.episodes=N   (an agent)
-# python -m gdrl.evaluate policy=pursuit [env.KEY=VALUE ...] [reward=...]         (a baseline)
+# python -m gdrl.evaluate policy=pursuit|lookahead|lattice [env.KEY=VALUE ...] [reward=...]  (a baseline)
 # A checkpoint's own config rebuilds env, reward and network; env.* overrides given on the
 # command line are applied on top (e.g. env.scenario=corridor, or a ROS map with env.start/goal).
 # A baseline runs on the env and reward composed here.

@@ -21,13 +21,14 @@ from omegaconf import DictConfig, OmegaConf
 from gdrl.agent import build_agent
 from gdrl.checkpoint import load_checkpoint, load_loss_state
 from gdrl.envs.config import GuideDogConfig
-from gdrl.envs.factory import env_kind, guide_dog_env, make_env
+from gdrl.envs.factory import env_kind, guide_dog_env, make_env, scenario_label
 from gdrl.envs.rewards import RewardConfig
 from gdrl.evaluation import TimedPolicy, eval_payload, plot_results, run_episodes, summarize
 from gdrl.train import resolve_device
 
 __all__ = [
     "EvalOptions",
+    "agent_variant",
     "evaluate_checkpoint",
     "evaluate_policy",
     "format_table",
@@ -89,6 +90,7 @@ def evaluate_checkpoint(
         "env_overrides": list(env_overrides),
         "scenario_seed": opts.scenario_seed,
         "reward": str(cfg.reward.get("name", "")),
+        "variant": agent_variant(payload["config"]),
     }
     title = f"{Path(checkpoint).parent.name}: greedy, {opts.episodes} episodes"
     return _evaluate(env, agent.actor, cfg, Path(out_dir), opts, facts, title)
@@ -108,6 +110,14 @@ def evaluate_policy(cfg: DictConfig, out_dir: str | Path, **options) -> dict[str
     return _evaluate(env, policy, cfg, Path(out_dir), opts, facts, title)
 
 
+def agent_variant(config: dict) -> str:
+    """How a report names the agent a run config trained: its algorithm's network, reward and
+    training scenario, e.g. ``D3QN paper (random-trained)``."""
+    env, reward = config.get("env", {}), config.get("reward", {})
+    trained = scenario_label(env) if "scenario" in env else "?"
+    return f"D3QN {reward.get('name', '?')} ({trained}-trained)"
+
+
 def _held_out_env(cfg: DictConfig, opts: EvalOptions):
     extra = {"pool_size": opts.episodes, "scenario_seed": opts.scenario_seed}
     extra = extra if env_kind(cfg) == "guide_dog" else {}
@@ -124,6 +134,11 @@ def _evaluate(env, policy, cfg, out_dir: Path, opts: EvalOptions, facts, title) 
     results = run_episodes(env, timed, max_steps=int(steps))
     summary = summarize(results)
     summary.update(decision_ms_per_step=timed.ms_per_step, **facts)
+    base = guide_dog_env(env)
+    if base is not None:
+        summary["scenario"] = scenario_label(base.config)
+    if hasattr(policy, "stats"):  # a planner's own counts (plans found, planning time)
+        summary.update(policy.stats())
     payload = eval_payload(summary, results, trajectories=opts.plot_episodes)
     (out_dir / "eval.json").write_text(json.dumps(payload, indent=2))
     plot_results(env, results, out_dir / "trajectories.png", count=opts.plot_episodes, title=title)

@@ -12,6 +12,11 @@ variant (the reward config's ``name``). For each variant it writes into ``DIR/re
   same held-out episodes, side by side (Fig. 6 style). The maps are rebuilt from the run's config
   (the held-out pool is a pure function of it), so the runs need only keep the paths.
 
+A directory of evaluation runs that includes a baseline (``python -m gdrl.evaluate -m
+policy=...``) or spans several scenarios gets instead the table of agents against baselines, one
+per scenario (:mod:`gdrl.comparison`): an evaluated checkpoint is named by the agent it trained
+(``D3QN paper (random-trained)``), a baseline by its policy.
+
 A run whose files are missing or unreadable is named in the report and left out; the others are
 still reported.
 """
@@ -31,6 +36,8 @@ import numpy as np
 import yaml
 from scipy import stats
 
+from gdrl.comparison import comparison_table, is_comparison
+from gdrl.envs.factory import scenario_label
 from gdrl.evaluation import SUMMARY_METRICS, safe_success
 from gdrl.plotting import plt
 
@@ -51,6 +58,9 @@ class Run:
     loss_curve: tuple[np.ndarray, np.ndarray] | None = None
     trajectories: list = field(default_factory=list)
     problem: str | None = None
+    kind: str = "agent"  # agent | baseline (an evaluation of policy=NAME)
+    scenario: str = ""  # random | corridor | map:<stem>
+    episodes: list = field(default_factory=list)  # eval.json's per-episode rows
 
     @property
     def config(self):
@@ -88,7 +98,8 @@ def find_runs(root: str | Path) -> list[Run]:
         try:
             payload = json.loads(eval_path.read_text())
             run.summary = payload["summary"]
-            episodes = payload.get("episodes") or []
+            episodes = run.episodes = payload.get("episodes") or []
+            _identify(run, config)
             if "safe_success_rate" not in run.summary and episodes:  # eval.json without it
                 run.summary["safe_success_rate"] = safe_success(episodes)
             run.trajectories = payload.get("trajectories", [])
@@ -99,6 +110,15 @@ def find_runs(root: str | Path) -> list[Run]:
             run.problem = f"corrupt eval.json ({err})"
         runs.append(run)
     return runs
+
+
+def _identify(run: Run, config: dict) -> None:
+    """A run's kind, variant and scenario: a baseline by its policy's name, an evaluated
+    checkpoint by its agent (``variant``), a training run by its reward."""
+    summary = run.summary
+    run.kind = "baseline" if summary.get("policy") else "agent"
+    run.variant = str(summary.get("policy") or summary.get("variant") or run.variant)
+    run.scenario = str(summary.get("scenario") or scenario_label(config.get("env") or {}))
 
 
 def _curves(curves: dict | None, run_dir: Path):
@@ -256,17 +276,20 @@ def write_report(root: str | Path) -> Path:
         f"# Report: {root}",
         "",
         f"{len(good)} of {len(runs)} runs intact; variants: "
-        + ", ".join(f"`{v}` ({len(rs)} seeds)" for v, rs in sorted(variants.items())),
+        + ", ".join(f"`{v}` ({len(rs)} runs)" for v, rs in sorted(variants.items())),
         "",
     ]
-    if len(variants) != 2:
+    if is_comparison(good):
+        lines += comparison_table(good, bootstrap_ci, _fmt)
+    elif len(variants) != 2:
         lines += [
             f"**Note:** expected the two variants of the ablation (robot_only, paper); "
             f"found {sorted(variants)}.",
             "",
         ]
-    lines += _metrics_table(variants) + _curve_figures(root, variants)
-    lines += _trajectory_figure(root, variants)
+    if not is_comparison(good):
+        lines += _metrics_table(variants) + _curve_figures(root, variants)
+        lines += _trajectory_figure(root, variants)
     problems = [r for r in runs if r.problem]
     if problems:
         lines += ["## Runs left out", ""] + [f"- `{r.path}`: {r.problem}" for r in problems] + [""]

@@ -21,6 +21,7 @@ BENCH = Path(__file__).resolve().parents[1] / "benchmarks"
         ("vs_sb3.py", ["--frames", "10"], "--frames must be >= 4096"),
         ("train_throughput.py", ["--repeats", "0"], "--repeats must be >= 1"),
         ("learner.py", ["--rounds", "0"], "--rounds and --updates must be >= 1"),
+        ("baselines.py", ["--worlds", "0"], "--worlds and --rounds must be >= 1"),
     ],
 )
 def test_nonsense_settings_are_refused(script, args, message):

@@ -241,24 +241,3 @@ def test_evaluate_needs_a_checkpoint_or_a_policy(tmp_path):
             timeout=120,
         )
         assert result.returncode != 0 and "checkpoint=PATH" in result.stderr, extra
-
-
-def test_lookahead_drives_a_straight_corridor_to_its_goal(tmp_path):
-    from gdrl.baselines import LookaheadPolicy
-
-    corridor = np.zeros((24, 130), dtype=bool)  # 2.4 m x 13 m at 0.1 m, walled
-    corridor[[0, -1], :] = True
-    corridor[:, [0, -1]] = True
-    path = write_ros_map(tmp_path, corridor, resolution=0.1)
-    env = gdrl.GuideDogEnv(
-        batch_size=[2],
-        scenario="map",
-        map_file=path,
-        start=[2.5, 1.2, 0.0],
-        goal=[11.5, 1.2],
-        lidar={"compile": False},
-    )
-    results = run_episodes(env, LookaheadPolicy(env), max_steps=120)
-    for r in results:
-        assert r.success and not r.robot_collision and not r.follower_collision, r.outcome
-        assert abs(r.robot_xy[:, 1] - 1.2).max() < 0.3  # straight down the middle

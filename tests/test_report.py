@@ -141,3 +141,31 @@ def test_learning_curves_come_from_eval_json_with_any_logger(tmp_path):
     assert runs[0].loss_curve[1].tolist() == [1.0, 0.5]
     write_report(tmp_path)
     assert (tmp_path / "report_reward.png").is_file() and (tmp_path / "report_loss.png").is_file()
+
+
+def test_agents_against_baselines_per_scenario(tmp_path):
+    """A baseline evaluated once gets its CI over episodes, agents over seeds; one table per
+    scenario, named by the summary's scenario."""
+    episodes = [
+        {"success": i < 3, "follower_collision": i == 3, "robot_collision": False, "spl": 0.9}
+        for i in range(4)
+    ]
+    base = make_run(tmp_path, "lattice", "paper", 0, None, curve=False)
+    summary = {"policy": "lattice", "scenario": "corridor", "decision_ms_per_step": 12.0}
+    (base / "eval.json").write_text(json.dumps({"summary": summary, "episodes": episodes}))
+    for seed, rate in enumerate([0.5, 0.7]):
+        agent = {"variant": "D3QN paper (corridor-trained)", "scenario": "corridor"}
+        make_run(tmp_path, f"a{seed}", "paper", 0, {**agent, "safe_success_rate": rate}, False)
+    make_run(tmp_path, "r", "paper", 0, {**agent, "scenario": "random", "spl": 0.5}, False)
+    report = write_report(tmp_path).read_text()
+    assert "## Agents against baselines" in report and "### corridor" in report
+    assert "### random" in report
+    corridor = report.split("### corridor")[1].split("###")[0]
+    lattice = next(line for line in corridor.splitlines() if line.startswith("| lattice"))
+    cells = [c.strip() for c in lattice.split("|")]
+    assert cells[2] == "4 episodes" and cells[3].startswith("0.750 [")  # 3 of 4 safe
+    assert cells[-2] == "12.0"
+    agent_row = next(line for line in corridor.splitlines() if line.startswith("| D3QN"))
+    cells = [c.strip() for c in agent_row.split("|")]
+    assert cells[2] == "2 seeds" and cells[3].startswith("0.600 [")
+    assert "expected the two variants" not in report

@@ -17,12 +17,12 @@ from __future__ import annotations
 
 import itertools
 
-import numpy as np
 import torch
 from tensordict import TensorDictBase
 
+from gdrl.baselines.fields import UNREACHABLE, goal_distance_fields
+from gdrl.baselines.model import model_state, model_step
 from gdrl.sim import kinematics
-from gdrl.world.planning import GridPlanner
 
 __all__ = ["LookaheadPolicy"]
 
@@ -49,7 +49,7 @@ class LookaheadPolicy:
         self.sequences = torch.cat(
             (pairs[:, :1].expand(-1, half), pairs[:, 1:].expand(-1, horizon - half)), dim=1
         )
-        self.cost_to_go = _cost_to_go_fields(env)
+        self.cost_to_go = goal_distance_fields(env)
 
     @classmethod
     def for_env(cls, env, **kwargs) -> LookaheadPolicy:
@@ -62,30 +62,17 @@ class LookaheadPolicy:
         def tile(x):  # (B, ...) -> (B * K, ...)
             return x.repeat_interleave(k, dim=0)
 
-        state = tile(torch.cat((td["robot_pose"], td["follower_pose"][:, 2:]), dim=-1))
-        speed, turn_rate = tile(td["speed"][:, 0]), tile(td["turn_rate"][:, 0])
-        # the speed reaches its level every step under the default limits: the level is the nearest
-        level = (tile(td["speed"]) - env.target_speeds).abs().argmin(-1)
+        current = model_state(td, env)
+        current = current.unsqueeze(1).expand(b, k).reshape(-1).clone()  # (B * K,) rollouts
         episode = tile(td["episode_index"][:, 0])
-        map_index = env.pool.map_index[episode]
         blocked = torch.zeros(b * k, dtype=torch.bool, device=env.device)
         for step in range(self.horizon):  # a few model steps for all worlds and sequences at once
             action = seqs[:, step].repeat(b)
-            level, speed, turn_rate = env.commands(level, speed, turn_rate, action)
-            state = kinematics.step(
-                state,
-                speed,
-                turn_rate,
-                env.dt,
-                cane_length=env.robot.cane_length,
-                hitch_offset=env.robot.hitch,
-                substeps=env.config.substeps,
-            )
-            robot_hit, follower_hit = env.pair.collisions(env.pool.grids, map_index, state)
-            jackknife = kinematics.hitch_angle(state).abs() > env.robot.max_hitch_angle
-            blocked |= robot_hit | follower_hit | jackknife
+            current, contact, _ = model_step(env, current, action, episode, margins=False)
+            blocked |= contact["robot"] | contact["follower"] | contact["jackknife"]
+        state = current["state"]
         # the episode indexes the cost fields as a map index would the grids (same cells)
-        to_go = env.pool.grids.lookup(self.cost_to_go, episode, state[:, None, :2], _UNREACHABLE)
+        to_go = env.pool.grids.lookup(self.cost_to_go, episode, state[:, None, :2], UNREACHABLE)
         to_go = to_go[:, 0]
         cost = to_go + self.hitch_weight * kinematics.hitch_angle(state).abs()
         cost = torch.where(blocked, cost + _BLOCKED, cost).reshape(b, k)
@@ -93,32 +80,4 @@ class LookaheadPolicy:
         return td
 
 
-_UNREACHABLE = 1e4  # [m] cost-to-go of a cell the global planner cannot reach
 _BLOCKED = 1e6  # added to a sequence that collides or jackknifes: chosen only if all do
-
-
-def _cost_to_go_fields(env) -> torch.Tensor:
-    """``(E, H, W)``: per pool episode, the global planner's path cost [m] from every cell of
-    its map to its goal (``_UNREACHABLE`` where there is no path)."""
-    pool = env.pool
-    grids = pool.grids
-    occupied = grids.occupied.cpu().numpy()
-    distance = grids.distance.cpu().numpy()
-    planners = {}
-    fields = []
-    for episode in range(pool.num_episodes):  # one Dijkstra per episode, when the policy is built
-        m = int(pool.map_index[episode])
-        if m not in planners:
-            planners[m] = GridPlanner(
-                occupied[m],
-                distance[m],
-                resolution=grids.resolution,
-                origin=grids.origin,
-                lethal_radius=env.robot.width / 2,
-            )
-        planner = planners[m]
-        goal = planner.cell_of(pool.goal[episode].cpu().numpy())
-        planner.allow(goal)
-        cost, _ = planner.distances_from(goal)
-        fields.append(np.where(np.isfinite(cost), cost, _UNREACHABLE))
-    return torch.as_tensor(np.stack(fields), dtype=torch.float32, device=env.device)

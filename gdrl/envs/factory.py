@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from collections.abc import Mapping
+from pathlib import Path
 from typing import Any
 
 from torchrl.envs import CatFrames, EnvBase, TransformedEnv
@@ -16,6 +17,7 @@ __all__ = [
     "frame_stacker",
     "guide_dog_env",
     "make_env",
+    "scenario_label",
     "stack_frames",
 ]
 
@@ -110,3 +112,12 @@ def make_env(cfg: Mapping[str, Any] | None = None, **overrides: Any) -> EnvBase:
         kwargs = env_kwargs_from_config(cfg)
     kwargs.update(overrides)
     return stack_frames(GuideDogEnv(**kwargs))
+
+
+def scenario_label(env) -> str:
+    """``random``, ``corridor`` or ``map:<file stem>`` for an env config (mapping or dataclass)."""
+    get = env.get if isinstance(env, dict) else lambda k, d=None: getattr(env, k, d)
+    scenario = str(get("scenario", "?"))
+    if scenario == "map" and get("map_file"):
+        return f"map:{Path(str(get('map_file'))).stem}"
+    return scenario

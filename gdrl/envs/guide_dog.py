@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import dataclasses
 from collections.abc import Mapping
-from dataclasses import dataclass
 from typing import Any
 
 import torch
@@ -17,22 +16,13 @@ from gdrl.envs.actions import make_action_set
 from gdrl.envs.config import CaneSensorConfig, GuideDogConfig, LidarConfig, from_mapping
 from gdrl.envs.observations import OBSERVATION_TYPES, Percept
 from gdrl.envs.rewards import RewardConfig, RewardContext
+from gdrl.envs.targets import TargetProgress, advance_targets
 from gdrl.sim import kinematics
 from gdrl.sim.lidar import beam_angles, lidar_scan
 from gdrl.sim.robot import GuidePair
 from gdrl.world.scenarios import build_pool
 
 __all__ = ["CaneSensorConfig", "GuideDogConfig", "GuideDogEnv", "LidarConfig"]
-
-
-@dataclass
-class _TargetProgress:
-    """How the step went towards the local targets, ``(B,)`` each."""
-
-    distance_before: Tensor  # [m] to the target current before the step
-    distance_after: Tensor  # [m] to that same target after it
-    reached: Tensor  # bool: that target was reached (or passed)
-    goal: Tensor  # bool: the goal was reached without a robot collision
 
 
 def resolve_config(config: GuideDogConfig | Mapping | None, overrides: Mapping) -> GuideDogConfig:
@@ -411,40 +401,40 @@ class GuideDogEnv(EnvBase):
         return old_xy
 
     def _contacts(self) -> dict[str, Tensor]:
-        """Collisions and margin-zone entries of robot and follower, and the jackknife (the hitch
-        angle past ``robot.max_hitch_angle``), ``(B,)`` bool each."""
-        map_index = self.pool.map_index[self._episode]
-        contact = self.pair.contacts(self.pool.grids, map_index, self._state)
-        hitch = kinematics.hitch_angle(self._state).abs()
-        contact["jackknife"] = hitch > self.robot.max_hitch_angle
+        return self.contacts(self._state, self.pool.map_index[self._episode])
+
+    def contacts(self, state: Tensor, map_index: Tensor, *, margins: bool = True):
+        """Collisions (``robot``, ``follower``) and, with ``margins``, margin-zone entries
+        (``*_in_margin``) of the bodies, and the ``jackknife`` (the hitch angle past
+        ``robot.max_hitch_angle``), ``(B,)`` bool each, for pair states ``(B, 4)`` on maps
+        ``map_index`` ``(B,)``: a pure function, for the env's step and a planner's rollouts."""
+        if margins:
+            contact = self.pair.contacts(self.pool.grids, map_index, state)
+        else:
+            robot, follower = self.pair.collisions(self.pool.grids, map_index, state)
+            contact = {"robot": robot, "follower": follower}
+        contact["jackknife"] = kinematics.hitch_angle(state).abs() > self.robot.max_hitch_angle
         return contact
 
-    def _advance_targets(self, old_xy: Tensor, *, robot_hit: Tensor) -> _TargetProgress:
+    def _advance_targets(self, old_xy: Tensor, *, robot_hit: Tensor) -> TargetProgress:
         """Moves each world on to its next local target once the current one is reached."""
-        pool, new_xy = self.pool, self._state[:, :2]
-        target_before = self._current_target()
-        distance_before = (target_before - old_xy).norm(dim=-1)
-        distance_after = (target_before - new_xy).norm(dim=-1)
-        is_last = self._target_index >= pool.num_targets[self._episode] - 1
-        # A local target also counts once passed: the robot is nearer the next target than this
-        # one is. A target missed by a little would otherwise cost a loop back to it.
-        # The goal must be reached (within target_radius).
-        following = pool.targets[
-            self._episode, (self._target_index + 1).clamp(max=pool.targets.shape[1] - 1)
-        ]
-        passed = (following - new_xy).norm(dim=-1) < (following - target_before).norm(dim=-1)
-        reached = (distance_after <= self.target_radius) | (passed & ~is_last)
-        goal = reached & is_last & ~robot_hit
-        self._target_index = torch.where(
-            reached & ~is_last, self._target_index + 1, self._target_index
+        progress = advance_targets(
+            self.pool,
+            self._episode,
+            self._target_index,
+            old_xy,
+            self._state[:, :2],
+            radius=self.target_radius,
+            robot_hit=robot_hit,
         )
-        return _TargetProgress(distance_before, distance_after, reached, goal)
+        self._target_index = progress.index
+        return progress
 
     def _sense(self) -> None:
         """The LiDAR scan from the new poses (with its noise)."""
         self._lidar_ranges = self._scan(self._state[:, :3], self.pool.map_index[self._episode])
 
-    def _end_conditions(self, contact, progress: _TargetProgress):
+    def _end_conditions(self, contact, progress: TargetProgress):
         """``(terminated, truncated, success)``, ``(B,)`` bool each."""
         rules = self.reward_config
         follower_ends = (contact["follower"] & rules.terminate_on_follower_collision) | (
@@ -454,7 +444,7 @@ class GuideDogEnv(EnvBase):
         truncated = (self._steps >= self.max_steps) & ~terminated
         return terminated, truncated, progress.goal & ~follower_ends
 
-    def _reward_context(self, contact, progress: _TargetProgress) -> RewardContext:
+    def _reward_context(self, contact, progress: TargetProgress) -> RewardContext:
         to_target = self._current_target() - self._state[:, :2]
         heading_error = kinematics.wrap_angle(
             torch.atan2(to_target[:, 1], to_target[:, 0]) - self._state[:, 2]

@@ -156,14 +156,16 @@ class GuidePair:
 
     def contacts(self, grids: GridStack, map_index: Tensor, state: Tensor) -> dict[str, Tensor]:
         """Collisions and margin-zone entries of both bodies from one placement of the points:
-        ``robot``, ``follower``, ``robot_in_margin``, ``follower_in_margin``, each ``(B,)``."""
+        ``robot``, ``follower``, ``robot_in_margin``, ``follower_in_margin``, each ``(B,)``.
+        Each body's cells are found once and read from both grids (off the map counts as hit)."""
         robot_world, follower_world = self.body_points(state)
-        return {
-            "robot": collides(grids, map_index, robot_world),
-            "follower": collides(grids, map_index, follower_world),
-            "robot_in_margin": collides(grids, map_index, robot_world, inflated=True),
-            "follower_in_margin": collides(grids, map_index, follower_world, inflated=True),
-        }
+        occupied, inflated = grids.occupied.reshape(-1), grids.inflated.reshape(-1)
+        out = {}
+        for name, points in (("robot", robot_world), ("follower", follower_world)):
+            index, inside = grids.flat_index(map_index, points)
+            out[name] = (occupied[index] | ~inside).any(dim=-1)
+            out[f"{name}_in_margin"] = (inflated[index] | ~inside).any(dim=-1)
+        return out
 
     def straight_state(self, pose: Tensor) -> Tensor:
         """The state ``(B, 4)`` of robot ``pose`` ``(B, 3)`` with the follower straight behind."""

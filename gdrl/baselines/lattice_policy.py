@@ -1,0 +1,111 @@
+"""The lattice planner as a policy: plan once per episode, execute, re-plan on deviation."""
+
+from __future__ import annotations
+
+import torch
+from tensordict import TensorDictBase
+
+from gdrl.baselines.lattice import LatticePlanner
+from gdrl.baselines.lookahead import LookaheadPolicy
+from gdrl.baselines.model import model_state
+from gdrl.sim.kinematics import wrap_angle
+
+__all__ = ["LatticePolicy"]
+
+
+class LatticePolicy:
+    """Executes :class:`~gdrl.baselines.lattice.LatticePlanner` plans in the env.
+
+    A world gets a plan at its episode's first step. Each step the policy checks that the pair
+    is where the plan said it would be (within ``replan_tolerance`` metres and radians) and
+    re-plans from where it is when not. A world with no plan, or past its plan's end, is
+    driven by the :class:`~gdrl.baselines.LookaheadPolicy` (the lattice never returns a
+    colliding plan; :meth:`stats` says how often it had none).
+
+    Args:
+        env: the :class:`~gdrl.envs.guide_dog.GuideDogEnv` it drives.
+        replan_tolerance: [m, rad] deviation from the plan that triggers a new one.
+        **planner: :class:`LatticePlanner` settings.
+    """
+
+    knows = "the map, the goal and the exact robot-cane-follower model (a global plan)"
+
+    def __init__(self, env, *, replan_tolerance: float = 0.05, **planner) -> None:
+        if not replan_tolerance > 0:
+            raise ValueError(f"policy.replan_tolerance must be > 0, got {replan_tolerance}")
+        self.env, self.tolerance = env, replan_tolerance
+        self.planner = LatticePlanner(env, **planner)
+        self.fallback = LookaheadPolicy(env)
+        self._worlds = 0
+        self._plans = []  # the Plan of each planning call, for stats()
+
+    @classmethod
+    def for_env(cls, env, **kwargs) -> LatticePolicy:
+        return cls(env, **kwargs)
+
+    def _reset_buffers(self, b: int, device) -> None:
+        steps = self.env.max_steps
+        self._worlds = b
+        self._actions = torch.full((b, steps), -1, dtype=torch.long, device=device)
+        self._states = torch.zeros(b, steps + 1, 4, device=device)
+        self._cursor = torch.zeros(b, dtype=torch.long, device=device)
+        self._length = torch.zeros(b, dtype=torch.long, device=device)
+        self._episode = torch.full((b,), -1, dtype=torch.long, device=device)
+        self._has_plan = torch.zeros(b, dtype=torch.bool, device=device)
+
+    def __call__(self, td: TensorDictBase) -> TensorDictBase:
+        b = td.batch_size[0]
+        if b != self._worlds:
+            self._reset_buffers(b, td.device)
+        rows = torch.arange(b, device=td.device)
+        episode = td["episode_index"][:, 0]
+        state = torch.cat((td["robot_pose"], td["follower_pose"][:, 2:]), dim=-1)
+        step = self._cursor.clamp(max=self._states.shape[1] - 1)
+        error = state - self._states[rows, step]
+        error[:, 2:] = wrap_angle(error[:, 2:])
+        in_plan = self._has_plan & (self._cursor < self._length)
+        off = in_plan & (error.abs().amax(-1) > self.tolerance)
+        need = (episode != self._episode) | off
+        if need.any():  # host sync: planning is a host-scheduled search, not a per-step kernel
+            self._replan(td, need.nonzero()[:, 0])
+            in_plan = self._has_plan & (self._cursor < self._length)
+        planned = self._actions[rows, self._cursor.clamp(max=self._actions.shape[1] - 1)]
+        if (~in_plan).any():  # host sync: only then is the fallback's rollout worth its cost
+            action = torch.where(in_plan, planned, self.fallback(td.clone())["action"])
+        else:
+            action = planned
+        self._cursor += 1
+        td.set("action", action)
+        return td
+
+    def _replan(self, td: TensorDictBase, worlds: torch.Tensor) -> None:
+        sub = td[worlds]
+        plan = self.planner.plan(model_state(sub, self.env), sub["episode_index"][:, 0])
+        self._plans.append(plan)
+        t = min(plan.actions.shape[1], self._actions.shape[1])
+        self._actions[worlds] = -1
+        self._actions[worlds, :t] = plan.actions[:, :t]
+        self._states[worlds] = plan.states[:, -1:].expand(-1, self._states.shape[1], -1)
+        self._states[worlds, : t + 1] = plan.states[:, : t + 1]
+        self._length[worlds] = plan.length.clamp(max=t)
+        self._cursor[worlds] = 0
+        self._episode[worlds] = sub["episode_index"][:, 0]
+        self._has_plan[worlds] = plan.found
+
+    def stats(self) -> dict[str, float]:
+        """Planning so far: ``plans`` made, the fraction ``plan_found_rate`` that reached the goal
+        and ``plan_exhausted_rate`` that searched every reachable key without (no plan exists
+        within the discretisation), and ``planning_s_per_plan``, the wall time per plan."""
+        if not self._plans:
+            return {"plans": 0}
+        found = torch.cat([p.found for p in self._plans]).float()
+        exhausted = torch.cat([p.exhausted for p in self._plans]).float()
+        expansions = torch.cat([p.expansions for p in self._plans]).float()
+        seconds = sum(p.seconds for p in self._plans)
+        return {
+            "plans": int(found.numel()),
+            "plan_found_rate": float(found.mean()),
+            "plan_exhausted_rate": float(exhausted.mean()),
+            "plan_expansions_mean": float(expansions.mean()),
+            "planning_s_per_plan": seconds / found.numel(),
+        }
