@@ -28,7 +28,14 @@ from gdrl.checkpoint import load_checkpoint, save_checkpoint
 from gdrl.config import validate_train_config
 from gdrl.envs.factory import env_kind, make_env
 from gdrl.evaluation import run_episodes, summarize
-from gdrl.training import PhaseTimer, TrainState, batch_metrics, timed, write_artifacts
+from gdrl.training import (
+    PhaseTimer,
+    TrainState,
+    batch_metrics,
+    summary_table,
+    timed,
+    write_artifacts,
+)
 from gdrl.training.metrics import env_seconds
 
 __all__ = ["build_envs", "fit", "main", "resolve_device", "train"]
@@ -249,12 +256,14 @@ def _run_facts(cfg: DictConfig, state: TrainState, timer: PhaseTimer) -> dict[st
 
 @hydra.main(version_base="1.3", config_path="../conf", config_name="train")
 def main(cfg: DictConfig) -> float:
+    began = time.perf_counter()
     run_dir = Path(hydra.core.hydra_config.HydraConfig.get().runtime.output_dir)
     try:
         summary = train(cfg, run_dir)
     except Exception:
         log.exception("training failed; run directory %s", run_dir)
         raise
+    print(summary_table(summary, time.perf_counter() - began))  # the CLI's output
     value = summary[cfg.optimized_metric]
     return float("nan") if value is None else float(value)  # None: e.g. no success to time
 

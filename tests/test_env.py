@@ -241,6 +241,7 @@ def wiggle_term(ctx):
         (dict(robot={"max_hitch_angle": 4.0}), "env.robot.max_hitch_angle"),
         (dict(actions={"target_speeds": [0.2, 0.5]}), "target_speeds"),
         (dict(frame_stack=0), "frame_stack"),
+        (dict(observed_targets=0), "env.observed_targets"),
         (dict(dt=2.0), "tunnelling"),
         (dict(batch_size=[0]), "batch_size"),
         (dict(robot={"cane_length": 0.1, "hitch_offset": 0.0}), "cane_length"),
@@ -256,6 +257,32 @@ def test_bad_settings_name_the_setting(kwargs, message):
     kwargs = {**SMALL, **kwargs}
     with pytest.raises((ValueError, TypeError), match=message):
         gdrl.GuideDogEnv(batch_size=kwargs.pop("batch_size", [2]), **kwargs)
+
+
+def test_the_vector_observation_can_hold_the_next_local_targets():
+    """observed_targets=3: after the current target's (cos, sin, distance), the next two's, in
+    the robot frame; past the last target, the goal again."""
+    env = gdrl.GuideDogEnv(batch_size=[4], observed_targets=3, **SMALL)
+    beams = env.config.lidar.beams
+    td = env.reset()
+    obs = td["observation"]
+    assert (
+        obs.shape == (4, beams + 7 + 6)
+        and env.observation_spec["observation"].shape[-1] == obs.shape[-1]
+    )
+    one = gdrl.GuideDogEnv(batch_size=[4], **SMALL).reset()["observation"]
+    assert torch.equal(obs[:, : beams + 7], one)  # the first target as with one
+    pose, episode = td["robot_pose"], td["episode_index"][:, 0]
+    count = env.pool.num_targets[episode]
+    for k in (1, 2):
+        index = torch.minimum(torch.full_like(count, k), count - 1)
+        delta = env.pool.targets[episode, index] - pose[:, :2]
+        heading = torch.atan2(delta[:, 1], delta[:, 0]) - pose[:, 2]
+        at = beams + 7 + 3 * (k - 1)
+        assert torch.allclose(obs[:, at], torch.cos(heading), atol=1e-5)
+        assert torch.allclose(obs[:, at + 1], torch.sin(heading), atol=1e-5)
+        scale = env.config.lidar.obs_range
+        assert torch.allclose(obs[:, at + 2], (delta.norm(dim=-1) / scale).clamp(max=1), atol=1e-5)
 
 
 def test_missing_map_file_names_it():

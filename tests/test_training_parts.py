@@ -68,3 +68,28 @@ def test_train_state_round_trip_restores_networks_counters_and_curves():
     assert float(other.agent.egreedy.eps) == pytest.approx(float(state.agent.egreedy.eps))
     for a, b in zip(state.agent.loss.parameters(), other.agent.loss.parameters(), strict=True):
         assert torch.equal(a, b)
+
+
+def test_the_summary_table_make_train_prints():
+    from gdrl.training import summary_table
+
+    summary = {
+        "episodes": 64,
+        "scenario": "random",
+        "reward": "paper",
+        "success_rate": 0.875,
+        "safe_success_rate": 0.875,
+        "robot_collision_rate": 0.015625,
+        "follower_collision_rate": 0.109375,
+        "jackknife_rate": 0.0,
+        "spl": 0.8751,
+        "mean_time_to_goal_s": None,  # no success to time
+        "train_seconds": 173.4,
+    }
+    table = summary_table(summary, wall_seconds=184.4)
+    lines = {line[2:22].strip(): line[22:].strip() for line in table.splitlines()[1:]}
+    assert table.splitlines()[0].startswith("held-out evaluation: 64 episodes, scenario=random")
+    assert lines["success"] == "87.5%" and lines["follower collisions"] == "10.9%"
+    assert lines["robot collisions"] == "1.6%" and lines["SPL"] == "0.875"
+    assert lines["time to goal"] == "-"
+    assert lines["wall clock"] == "3:04 (training loop 173 s)"

@@ -91,6 +91,7 @@ class GuideDogConfig:
     start: list[float] | None = None  # scenario=map: [x, y, yaw] [m, m, rad]
     goal: list[float] | None = None  # scenario=map: [x, y] [m]
     observation: str = "vector"  # vector | frames | any registered in gdrl.envs.observations
+    observed_targets: int = 1  # [count] vector: the current local target and the next K - 1
     frame_size: int = 64  # [px] frames: side of the egocentric image
     frame_extent: float = 12.8  # [m] frames: side of the area the image covers
     frame_stack: int = 4  # [frames] stacked with TorchRL's CatFrames (frames only)
@@ -122,6 +123,8 @@ class GuideDogConfig:
                 f"{prefix}.observation: unknown observation {self.observation!r}; "
                 f"choose one of {sorted(OBSERVATION_TYPES)}"
             )
+        if self.observed_targets < 1:
+            raise ValueError(f"{prefix}.observed_targets must be >= 1, got {self.observed_targets}")
         if self.frame_stack < 1:
             raise ValueError(f"{prefix}.frame_stack must be >= 1, got {self.frame_stack}")
         for name in ("dt", "target_radius", "max_steps", "substeps", "pool_size", "resolution"):

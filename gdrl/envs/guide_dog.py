@@ -267,9 +267,17 @@ class GuideDogEnv(EnvBase):
     def _current_target(self):
         return self.pool.targets[self._episode, self._target_index]
 
-    def _percept(self, phi: Tensor, target: Tensor) -> Percept:
+    def _upcoming_targets(self) -> Tensor:
+        """``(B, K, 2)``: the current local target and the ``observed_targets - 1`` after it
+        (the goal repeated past the last)."""
+        ahead = torch.arange(self.config.observed_targets, device=self.device)
+        last = self.pool.num_targets[self._episode].unsqueeze(1) - 1
+        index = torch.minimum(self._target_index.unsqueeze(1) + ahead, last)
+        return self.pool.targets[self._episode.unsqueeze(1), index]
+
+    def _percept(self, phi: Tensor) -> Percept:
         """What the robot senses now: LiDAR, the follower from the (noisy) hitch angle ``phi``
-        ``(B,)``, and the local target ``(B, 2)`` in its own frame."""
+        ``(B,)``, and the upcoming local targets ``(B, K, 2)`` in its own frame."""
         sensed = phi
         if self.cane_sensor.noise_std > 0:
             noise = torch.randn(phi.shape, generator=self.rng, device=self.device)
@@ -277,19 +285,22 @@ class GuideDogEnv(EnvBase):
         h, length = self.robot.hitch, self.robot.cane_length
         follower = torch.stack((-h - length * torch.cos(sensed), length * torch.sin(sensed)), -1)
         state = self._state
-        cos, sin = torch.cos(state[:, 2]), torch.sin(state[:, 2])
-        delta = target - state[:, :2]
-        target_rel = torch.stack(
-            (cos * delta[:, 0] + sin * delta[:, 1], -sin * delta[:, 0] + cos * delta[:, 1]), dim=-1
+        cos, sin = torch.cos(state[:, 2:3]), torch.sin(state[:, 2:3])
+        delta = self._upcoming_targets() - state[:, None, :2]
+        targets = torch.stack(
+            (cos * delta[..., 0] + sin * delta[..., 1], -sin * delta[..., 0] + cos * delta[..., 1]),
+            dim=-1,
         )
-        return Percept(self._lidar_ranges, follower, target_rel, self._speed, self._turn_rate)
+        return Percept(
+            self._lidar_ranges, follower, targets[:, 0], self._speed, self._turn_rate, targets
+        )
 
     def _observe(self) -> dict[str, Any]:
         """The observation and ground truth of the current internal state."""
         state = self._state
         phi = kinematics.hitch_angle(state)
         target = self._current_target()
-        out = self.observation_type.observe(self._percept(phi, target))
+        out = self.observation_type.observe(self._percept(phi))
         out.update(
             robot_pose=state[:, :3].clone(),
             follower_pose=self.pair.follower_pose(state),

@@ -11,7 +11,8 @@ Built-in kinds:
   clipped to 1; the follower's position in the robot frame (from the sensed hitch angle) /
   (cane + hitch); speed / its top level; turn rate / its top value; the local target's
   direction in the robot frame (cos, sin) and its distance / ``lidar.observation_range``
-  clipped to 1.
+  clipped to 1; with ``env.observed_targets=K``, the same three for each of the next ``K - 1``
+  local targets (``(B, R + 7 + 3 (K - 1))``).
 * ``frames``: ``"pixels"`` ``(B, 1, S, S)`` uint8, the paper's egocentric situation-assessment
   image (:mod:`gdrl.sim.raster`); :func:`gdrl.make_env` stacks ``frame_stack`` of them.
 """
@@ -53,6 +54,7 @@ class Percept:
     target: Tensor  # (B, 2) [m] the current local target
     speed: Tensor  # (B,) [m/s]
     turn_rate: Tensor  # (B,) [rad/s]
+    targets: Tensor | None = None  # (B, K, 2) [m] the current local target and the next ones
 
 
 class ObservationType:
@@ -106,21 +108,24 @@ class VectorObservation(ObservationType):
     extra = 7  # follower (2), speed, turn rate, target direction (2) and distance
 
     def specs(self, batch_size):
-        size = self.config.lidar.beams + self.extra
+        size = self.config.lidar.beams + self.extra + 3 * (self.config.observed_targets - 1)
         return {"observation": Bounded(-1.0, 1.0, (*batch_size, size), device=self.device)}
 
     def observe(self, percept):
         cfg = self.config
         scale = cfg.lidar.obs_range
-        distance = percept.target.norm(dim=-1, keepdim=True).clamp_min(1e-6)
+        targets = percept.target.unsqueeze(1) if percept.targets is None else percept.targets
+        targets = targets[:, : cfg.observed_targets]
+        distance = targets.norm(dim=-1, keepdim=True).clamp_min(1e-6)
+        # per target: direction (cos, sin) in the robot frame and distance, the current first
+        where = torch.cat((targets / distance, (distance / scale).clamp(max=1.0)), dim=-1)
         vector = torch.cat(
             (
                 (percept.lidar_ranges / scale).clamp(max=1.0),
                 percept.follower / (cfg.robot.cane_length + cfg.robot.hitch),
                 (percept.speed / self.speed_scale).unsqueeze(-1),
                 (percept.turn_rate / self.turn_rate_scale).unsqueeze(-1),
-                percept.target / distance,  # direction (cos, sin) in the robot frame
-                (distance / scale).clamp(max=1.0),
+                where.flatten(1),
             ),
             dim=-1,
         )

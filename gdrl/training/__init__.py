@@ -4,7 +4,7 @@ artefacts a run writes."""
 
 from __future__ import annotations
 
-from gdrl.training.artifacts import write_artifacts
+from gdrl.training.artifacts import summary_table, write_artifacts
 from gdrl.training.metrics import batch_metrics
 from gdrl.training.state import LearningCurves, TrainState
 from gdrl.training.timing import PhaseTimer, timed
@@ -14,6 +14,7 @@ __all__ = [
     "PhaseTimer",
     "TrainState",
     "batch_metrics",
+    "summary_table",
     "timed",
     "write_artifacts",
 ]

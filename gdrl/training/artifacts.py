@@ -48,3 +48,37 @@ def write_artifacts(
             title="Loss (cf. Fig. 8)",
         )
     plot_results(eval_env, results, run_dir / "trajectories.png", count=plot_episodes, title=title)
+
+
+def summary_table(summary: dict, wall_seconds: float) -> str:
+    """The few lines ``gdrl.train`` prints at its end: the held-out evaluation's success,
+    collisions, SPL and time to goal, and how long the run took."""
+
+    def rate(key):
+        value = summary.get(key)
+        return "-" if value is None else f"{100 * value:.1f}%"
+
+    def number(key, spec, unit=""):
+        value = summary.get(key)
+        return "-" if value is None else f"{value:{spec}}{unit}"
+
+    minutes, seconds = divmod(round(wall_seconds), 60)
+    rows = [
+        ("success", rate("success_rate")),
+        ("safe success", rate("safe_success_rate")),
+        ("robot collisions", rate("robot_collision_rate")),
+        ("follower collisions", rate("follower_collision_rate")),
+        ("jackknifes", rate("jackknife_rate")),
+        ("SPL", number("spl", ".3f")),
+        ("time to goal", number("mean_time_to_goal_s", ".1f", " s")),
+        (
+            "wall clock",
+            f"{minutes}:{seconds:02d} (training loop {summary.get('train_seconds', 0):.0f} s)",
+        ),
+    ]
+    title = (
+        f"held-out evaluation: {summary.get('episodes', '?')} episodes, "
+        f"scenario={summary.get('scenario', '?')}, reward={summary.get('reward', '?')}"
+    )
+    width = max(len(name) for name, _ in rows)
+    return "\n".join([title, *(f"  {name:<{width}}  {value}" for name, value in rows)])
