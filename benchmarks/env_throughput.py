@@ -2,10 +2,13 @@
 
     python benchmarks/env_throughput.py --json outputs/bench/env_throughput.json
     python benchmarks/env_throughput.py --observation vector --batch-sizes 1024 --compile
+    python benchmarks/env_throughput.py --observation vector --batch-sizes 1024 --pedestrians 0 8
 
 Each record is ``{"observation", "batch_size", "world_steps_per_s", ...}``; the rate is the median
 over ``--repeats`` timed blocks of ``--steps`` steps (``step_and_maybe_reset``, so finished worlds
-reset as in training). Frames are timed with the ``CatFrames`` stack of ``make_env``.
+reset as in training). Frames are timed with the ``CatFrames`` stack of ``make_env``. With
+``--pedestrians 0 8`` each batch size is measured static and with 8 pedestrians per world, one
+after the other, and the table gives the ratio to the static world.
 """
 
 from __future__ import annotations
@@ -70,6 +73,7 @@ def measure(
         "beams": beams,
         "compile": compile,
         "device": device,
+        "pedestrians": int(env_kwargs.get("pedestrians", {}).get("count", 0)),
     }
 
 
@@ -90,7 +94,12 @@ def main(argv=None) -> list[dict]:
     parser.add_argument("--beams", type=int, default=64)
     parser.add_argument("--device", default="cpu")
     parser.add_argument("--compile", action="store_true", help="torch.compile the LiDAR ray march")
+    parser.add_argument(
+        "--pedestrians", type=int, nargs="+", default=[0], help="pedestrians per world"
+    )
     args = parser.parse_args(argv)
+    if min(args.pedestrians) < 0:
+        parser.error("--pedestrians must all be >= 0")
     if args.steps < 1 or args.repeats < 1:
         parser.error("--steps and --repeats must be >= 1")
     if args.beams < 1:
@@ -108,21 +117,28 @@ def main(argv=None) -> list[dict]:
             [1, 16, 64, 256, 1024] if kind == "vector" else [1, 16, 64, 256]
         )
         for batch in sizes:
-            rec = measure(
-                kind,
-                batch,
-                steps=args.steps,
-                repeats=args.repeats,
-                device=args.device,
-                compile=args.compile,
-                beams=args.beams,
-            )
-            records.append(rec)
-            print(
-                f"{kind:>11} {batch:>6} {rec['world_steps_per_s']:>14,.0f} "
-                f"({rec['min']:>9,.0f}..{rec['max']:>9,.0f})",
-                flush=True,
-            )
+            static = None
+            for count in args.pedestrians:  # side by side, so the ratio shares the machine's state
+                rec = measure(
+                    kind,
+                    batch,
+                    steps=args.steps,
+                    repeats=args.repeats,
+                    device=args.device,
+                    compile=args.compile,
+                    beams=args.beams,
+                    pedestrians={"count": count},
+                )
+                static = rec["world_steps_per_s"] if count == 0 else static
+                if static is not None:
+                    rec["vs_static"] = rec["world_steps_per_s"] / static
+                records.append(rec)
+                ratio = f"  x{rec['vs_static']:.2f} of static" if count and static else ""
+                print(
+                    f"{kind:>11} {batch:>6} {rec['world_steps_per_s']:>14,.0f} "
+                    f"({rec['min']:>9,.0f}..{rec['max']:>9,.0f}){'' if not count else f'  {count} pedestrians'}{ratio}",
+                    flush=True,
+                )
     if args.json:
         write_records(args.json, records)
     return records

@@ -23,9 +23,11 @@ from tensordict import TensorDict, TensorDictBase
 from torchrl.envs import EnvBase, ExplorationType, set_exploration_type
 
 from gdrl.envs.factory import guide_dog_env
+from gdrl.envs.rewards import DISCOMFORT_DISTANCE
 from gdrl.sim.collision import transform_points
 
 __all__ = [
+    "PEDESTRIAN_METRICS",
     "SUMMARY_METRICS",
     "EpisodeResult",
     "TimedPolicy",
@@ -41,6 +43,7 @@ __all__ = [
 ]
 
 # the rates and means of :func:`summarize`, in its order
+PEDESTRIAN_METRICS = ("pedestrian_collision_rate", "min_pedestrian_distance_m", "discomfort_rate")
 SUMMARY_METRICS = (
     "success_rate",
     "safe_success_rate",
@@ -141,8 +144,14 @@ class EpisodeResult:
     max_abs_hitch_angle_rad: float = math.nan
     follower_contact_step: int | None = None  # the step of the follower's first contact
     jackknife: bool = False  # the hitch angle passed robot.max_hitch_angle during the episode
+    # with pedestrians (None / NaN without): a pedestrian touched, the smallest gap to one [m],
+    # the share of steps with one within the discomfort distance (0.2 m)
+    pedestrian_collision: bool | None = None
+    min_pedestrian_distance_m: float = math.nan
+    discomfort_rate: float = math.nan
     robot_xy: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)), repr=False)
     follower_xy: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)), repr=False)
+    pedestrian_xy: np.ndarray | None = field(default=None, repr=False)  # (T + 1, N, 2)
 
     @property
     def outcome(self) -> str:
@@ -154,7 +163,8 @@ class EpisodeResult:
         )
 
     def row(self) -> dict:
-        row = {k: v for k, v in asdict(self).items() if k not in ("robot_xy", "follower_xy")}
+        paths = ("robot_xy", "follower_xy", "pedestrian_xy")
+        row = {k: v for k, v in asdict(self).items() if k not in paths}
         row["outcome"] = self.outcome
         return row
 
@@ -169,6 +179,7 @@ class EpisodeResult:
             self.outcome,
             label,
             self.follower_contact_step,
+            self.pedestrian_xy,
         )
 
 
@@ -258,8 +269,12 @@ def _guide_dog_results(base, rollout, within, common) -> list[EpisodeResult]:
         **_path_metrics(base, robot, within, episode_index, columns["success"]),
         **_clearances(base, robot, follower, within, episode_index),
         **_hitch_metrics(nxt["hitch_angle"][..., 0].abs(), within),
+        **(_pedestrian_metrics(nxt, within) if "pedestrian_clearance" in nxt.keys() else {}),
     )
     contact_step = follower_contact.float().argmax(1) + 1  # steps count from 1, as ``steps``
+    crowd = None
+    if "pedestrian_pose" in rollout.keys():
+        crowd = torch.cat((rollout["pedestrian_pose"][:, :1], nxt["pedestrian_pose"]), dim=1)
     results = []
     for i in range(n):  # building records for a few dozen evaluation episodes, not the hot path
         row = _host(columns, i)
@@ -271,6 +286,7 @@ def _guide_dog_results(base, rollout, within, common) -> list[EpisodeResult]:
                 follower_contact_step=int(contact_step[i]) if row["follower_collision"] else None,
                 robot_xy=robot[i, : k + 1, :2].cpu().numpy(),
                 follower_xy=follower[i, : k + 1, :2].cpu().numpy(),
+                pedestrian_xy=None if crowd is None else crowd[i, : k + 1, :, :2].cpu().numpy(),
                 **row,
             )
         )
@@ -311,6 +327,18 @@ def _hitch_metrics(hitch: torch.Tensor, within: torch.Tensor) -> dict[str, torch
     }
 
 
+def _pedestrian_metrics(nxt, within: torch.Tensor) -> dict[str, torch.Tensor]:
+    """With pedestrians: whether the robot or follower touched one, the smallest gap [m] to any,
+    and the share of steps with one within the discomfort distance, ``(n,)`` each."""
+    gap = nxt["pedestrian_clearance"][..., 0]
+    close = (gap < DISCOMFORT_DISTANCE) & within
+    return {
+        "pedestrian_collision": (nxt["collision", "pedestrian"][..., 0] & within).any(1),
+        "min_pedestrian_distance_m": torch.where(within, gap, math.inf).amin(1),
+        "discomfort_rate": close.sum(1) / within.sum(1),
+    }
+
+
 def summarize(results: list[EpisodeResult]) -> dict:
     """Rates and means over the episodes (time to goal over the successful ones only); the keys
     are :data:`SUMMARY_METRICS` and ``episodes``."""
@@ -328,7 +356,7 @@ def summarize(results: list[EpisodeResult]) -> dict:
     hitch = [
         r.max_abs_hitch_angle_rad for r in results if not math.isnan(r.max_abs_hitch_angle_rad)
     ]
-    return {
+    summary = {
         "episodes": len(results),
         "success_rate": mean("success"),
         "safe_success_rate": safe_success(results),
@@ -346,6 +374,13 @@ def summarize(results: list[EpisodeResult]) -> dict:
         "mean_abs_hitch_angle_rad": mean("mean_abs_hitch_angle_rad"),
         "max_abs_hitch_angle_rad": max(hitch, default=None),
     }
+    if any(r.pedestrian_collision is not None for r in results):  # a world with pedestrians
+        summary.update(
+            pedestrian_collision_rate=mean("pedestrian_collision"),
+            min_pedestrian_distance_m=min(r.min_pedestrian_distance_m for r in results),
+            discomfort_rate=mean("discomfort_rate"),
+        )
+    return summary
 
 
 def eval_payload(summary: dict, results: list[EpisodeResult], *, trajectories: int) -> dict:
@@ -362,6 +397,11 @@ def eval_payload(summary: dict, results: list[EpisodeResult], *, trajectories: i
                 "follower_contact_step": r.follower_contact_step,
                 "robot_xy": np.round(r.robot_xy, 4).tolist(),
                 "follower_xy": np.round(r.follower_xy, 4).tolist(),
+                **(
+                    {"pedestrian_xy": np.round(r.pedestrian_xy, 4).tolist()}
+                    if r.pedestrian_xy is not None
+                    else {}
+                ),
             }
             for r in results[:trajectories]
             if len(r.robot_xy)

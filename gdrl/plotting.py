@@ -29,11 +29,14 @@ class TrajectoryRecord:
     outcome: str = ""
     label: str = ""
     follower_contact: int | None = None
+    pedestrian_xy: np.ndarray | None = None  # (T, N, 2) with pedestrians
 
     def __post_init__(self) -> None:
         self.episode = int(self.episode)
         self.robot_xy = np.asarray(self.robot_xy)
         self.follower_xy = np.asarray(self.follower_xy)
+        if self.pedestrian_xy is not None:
+            self.pedestrian_xy = np.asarray(self.pedestrian_xy).reshape(len(self.robot_xy), -1, 2)
 
     @classmethod
     def from_payload(cls, path: dict, label: str = "") -> TrajectoryRecord:
@@ -45,6 +48,7 @@ class TrajectoryRecord:
             path["outcome"],
             label,
             path.get("follower_contact_step"),
+            path.get("pedestrian_xy"),
         )
 
 
@@ -152,6 +156,7 @@ def plot_trajectories(
             zorder=4,
             label="local targets",
         )
+        _draw_pedestrians(ax, rec.pedestrian_xy)
         ax.plot(rec.follower_xy[:, 0], rec.follower_xy[:, 1], color="red", lw=1.8, label="follower")
         ax.plot(rec.robot_xy[:, 0], rec.robot_xy[:, 1], color="gold", lw=2.2, label="robot")
         ax.scatter(*rec.robot_xy[0], color="gold", edgecolors="k", s=40, zorder=5)
@@ -185,6 +190,18 @@ def plot_trajectories(
     if title:
         fig.suptitle(title)
     return _save(fig, path)
+
+
+def _draw_pedestrians(ax, pedestrian_xy) -> None:
+    """Pedestrians as in Fig. 6: red rectangles where they are at the end, their paths dashed."""
+    if pedestrian_xy is None or pedestrian_xy.size == 0:
+        return
+    for k in range(pedestrian_xy.shape[1]):  # a few pedestrians per picture
+        ax.plot(*pedestrian_xy[:, k].T, color="tab:red", lw=0.6, ls="--", alpha=0.6)
+    end = pedestrian_xy[-1]
+    ax.scatter(
+        end[:, 0], end[:, 1], marker="s", s=60, color="tab:red", zorder=4, label="pedestrians"
+    )
 
 
 def plot_curve(
@@ -236,6 +253,8 @@ def animate_trajectory(
     (robot_line,) = ax.plot([], [], color="gold", lw=2.2, label="robot")
     (follower_line,) = ax.plot([], [], color="red", lw=1.8, label="follower")
     (cane,) = ax.plot([], [], color="k", lw=1.0, label="cane")
+    crowd = record.pedestrian_xy
+    people = ax.scatter([], [], marker="s", s=60, color="tab:red", zorder=4, label="pedestrians")
     ax.set_xlim(x0, x1)
     ax.set_ylim(y0, y1)
     ax.set_aspect("equal")
@@ -247,9 +266,11 @@ def animate_trajectory(
         robot_line.set_data(robot[: k + 1, 0], robot[: k + 1, 1])
         follower_line.set_data(follower[: k + 1, 0], follower[: k + 1, 1])
         cane.set_data([robot[k, 0], follower[k, 0]], [robot[k, 1], follower[k, 1]])
+        if crowd is not None and crowd.size:
+            people.set_offsets(crowd[min(k, len(crowd) - 1)])
         end = f", {record.outcome}" if k == len(robot) - 1 and record.outcome else ""
         title.set_text(f"episode {record.episode}, step {k}{end}")
-        return robot_line, follower_line, cane, title
+        return robot_line, follower_line, cane, people, title
 
     frames = min(len(robot), len(follower))
     movie = animation.FuncAnimation(fig, draw, frames=frames, blit=False)

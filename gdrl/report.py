@@ -38,7 +38,7 @@ from scipy import stats
 
 from gdrl.comparison import comparison_table, is_comparison
 from gdrl.envs.factory import scenario_label
-from gdrl.evaluation import SUMMARY_METRICS, safe_success
+from gdrl.evaluation import PEDESTRIAN_METRICS, SUMMARY_METRICS, safe_success
 from gdrl.plotting import plt
 
 __all__ = ["Run", "bootstrap_ci", "find_runs", "write_report"]
@@ -308,7 +308,10 @@ def _metrics_table(variants: dict[str, list[Run]]) -> list[str]:
         "| metric | " + " | ".join(names) + " |",
         "|---|" + "---|" * len(names),
     ]
-    for metric in METRICS:
+    with_pedestrians = any(
+        m in r.summary for rs in variants.values() for r in rs for m in PEDESTRIAN_METRICS
+    )
+    for metric in METRICS + (PEDESTRIAN_METRICS if with_pedestrians else ()):
         cells = [_fmt(*bootstrap_ci([r.summary.get(metric) for r in variants[v]])) for v in names]
         lines.append(f"| {metric} | " + " | ".join(cells) + " |")
     return [*lines, "| seeds | " + " | ".join(str(len(variants[v])) for v in names) + " |", ""]

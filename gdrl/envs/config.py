@@ -17,6 +17,7 @@ from typing import Any
 
 from gdrl.envs.actions import ActionConfig
 from gdrl.envs.observations import OBSERVATION_TYPES
+from gdrl.sim.crowd import PedestrianConfig
 from gdrl.sim.robot import RobotConfig
 from gdrl.world.scenarios import SCENARIOS, CorridorConfig, RandomConfig
 
@@ -92,6 +93,7 @@ class GuideDogConfig:
     goal: list[float] | None = None  # scenario=map: [x, y] [m]
     observation: str = "vector"  # vector | frames | any registered in gdrl.envs.observations
     observed_targets: int = 1  # [count] vector: the current local target and the next K - 1
+    observed_pedestrians: int = 3  # [count] vector_pedestrians: the nearest K pedestrians
     frame_size: int = 64  # [px] frames: side of the egocentric image
     frame_extent: float = 12.8  # [m] frames: side of the area the image covers
     frame_stack: int = 4  # [frames] stacked with TorchRL's CatFrames (frames only)
@@ -105,6 +107,7 @@ class GuideDogConfig:
     lidar: LidarConfig = field(default_factory=LidarConfig)
     cane_sensor: CaneSensorConfig = field(default_factory=CaneSensorConfig)
     actions: ActionConfig = field(default_factory=ActionConfig)
+    pedestrians: PedestrianConfig = field(default_factory=PedestrianConfig)
 
     @property
     def worlds(self) -> int:
@@ -123,6 +126,10 @@ class GuideDogConfig:
                 f"{prefix}.observation: unknown observation {self.observation!r}; "
                 f"choose one of {sorted(OBSERVATION_TYPES)}"
             )
+        if self.observed_pedestrians < 1:
+            raise ValueError(
+                f"{prefix}.observed_pedestrians must be >= 1, got {self.observed_pedestrians}"
+            )
         if self.observed_targets < 1:
             raise ValueError(f"{prefix}.observed_targets must be >= 1, got {self.observed_targets}")
         if self.frame_stack < 1:
@@ -136,6 +143,7 @@ class GuideDogConfig:
         self.actions.validate(f"{prefix}.actions", robot=self.robot)
         self.random.validate(f"{prefix}.random")
         self.corridor.validate(f"{prefix}.corridor")
+        self.pedestrians.validate(f"{prefix}.pedestrians")
         step = self.robot.max_speed * self.dt
         if step > self.robot.min_extent / 2:
             raise ValueError(

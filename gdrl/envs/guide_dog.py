@@ -9,13 +9,14 @@ from typing import Any
 import torch
 from tensordict import TensorDict, TensorDictBase
 from torch import Tensor
-from torchrl.data import Bounded, Categorical, Composite, Unbounded
 from torchrl.envs import EnvBase
 
 from gdrl.envs.actions import make_action_set
 from gdrl.envs.config import CaneSensorConfig, GuideDogConfig, LidarConfig, from_mapping
+from gdrl.envs.crowd import Crowd
 from gdrl.envs.observations import OBSERVATION_TYPES, Percept
-from gdrl.envs.rewards import RewardConfig, RewardContext
+from gdrl.envs.rewards import PEDESTRIAN_TERMS, RewardConfig, RewardContext
+from gdrl.envs.specs import guide_dog_specs
 from gdrl.envs.targets import TargetProgress, advance_targets
 from gdrl.sim import kinematics
 from gdrl.sim.lidar import beam_angles, lidar_scan
@@ -105,6 +106,10 @@ class GuideDogEnv(EnvBase):
         cfg.validate("env")
         self.reward_config = from_mapping(RewardConfig, reward, "reward")
         self.reward_terms = self.reward_config.resolve()
+        if not cfg.pedestrians.count:  # a static world emits no pedestrian term it does not weigh
+            weighted = self.reward_config.weights
+            for name in set(PEDESTRIAN_TERMS) - set(weighted):
+                self.reward_terms.pop(name, None)
         super().__init__(device=cfg.device, batch_size=torch.Size(cfg.batch_size))
         self.config = cfg
         pair = GuidePair(cfg.robot, spacing=cfg.resolution / 2, collide_cane=cfg.collide_cane)
@@ -125,6 +130,12 @@ class GuideDogEnv(EnvBase):
             device=self.device,
         )
         self.pair = pair.to(self.device)
+        self.crowd = None  # env.pedestrians.count = 0: a static world
+        if cfg.pedestrians.count:
+            self.crowd = Crowd(cfg.pedestrians, self.pool, cfg.worlds, self.device)
+        self._collision_keys = ("robot", "follower", "jackknife") + ("pedestrian",) * (
+            self.crowd is not None
+        )
         self._init_actions()
         self.observation_type = OBSERVATION_TYPES[cfg.observation](
             cfg,
@@ -192,42 +203,8 @@ class GuideDogEnv(EnvBase):
         self.max_turn_rate = cfg.top_turn_rate
 
     def _make_specs(self) -> None:
-        b, dev = self.batch_size, self.device
-
-        def flag():
-            return Categorical(2, (*b, 1), dtype=torch.bool, device=dev)
-
-        def real(*shape):
-            return Unbounded((*b, *shape), device=dev)
-
-        def index():
-            return Unbounded((*b, 1), dtype=torch.long, device=dev)
-
-        self.observation_spec = Composite(
-            **self.observation_type.specs(b),
-            robot_pose=real(3),
-            follower_pose=real(3),
-            lidar_ranges=Bounded(0.0, self.lidar.max_range, (*b, self.lidar.beams), device=dev),
-            hitch_angle=real(1),
-            speed=real(1),
-            turn_rate=real(1),
-            local_target=real(2),
-            target_index=index(),
-            episode_index=index(),
-            map_index=index(),
-            success=flag(),
-            collision=Composite(
-                robot=flag(), follower=flag(), jackknife=flag(), shape=b, device=dev
-            ),
-            reward_terms=Composite({n: real(1) for n in self.reward_terms}, shape=b, device=dev),
-            shape=b,
-            device=dev,
-        )
-        self.action_spec = Categorical(self.action_set.n, b, device=dev)
-        self.reward_spec = Unbounded((*b, 1), device=dev)
-        self.done_spec = Composite(
-            done=flag(), terminated=flag(), truncated=flag(), shape=b, device=dev
-        )
+        specs = guide_dog_specs(self)
+        self.observation_spec, self.action_spec, self.reward_spec, self.done_spec = specs
 
     def _init_state(self) -> None:
         n, dev = self.batch_size[0], self.device
@@ -291,8 +268,15 @@ class GuideDogEnv(EnvBase):
             (cos * delta[..., 0] + sin * delta[..., 1], -sin * delta[..., 0] + cos * delta[..., 1]),
             dim=-1,
         )
+        people = None if self.crowd is None else self.crowd.relative(state, self._speed)
         return Percept(
-            self._lidar_ranges, follower, targets[:, 0], self._speed, self._turn_rate, targets
+            self._lidar_ranges,
+            follower,
+            targets[:, 0],
+            self._speed,
+            self._turn_rate,
+            targets,
+            people,
         )
 
     def _observe(self) -> dict[str, Any]:
@@ -313,6 +297,8 @@ class GuideDogEnv(EnvBase):
             episode_index=self._episode.unsqueeze(-1).clone(),
             map_index=self.pool.map_index[self._episode].unsqueeze(-1),
         )
+        if self.crowd is not None:
+            out.update(self.crowd.truth(self.pair, state))
         return out
 
     # ----------------------------------------------------------------------------------- reset
@@ -339,7 +325,12 @@ class GuideDogEnv(EnvBase):
         self._turn_rate = torch.where(mask, 0.0, self._turn_rate)
         self._target_index = torch.where(mask, 0, self._target_index)
         self._steps = torch.where(mask, 0, self._steps)
-        scans = self._add_range_noise(self._start_scans[self._episode])
+        scans = self._start_scans[self._episode]
+        if self.crowd is not None:
+            body = torch.cat(self.pair.body_points(self._state), dim=1)
+            self.crowd.reset(mask, self.pool.map_index[self._episode], body, self.rng)
+            scans = self.crowd.occlude(self._state, self.beams, scans, self.lidar.max_range)
+        scans = self._add_range_noise(scans)
         self._lidar_ranges = torch.where(mask.unsqueeze(-1), scans, self._lidar_ranges)
 
         false = torch.zeros(n, 1, dtype=torch.bool, device=self.device)
@@ -349,7 +340,7 @@ class GuideDogEnv(EnvBase):
             terminated=false.clone(),
             truncated=false.clone(),
             success=false.clone(),
-            collision={k: false.clone() for k in ("robot", "follower", "jackknife")},
+            collision={k: false.clone() for k in self._collision_keys},
             reward_terms={
                 name: torch.zeros(n, 1, device=self.device) for name in self.reward_terms
             },
@@ -359,7 +350,11 @@ class GuideDogEnv(EnvBase):
     # ------------------------------------------------------------------------------------ step
     def _step(self, tensordict: TensorDictBase) -> TensorDictBase:
         self._apply_action(tensordict.get("action").reshape(-1).long())
+        old_state = self._state
         old_xy = self._move()
+        if self.crowd is not None:
+            map_index = self.pool.map_index[self._episode]
+            self.crowd.walk(self.dt, self.pair, old_state, self._state, map_index, self.rng)
         contact = self._contacts()
         progress = self._advance_targets(old_xy, robot_hit=contact["robot"])
         self._sense()
@@ -372,7 +367,7 @@ class GuideDogEnv(EnvBase):
             terminated=terminated.unsqueeze(-1),
             truncated=truncated.unsqueeze(-1),
             success=success.unsqueeze(-1),
-            collision={k: contact[k].unsqueeze(-1) for k in ("robot", "follower", "jackknife")},
+            collision={k: contact[k].unsqueeze(-1) for k in self._collision_keys},
             reward_terms=terms,
         )
         return TensorDict(out, batch_size=self.batch_size, device=self.device)
@@ -412,7 +407,10 @@ class GuideDogEnv(EnvBase):
         return old_xy
 
     def _contacts(self) -> dict[str, Tensor]:
-        return self.contacts(self._state, self.pool.map_index[self._episode])
+        contact = self.contacts(self._state, self.pool.map_index[self._episode])
+        if self.crowd is not None:
+            contact.update(self.crowd.contacts(self.pair, self._state))
+        return contact
 
     def contacts(self, state: Tensor, map_index: Tensor, *, margins: bool = True):
         """Collisions (``robot``, ``follower``) and, with ``margins``, margin-zone entries
@@ -443,7 +441,13 @@ class GuideDogEnv(EnvBase):
 
     def _sense(self) -> None:
         """The LiDAR scan from the new poses (with its noise)."""
-        self._lidar_ranges = self._scan(self._state[:, :3], self.pool.map_index[self._episode])
+        poses, map_index = self._state[:, :3], self.pool.map_index[self._episode]
+        if self.crowd is None:
+            self._lidar_ranges = self._scan(poses, map_index)
+        else:  # the walls, then the pedestrians in front of them, then the sensor's noise
+            ranges = self._scan(poses, map_index, noise=False)
+            ranges = self.crowd.occlude(poses, self.beams, ranges, self.lidar.max_range)
+            self._lidar_ranges = self._add_range_noise(ranges)
 
     def _end_conditions(self, contact, progress: TargetProgress):
         """``(terminated, truncated, success)``, ``(B,)`` bool each."""
@@ -451,33 +455,22 @@ class GuideDogEnv(EnvBase):
         follower_ends = (contact["follower"] & rules.terminate_on_follower_collision) | (
             contact["jackknife"] & rules.terminate_on_jackknife
         )
+        if self.crowd is not None and rules.terminate_on_pedestrian_collision:
+            follower_ends = follower_ends | contact["pedestrian"]
         terminated = contact["robot"] | progress.goal | follower_ends
         truncated = (self._steps >= self.max_steps) & ~terminated
         return terminated, truncated, progress.goal & ~follower_ends
 
     def _reward_context(self, contact, progress: TargetProgress) -> RewardContext:
-        to_target = self._current_target() - self._state[:, :2]
-        heading_error = kinematics.wrap_angle(
-            torch.atan2(to_target[:, 1], to_target[:, 0]) - self._state[:, 2]
-        )
-        return RewardContext(
+        return RewardContext.of_step(
+            state=self._state,
             speed=self._speed,
             turn_rate=self._turn_rate,
-            min_speed=self.min_speed,
-            max_speed=self.max_speed,
+            speeds=(self.min_speed, self.max_speed),
             dt=self.dt,
-            robot_collision=contact["robot"],
-            follower_collision=contact["follower"],
-            jackknife=contact["jackknife"],
-            heading_error=heading_error,
-            target_reached=progress.reached,
-            goal_reached=progress.goal,
-            target_distance_before=progress.distance_before,
-            target_distance_after=progress.distance_after,
-            hitch_angle=kinematics.hitch_angle(self._state),
-            robot_in_margin=contact["robot_in_margin"],
-            follower_in_margin=contact["follower_in_margin"],
-            state=self._state,
+            contact=contact,
+            progress=progress,
+            target=self._current_target(),
             follower_position=self.pair.follower_pose(self._state)[:, :2],
             lidar_ranges=self._lidar_ranges,
         )

@@ -37,6 +37,7 @@ __all__ = [
     "ObservationType",
     "Percept",
     "VectorObservation",
+    "VectorPedestriansObservation",
     "register_observation",
 ]
 
@@ -55,6 +56,8 @@ class Percept:
     speed: Tensor  # (B,) [m/s]
     turn_rate: Tensor  # (B,) [rad/s]
     targets: Tensor | None = None  # (B, K, 2) [m] the current local target and the next ones
+    # with pedestrians: (B, N, 4) each one's position [m] and velocity [m/s] in the robot frame
+    pedestrians: Tensor | None = None
 
 
 class ObservationType:
@@ -145,6 +148,7 @@ class FramesObservation(ObservationType):
             max_range=config.lidar.max_range,
             follower_radius=config.robot.follower_radius,
             target_radius=0.3,
+            pedestrian_radius=config.pedestrians.radius[1],
             device=self.device,
         )
 
@@ -155,5 +159,36 @@ class FramesObservation(ObservationType):
 
     def observe(self, percept):
         return {
-            "pixels": self.raster.render(percept.lidar_ranges, percept.follower, percept.target)
+            "pixels": self.raster.render(
+                percept.lidar_ranges,
+                percept.follower,
+                percept.target,
+                None if percept.pedestrians is None else percept.pedestrians[..., :2],
+            )
         }
+
+
+@register_observation("vector_pedestrians")
+class VectorPedestriansObservation(VectorObservation):
+    """``vector``, then the ``observed_pedestrians`` nearest pedestrians, nearest first: each one's
+    position / ``lidar.observation_range`` and velocity / the fastest preferred speed, in the
+    robot frame, each clipped to [-1, 1]; zeros where the world has fewer."""
+
+    def specs(self, batch_size):
+        spec = super().specs(batch_size)["observation"]
+        size = spec.shape[-1] + 4 * self.config.observed_pedestrians
+        return {"observation": Bounded(-1.0, 1.0, (*batch_size, size), device=self.device)}
+
+    def observe(self, percept):
+        cfg = self.config
+        vector = super().observe(percept)["observation"]
+        k = cfg.observed_pedestrians
+        people = percept.pedestrians
+        if people is None:
+            people = torch.zeros(vector.shape[0], 0, 4, device=vector.device)
+        order = people[..., :2].norm(dim=-1).argsort(dim=-1)[:, :k]
+        nearest = people.gather(1, order.unsqueeze(-1).expand(-1, -1, 4))
+        scale = nearest.new_tensor([cfg.lidar.obs_range] * 2 + [cfg.pedestrians.speed[1]] * 2)
+        nearest = (nearest / scale).clamp(-1.0, 1.0)
+        nearest = torch.nn.functional.pad(nearest, (0, 0, 0, k - nearest.shape[1]))
+        return {"observation": torch.cat((vector, nearest.flatten(1)), dim=-1)}

@@ -21,7 +21,13 @@ Built-in terms (all ``(B,)`` float tensors):
  robot_in_margin      1 while the robot's footprint is in the inflated zone    Fig. 6 dotted
                       (within ``safety_margin`` of an obstacle)                 zones
  follower_in_margin   1 while the follower's disc (and cane) is in it
+ pedestrian_collision 1 when the robot or the follower touches a pedestrian
+ pedestrian_proximity 1 while a pedestrian is within 0.2 m of either (CrowdNav's
+                      discomfort distance)
 ====================  ======================================================  ==================
+
+The two pedestrian terms go out only in worlds with pedestrians (``env.pedestrians.count > 0``)
+or when weighted.
 
 Adding a term without editing gdrl: write ``fn(ctx: RewardContext) -> Tensor`` of shape ``(B,)``,
 then either decorate it with :func:`register_reward_term` (imported before the env is built) or
@@ -38,7 +44,11 @@ from typing import Any
 import torch
 from torch import Tensor
 
+from gdrl.sim.kinematics import wrap_angle
+
 __all__ = [
+    "DISCOMFORT_DISTANCE",
+    "PEDESTRIAN_TERMS",
     "REWARD_TERMS",
     "RewardConfig",
     "RewardContext",
@@ -75,6 +85,43 @@ class RewardContext:
     state: Tensor
     follower_position: Tensor
     lidar_ranges: Tensor
+    # with pedestrians (env.pedestrians.count > 0): whether the robot or the follower touches
+    # one, and the smallest gap [m] between either body and any pedestrian
+    pedestrian_collision: Tensor | None = None
+    pedestrian_clearance: Tensor | None = None
+
+    @classmethod
+    def of_step(
+        cls, *, state, speed, turn_rate, speeds, dt, contact, progress, target, **sensed
+    ) -> RewardContext:
+        """The context of an env step: pair ``state`` ``(B, 4)``, commands, the
+        ``(min, max)`` target ``speeds``, the step's ``contact`` flags and target ``progress``
+        (:class:`~gdrl.envs.targets.TargetProgress`), the current local ``target`` ``(B, 2)``,
+        and ``follower_position`` and ``lidar_ranges``."""
+        to_target = target - state[:, :2]
+        heading_error = wrap_angle(torch.atan2(to_target[:, 1], to_target[:, 0]) - state[:, 2])
+        return cls(
+            speed=speed,
+            turn_rate=turn_rate,
+            min_speed=speeds[0],
+            max_speed=speeds[1],
+            dt=dt,
+            robot_collision=contact["robot"],
+            follower_collision=contact["follower"],
+            jackknife=contact["jackknife"],
+            heading_error=heading_error,
+            target_reached=progress.reached,
+            goal_reached=progress.goal,
+            target_distance_before=progress.distance_before,
+            target_distance_after=progress.distance_after,
+            hitch_angle=wrap_angle(state[:, 2] - state[:, 3]),
+            robot_in_margin=contact["robot_in_margin"],
+            follower_in_margin=contact["follower_in_margin"],
+            state=state,
+            pedestrian_collision=contact.get("pedestrian"),
+            pedestrian_clearance=contact.get("pedestrian_clearance"),
+            **sensed,
+        )
 
 
 RewardFunction = Callable[[RewardContext], Tensor]
@@ -145,6 +192,25 @@ def follower_in_margin(ctx: RewardContext) -> Tensor:
     return ctx.follower_in_margin.float()
 
 
+DISCOMFORT_DISTANCE = 0.2  # [m] CrowdNav's personal-space distance of a pedestrian
+PEDESTRIAN_TERMS = ("pedestrian_collision", "pedestrian_proximity")  # emitted with pedestrians
+
+
+@register_reward_term("pedestrian_collision")
+def pedestrian_collision(ctx: RewardContext) -> Tensor:
+    if ctx.pedestrian_collision is None:
+        return torch.zeros_like(ctx.speed)
+    return ctx.pedestrian_collision.float()
+
+
+@register_reward_term("pedestrian_proximity")
+def pedestrian_proximity(ctx: RewardContext) -> Tensor:
+    """1 while a pedestrian is within ``DISCOMFORT_DISTANCE`` of the robot or the follower."""
+    if ctx.pedestrian_clearance is None:
+        return torch.zeros_like(ctx.speed)
+    return (ctx.pedestrian_clearance < DISCOMFORT_DISTANCE).float()
+
+
 @dataclass
 class RewardConfig:
     """Weights by term name, and whether a follower collision or a jackknife ends the episode.
@@ -171,6 +237,7 @@ class RewardConfig:
     )
     terminate_on_follower_collision: bool = True
     terminate_on_jackknife: bool = True
+    terminate_on_pedestrian_collision: bool = False
     # NAME: a RewardFunction (in Hydra: {_target_: pkg.mod.fn, _partial_: true}, or a dotted path)
     custom_terms: dict[str, Any] = field(default_factory=dict)
 

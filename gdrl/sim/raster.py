@@ -10,6 +10,7 @@ pixel takes the beam nearest to its bearing and compares its distance with that 
  free                 64      in front of the hit
  follower             128     within ``follower_radius`` of the sensed follower
  target               192     within ``target_radius`` of the local target (clamped to the border)
+ pedestrian           224     within ``pedestrian_radius`` of a pedestrian (worlds with them)
  obstacle             255     on the hit, within one pixel
 ====================  ======  ===================================================
 
@@ -26,7 +27,7 @@ from torch import Tensor
 
 __all__ = ["EgocentricRaster"]
 
-UNSEEN, FREE, FOLLOWER, TARGET, OBSTACLE = 0, 64, 128, 192, 255
+UNSEEN, FREE, FOLLOWER, TARGET, PEDESTRIAN, OBSTACLE = 0, 64, 128, 192, 224, 255
 
 
 def _disc_offsets(radius_px: float) -> Tensor:
@@ -49,6 +50,7 @@ class EgocentricRaster:
         max_range: float,
         follower_radius: float = 0.25,
         target_radius: float = 0.3,
+        pedestrian_radius: float = 0.3,
         device: torch.device | str = "cpu",
     ) -> None:
         if size < 8:
@@ -68,16 +70,18 @@ class EgocentricRaster:
         # The follower and target are small discs: stamped as pixel kernels, not tested per pixel.
         self.follower_kernel = _disc_offsets(follower_radius / self.pixel).to(device)
         self.target_kernel = _disc_offsets(target_radius / self.pixel).to(device)
+        self.pedestrian_kernel = _disc_offsets(pedestrian_radius / self.pixel).to(device)
 
     def _pixel_of(self, xy: Tensor) -> Tensor:
-        """Robot-frame points ``(B, 2)`` [m] to (row, col) of the pixel holding them, ``(B, 2)``."""
-        row = torch.floor((self.half - xy[:, 0]) / self.pixel)
-        col = torch.floor((self.half - xy[:, 1]) / self.pixel)
+        """Robot-frame points ``(B, [M,] 2)`` [m] to (row, col) of the pixel holding them."""
+        row = torch.floor((self.half - xy[..., 0]) / self.pixel)
+        col = torch.floor((self.half - xy[..., 1]) / self.pixel)
         return torch.stack((row, col), dim=-1).long()
 
     def _stamp(self, image: Tensor, centre: Tensor, kernel: Tensor, value: int) -> None:
-        """Writes ``value`` on the pixels of ``kernel`` around ``centre`` ``(B, 2)``, clipped to the image."""
-        pixels = centre.unsqueeze(1) + kernel  # (B, N, 2)
+        """Writes ``value`` on the pixels of ``kernel`` around ``centre`` ``(B, 2)`` (or each of
+        ``(B, M, 2)``), clipped to the image."""
+        pixels = (centre.unsqueeze(-2) + kernel).reshape(centre.shape[0], -1, 2)  # (B, N, 2)
         inside = ((pixels >= 0) & (pixels < self.size)).all(dim=-1)
         flat = pixels[..., 0].clamp(0, self.size - 1) * self.size + pixels[..., 1].clamp(
             0, self.size - 1
@@ -85,8 +89,15 @@ class EgocentricRaster:
         current = image.gather(1, flat)
         image.scatter_(1, flat, torch.where(inside, value, current).to(image.dtype))
 
-    def render(self, lidar_ranges: Tensor, follower_xy: Tensor, target_xy: Tensor) -> Tensor:
-        """Frames from ranges ``(B, R)`` [m] and robot-frame follower and target ``(B, 2)`` [m]."""
+    def render(
+        self,
+        lidar_ranges: Tensor,
+        follower_xy: Tensor,
+        target_xy: Tensor,
+        pedestrians_xy: Tensor | None = None,
+    ) -> Tensor:
+        """Frames from ranges ``(B, R)`` [m], robot-frame follower and target ``(B, 2)`` [m] and
+        pedestrians ``(B, N, 2)`` [m]."""
         batch = lidar_ranges.shape[0]
         per_pixel = lidar_ranges[:, self.nearest_beam]  # (B, P)
         image = (self.distance < per_pixel).to(torch.uint8).mul_(FREE)
@@ -99,4 +110,7 @@ class EgocentricRaster:
         self._stamp(image, self._pixel_of(follower_xy), self.follower_kernel, FOLLOWER)
         self._stamp(image, self._pixel_of(target), self.target_kernel, TARGET)
         image.masked_fill_(hit, OBSTACLE)
+        if pedestrians_xy is not None and pedestrians_xy.shape[1]:
+            pixels = self._pixel_of(pedestrians_xy)
+            self._stamp(image, pixels, self.pedestrian_kernel, PEDESTRIAN)
         return image.view(batch, 1, self.size, self.size)

@@ -1,0 +1,212 @@
+"""The pedestrians of a :class:`~gdrl.envs.guide_dog.GuideDogEnv`: their state for all worlds,
+reset, step and what the robot's sensors and bodies make of them (``env.pedestrians``)."""
+
+from __future__ import annotations
+
+import numpy as np
+import torch
+from torch import Tensor
+
+from gdrl.sim.crowd import PedestrianConfig, disc_clearance, ray_disc_ranges, social_forces
+from gdrl.world.scenarios import ScenarioPool
+
+__all__ = ["Crowd"]
+
+_CANDIDATES = 16  # spawn or goal points drawn per pedestrian; the first acceptable is taken
+_CLEAR_OF_PAIR = 1.0  # [m] pedestrians start at least this far from the robot and follower
+_GOAL_TIMEOUT = 40.0  # [s] a pedestrian that has not reached its goal by then draws another
+
+
+class Crowd:
+    """``N`` pedestrians in each of ``B`` worlds: ``position``, ``velocity``, ``goal`` ``(B, N, 2)``,
+    ``speed`` (preferred) and ``radius`` ``(B, N)``.
+
+    Spawn points and goals are free cells at least a body's width from any obstacle. Pedestrians
+    walk straight at their goals (the social force bends their paths round each other and off the
+    walls), draw a new goal on arrival or after ``_GOAL_TIMEOUT`` seconds, and never enter a wall:
+    a move that would put a disc into an obstacle is not made.
+    """
+
+    def __init__(self, cfg: PedestrianConfig, pool: ScenarioPool, worlds: int, device) -> None:
+        cfg.validate()
+        self.cfg, self.pool, self.device = cfg, pool, device
+        grids = pool.grids
+        self.points, self.point_count = _free_points(grids, cfg.radius[1] + 0.05, device)
+        if (self.point_count == 0).any():
+            raise ValueError(
+                f"env.pedestrians.radius={list(cfg.radius)} m: a map has no free cell that clear "
+                "of its obstacles"
+            )
+        self.normal = _wall_normals(grids).to(device)
+        b, n = worlds, cfg.count
+        zeros = torch.zeros(b, n, 2, device=device)
+        self.position, self.velocity, self.goal = zeros, zeros.clone(), zeros.clone()
+        self.speed = torch.zeros(b, n, device=device)
+        self.radius = torch.zeros(b, n, device=device)
+        self.walked = torch.zeros(b, n, device=device)  # [s] since the goal was drawn
+
+    # -------------------------------------------------------------------------------- state
+    def reset(self, mask: Tensor, map_index: Tensor, pair_xy: Tensor, rng) -> None:
+        """New pedestrians in the worlds of ``mask`` ``(B,)``, clear of the pair's points
+        ``pair_xy`` ``(B, P, 2)`` (robot and follower)."""
+        b, n = self.speed.shape
+
+        def uniform(low, high):
+            return low + (high - low) * torch.rand(b, n, generator=rng, device=self.device)
+
+        where = mask.view(b, 1)
+        self.speed = torch.where(where, uniform(*self.cfg.speed), self.speed)
+        self.radius = torch.where(where, uniform(*self.cfg.radius), self.radius)
+        start = self._draw_points(map_index, rng, away_from=pair_xy)
+        self.position = torch.where(where.unsqueeze(-1), start, self.position)
+        self.velocity = torch.where(where.unsqueeze(-1), 0.0, self.velocity)
+        self.goal = torch.where(where.unsqueeze(-1), self._draw_points(map_index, rng), self.goal)
+        self.walked = torch.where(where, 0.0, self.walked)
+
+    def _draw_points(self, map_index: Tensor, rng, away_from: Tensor | None = None) -> Tensor:
+        """``(B, N, 2)`` free points of each world's map; with ``away_from`` ``(B, P, 2)``, the
+        first of ``_CANDIDATES`` draws at least ``_CLEAR_OF_PAIR`` from all of those points."""
+        b, n = self.speed.shape
+        count = self.point_count[map_index].view(b, 1, 1)
+        draw = torch.rand(b, n, _CANDIDATES, generator=rng, device=self.device)
+        index = (draw * count).long().clamp(max=self.points.shape[1] - 1)
+        candidates = self.points[map_index.view(b, 1, 1), index]  # (B, N, C, 2)
+        if away_from is None:
+            return candidates[:, :, 0]
+        gap = torch.cdist(candidates.flatten(1, 2), away_from).amin(-1).view(b, n, _CANDIDATES)
+        first = (gap >= _CLEAR_OF_PAIR + self.radius.unsqueeze(-1)).float().argmax(-1)
+        return candidates.gather(2, first.view(b, n, 1, 1).expand(b, n, 1, 2))[:, :, 0]
+
+    def step(self, dt: float, map_index: Tensor, others: tuple[Tensor, Tensor] | None, rng):
+        """Walks every pedestrian for ``dt`` seconds in ``substeps`` explicit Euler steps.
+        ``others``: the robot's and follower's ``(positions, velocities)`` ``(B, M, 2)``."""
+        cfg, grids = self.cfg, self.pool.grids
+        h = dt / cfg.substeps
+        for _ in range(cfg.substeps):  # a few integration steps for all worlds at once
+            distance = self._lookup(grids.distance, map_index)
+            normal = self._lookup(self.normal, map_index)
+            accel = social_forces(
+                self.position,
+                self.velocity,
+                self.goal,
+                self.speed,
+                cfg,
+                others=others if cfg.react_to_robot else None,
+                wall_distance=(distance - self.radius).clamp_min(0),
+                wall_normal=normal,
+            )
+            velocity = self.velocity + h * accel
+            cap = (cfg.max_speed_factor * self.speed).unsqueeze(-1)
+            velocity = velocity * (cap / velocity.norm(dim=-1, keepdim=True).clamp_min(1e-6)).clamp(
+                max=1.0
+            )
+            moved = self.position + h * velocity
+            # the clearance bounds every point of a cell, so a disc within it is in free space
+            blocked = self._lookup(grids.clearance, map_index, moved) < self.radius
+            self.position = torch.where(blocked.unsqueeze(-1), self.position, moved)
+            self.velocity = torch.where(blocked.unsqueeze(-1), 0.0, velocity)
+        self.walked = self.walked + dt
+        arrived = (self.goal - self.position).norm(dim=-1) < cfg.goal_radius
+        renew = (arrived | (self.walked > _GOAL_TIMEOUT)).unsqueeze(-1)
+        self.goal = torch.where(renew, self._draw_points(map_index, rng), self.goal)
+        self.walked = torch.where(renew[..., 0], 0.0, self.walked)
+
+    def walk(self, dt: float, pair, before: Tensor, after: Tensor, map_index: Tensor, rng) -> None:
+        """The pedestrians' step while the pair moved from states ``before`` to ``after``
+        ``(B, 4)``: the robot and follower repel them as agents moving at their mean velocity."""
+        old, new = pair.follower_pose(before), pair.follower_pose(after)
+        positions = torch.stack((after[:, :2], new[:, :2]), dim=1)
+        moved = torch.stack((after[:, :2] - before[:, :2], (new - old)[:, :2]), dim=1)
+        self.step(dt, map_index, (positions, moved / dt), rng)
+
+    def _lookup(self, field: Tensor, map_index: Tensor, points: Tensor | None = None) -> Tensor:
+        """``field`` ``(K, H, W, ...)`` at each pedestrian (or at ``points``), nearest cell;
+        0 off the map."""
+        points = self.position if points is None else points
+        index, inside = self.pool.grids.flat_index(map_index, points)
+        flat = field.reshape(-1, *field.shape[3:])
+        values = flat[index]
+        inside = inside.view(*inside.shape, *([1] * (values.dim() - inside.dim())))
+        return torch.where(inside, values, torch.zeros_like(values))
+
+    # ------------------------------------------------------------------------ what it meets
+    def occlude(self, poses: Tensor, beams: Tensor, ranges: Tensor, max_range: float) -> Tensor:
+        """The LiDAR ``ranges`` ``(B, R)`` of a sensor at ``poses`` ``(B, 3)`` with beam angles
+        ``beams`` ``(R,)`` (its frame), cut short where a beam hits a pedestrian first."""
+        angles = beams + poses[:, 2:3]
+        hits = ray_disc_ranges(poses[:, :2], angles, self.position, self.radius, max_range)
+        return torch.minimum(ranges, hits)
+
+    def clearance(self, robot_points: Tensor, follower_xy: Tensor, follower_radius: float):
+        """``(robot, follower)`` ``(B,)`` [m]: the gap from the robot's body and from the
+        follower's disc to the nearest pedestrian (negative: touching)."""
+        robot = disc_clearance(robot_points, self.position, self.radius)
+        follower = disc_clearance(follower_xy.unsqueeze(1), self.position, self.radius)
+        return robot, follower - follower_radius
+
+    def contacts(self, pair, state: Tensor) -> dict[str, Tensor]:
+        """``pedestrian`` (bool, the robot or follower touches one) and ``pedestrian_clearance``
+        [m] (the smallest gap from either body), ``(B,)`` each, for pair states ``(B, 4)``."""
+        robot_points, _ = pair.body_points(state)
+        follower_xy = pair.follower_pose(state)[:, :2]
+        robot, follower = self.clearance(robot_points, follower_xy, pair.robot.follower_radius)
+        gap = torch.minimum(robot, follower)
+        return {"pedestrian": gap < 0, "pedestrian_clearance": gap}
+
+    def truth(self, pair, state: Tensor) -> dict[str, Tensor]:
+        """The ground truth the env outputs: ``pedestrian_pose`` ``(B, N, 3)``,
+        ``pedestrian_velocity`` ``(B, N, 2)`` and ``pedestrian_clearance`` ``(B, 1)``."""
+        gap = self.contacts(pair, state)["pedestrian_clearance"]
+        return {
+            "pedestrian_pose": self.pose(),
+            "pedestrian_velocity": self.velocity.clone(),
+            "pedestrian_clearance": gap.unsqueeze(-1),
+        }
+
+    def relative(self, state: Tensor, speed: Tensor) -> Tensor:
+        """``(B, N, 4)``: each pedestrian's position and its velocity relative to the robot's
+        (moving at ``speed`` ``(B,)`` along its heading), both in the robot frame."""
+        cos, sin = torch.cos(state[:, 2:3]), torch.sin(state[:, 2:3])
+        heading = torch.cat((cos, sin), dim=-1)
+
+        def rotate(v):  # world -> robot frame (x ahead, y left)
+            return torch.stack(
+                (cos * v[..., 0] + sin * v[..., 1], -sin * v[..., 0] + cos * v[..., 1]), dim=-1
+            )
+
+        offset = self.position - state[:, None, :2]
+        velocity = self.velocity - (speed.unsqueeze(-1) * heading).unsqueeze(1)
+        return torch.cat((rotate(offset), rotate(velocity)), dim=-1)
+
+    def pose(self) -> Tensor:
+        """``(B, N, 3)``: position and heading (of the velocity; along the goal when still)."""
+        moving = self.velocity.norm(dim=-1) > 1e-6
+        towards = torch.where(moving.unsqueeze(-1), self.velocity, self.goal - self.position)
+        heading = torch.atan2(towards[..., 1], towards[..., 0])
+        return torch.cat((self.position, heading.unsqueeze(-1)), dim=-1)
+
+
+def _free_points(grids, clearance: float, device) -> tuple[Tensor, Tensor]:
+    """Per map, the centres of the cells whose every point is at least ``clearance`` from any
+    obstacle: ``(K, M, 2)`` padded, and their counts ``(K,)``."""
+    distance = grids.clearance.cpu().numpy()
+    res, (ox, oy) = grids.resolution, grids.origin
+    per_map = []
+    for d in distance:  # once per map, when the env is built
+        rows, cols = np.nonzero(d >= clearance)
+        per_map.append(np.stack((ox + (cols + 0.5) * res, oy + (rows + 0.5) * res), axis=-1))
+    width = max(1, max(len(p) for p in per_map))
+    points = np.zeros((len(per_map), width, 2), dtype=np.float32)
+    for k, p in enumerate(per_map):
+        points[k, : len(p)] = p
+    counts = torch.tensor([len(p) for p in per_map], device=device)
+    return torch.as_tensor(points, device=device), counts
+
+
+def _wall_normals(grids) -> Tensor:
+    """``(K, H, W, 2)``: the unit gradient of each map's distance field (away from walls)."""
+    distance = grids.distance.cpu().numpy().astype(np.float64)
+    d_row, d_col = np.gradient(distance, grids.resolution, axis=(1, 2))
+    normal = np.stack((d_col, d_row), axis=-1)  # (x, y): columns are x, rows are y
+    norm = np.linalg.norm(normal, axis=-1, keepdims=True)
+    return torch.as_tensor(normal / np.maximum(norm, 1e-9), dtype=torch.float32)

@@ -1,0 +1,256 @@
+"""Pedestrians: the social force in closed form, ray-disc hits against a brute-force cast, and
+the env's crowd (walls never entered, seen by the LiDAR, collisions, a static world unchanged)."""
+
+from __future__ import annotations
+
+import math
+
+import pytest
+import torch
+
+import gdrl
+from gdrl.sim.crowd import PedestrianConfig, disc_clearance, ray_disc_ranges, social_forces
+from tests.conftest import write_ros_map
+
+CFG = PedestrianConfig(count=2)
+
+
+def test_a_lone_pedestrian_accelerates_towards_its_goal_at_v0_over_tau():
+    position = torch.zeros(1, 1, 2)
+    goal = torch.tensor([[[0.0, 5.0]]])
+    accel = social_forces(
+        position,
+        torch.zeros(1, 1, 2),
+        goal,
+        torch.tensor([[1.2]]),
+        CFG,
+        wall_distance=torch.full((1, 1), 100.0),
+        wall_normal=torch.zeros(1, 1, 2),
+    )
+    assert torch.allclose(accel, torch.tensor([[[0.0, 1.2 / 0.5]]]), atol=1e-6)
+
+
+def test_a_standing_neighbour_repels_with_v0_over_sigma_exp_minus_distance():
+    """b = |r| for a source at rest, so f = V0 / sigma exp(-|r| / sigma) along r; a pedestrian
+    ahead (in view) counts fully, one behind by c = 0.5."""
+    d = 0.8
+    position = torch.tensor([[[0.0, 0.0], [d, 0.0]]])
+    goals = torch.tensor([[[-5.0, 0.0], [5.0, 0.0]]])  # both walk away from each other
+    accel = social_forces(
+        position,
+        torch.zeros(1, 2, 2),
+        goals,
+        torch.zeros(1, 2),  # preferred speed 0: only the repulsion (and -v / tau = 0)
+        CFG,
+        wall_distance=torch.full((1, 2), 100.0),
+        wall_normal=torch.zeros(1, 2, 2),
+    )
+    magnitude = 2.1 / 0.3 * math.exp(-d / 0.3)
+    # each has the other behind it: weight c = 0.5, pushed apart along x
+    assert torch.allclose(accel[0, 0], torch.tensor([-0.5 * magnitude, 0.0]), atol=1e-5)
+    assert torch.allclose(accel[0, 1], torch.tensor([0.5 * magnitude, 0.0]), atol=1e-5)
+
+
+def test_walls_push_along_their_normal_with_u0_over_r():
+    accel = social_forces(
+        torch.zeros(1, 1, 2),
+        torch.zeros(1, 1, 2),
+        torch.zeros(1, 1, 2),
+        torch.zeros(1, 1),
+        CFG,
+        wall_distance=torch.tensor([[0.1]]),
+        wall_normal=torch.tensor([[[0.0, 1.0]]]),
+    )
+    assert torch.allclose(accel[0, 0], torch.tensor([0.0, 10.0 / 0.2 * math.exp(-0.5)]), atol=1e-4)
+
+
+def test_ray_disc_hits_match_a_brute_force_cast():
+    gen = torch.Generator().manual_seed(0)
+    origins = torch.rand(16, 2, generator=gen) * 4
+    angles = torch.rand(16, 32, generator=gen) * 2 * math.pi
+    centres = torch.rand(16, 5, 2, generator=gen) * 8 - 2
+    radii = 0.2 + 0.3 * torch.rand(16, 5, generator=gen)
+    exact = ray_disc_ranges(origins, angles, centres, radii, max_range=10.0)
+    t = torch.arange(0, 10.0, 1e-3)  # march every ray in 1 mm steps
+    direction = torch.stack((torch.cos(angles), torch.sin(angles)), -1)
+    points = origins[:, None, None] + t[None, None, :, None] * direction[:, :, None]  # (B,R,T,2)
+    inside = (points[:, :, :, None] - centres[:, None, None]).norm(dim=-1) <= radii[:, None, None]
+    any_inside = inside.any(-1)
+    first = torch.where(any_inside.any(-1), t[any_inside.float().argmax(-1)], 10.0)
+    assert torch.allclose(exact, first, atol=2e-3)
+
+
+def test_ray_disc_known_answers():
+    origins = torch.zeros(1, 2)
+    angles = torch.tensor([[0.0, math.pi / 2, math.pi]])
+    centres = torch.tensor([[[3.0, 0.0]]])
+    ranges = ray_disc_ranges(origins, angles, centres, torch.tensor([[0.5]]), max_range=10.0)
+    assert ranges.tolist() == [[2.5, 10.0, 10.0]]  # ahead: hit at 2.5 m; aside and behind: none
+    inside = ray_disc_ranges(origins, angles, torch.zeros(1, 1, 2), torch.ones(1, 1), 10.0)
+    assert inside.tolist() == [[0.0, 0.0, 0.0]]
+    gap = disc_clearance(torch.tensor([[[0.0, 0.0], [1.0, 0.0]]]), centres, torch.tensor([[0.5]]))
+    assert gap.tolist() == [1.5]
+
+
+def room_env(tmp_path, count=4, **extra):
+    import numpy as np
+
+    img = np.zeros((80, 120), dtype=bool)  # 12 m x 8 m at 0.1 m
+    img[[0, -1], :] = True
+    img[:, [0, -1]] = True
+    img[30:50, 55:65] = True  # a pillar in the middle
+    path = write_ros_map(tmp_path, img, resolution=0.1)
+    return gdrl.GuideDogEnv(
+        batch_size=[6],
+        pool_size=6,
+        scenario="map",
+        map_file=path,
+        pedestrians={"count": count, **extra},
+        lidar={"compile": False},
+    )
+
+
+def test_pedestrians_never_enter_walls_and_start_clear_of_the_pair(tmp_path):
+    from gdrl.sim.collision import disc_points
+
+    env = room_env(tmp_path)
+    td = env.reset()
+    robot, follower = env.pair.body_points(
+        torch.cat((td["robot_pose"], td["follower_pose"][:, 2:]), -1)
+    )
+    pair = torch.cat((robot, follower), 1)
+    start = td["pedestrian_pose"][..., :2]
+    assert (torch.cdist(start, pair).amin(-1) >= 1.0).all()
+    rollout = env.rollout(200, break_when_any_done=False, auto_reset=False, tensordict=td)
+    pose = rollout["next", "pedestrian_pose"]  # (B, T, N, 3)
+    radius = env.crowd.radius  # (B, N)
+    rim = disc_points(1.0, 0.05)  # unit disc points, scaled per pedestrian
+    points = pose[..., None, :2] + radius[:, None, :, None, None] * rim  # (B, T, N, P, 2)
+    b = points.shape[0]
+    map_index = env.pool.map_index[rollout["episode_index"][:, 0, 0]]
+    occupied = env.pool.grids.is_occupied(map_index, points.reshape(b, -1, 2))
+    assert not occupied.any()
+    speed = rollout["next", "pedestrian_velocity"].norm(dim=-1)
+    assert speed.mean() > 0.3  # they walk
+
+
+def test_the_lidar_sees_a_pedestrian_in_front_of_the_robot(tmp_path):
+    env = room_env(tmp_path, count=1)
+    td = env.reset()
+    pose = td["robot_pose"]
+    ahead = pose[:, :2] + 2.0 * torch.stack((torch.cos(pose[:, 2]), torch.sin(pose[:, 2])), -1)
+    env.crowd.position = ahead.unsqueeze(1)
+    env.crowd.radius = torch.full((6, 1), 0.3)
+    ranges = env.crowd.occlude(pose, env.beams, torch.full((6, 64), 10.0), 10.0)
+    assert torch.allclose(ranges[:, 0], torch.full((6,), 1.7), atol=1e-5)  # beam 0 is ahead
+    assert (ranges[:, 32] == 10.0).all()  # behind: nothing
+
+
+def test_touching_a_pedestrian_is_a_collision_and_can_end_the_episode(tmp_path):
+    env = room_env(tmp_path, count=1, speed=(0.01, 0.01))
+    env.reward_config.terminate_on_pedestrian_collision = True
+    td = env.reset()
+    env.crowd.position = td["robot_pose"][:, None, :2].clone()  # on the robot
+    env.crowd.goal = env.crowd.position.clone()
+    td["action"] = torch.ones(6, dtype=torch.long)
+    out = env.step(td)["next"]
+    assert out["collision", "pedestrian"].all() and out["terminated"].all()
+    assert (out["pedestrian_clearance"] < 0).all()
+    assert (out["reward_terms", "pedestrian_collision"] == 1).all()
+    assert (out["reward_terms", "pedestrian_proximity"] == 1).all()
+
+
+def test_a_static_world_has_no_pedestrian_keys():
+    env = gdrl.GuideDogEnv(batch_size=[2], pool_size=2, lidar={"compile": False})
+    td = env.reset()
+    assert env.crowd is None and "pedestrian_pose" not in td.keys()
+    assert "pedestrian" not in td["collision"].keys()
+    assert "pedestrian_collision" not in td["reward_terms"].keys()
+
+
+@pytest.mark.parametrize(
+    "pedestrians, message",
+    [
+        ({"count": -1}, "env.pedestrians.count"),
+        ({"count": 2, "speed": [-0.5, 1.0]}, "env.pedestrians.speed"),
+        ({"count": 2, "radius": [0.3, 0.2]}, "env.pedestrians.radius"),
+        ({"count": 2, "radius": [5.0, 5.0]}, "no free cell"),
+        ({"count": 2, "model": "orca"}, "env.pedestrians.model"),
+    ],
+)
+def test_bad_pedestrian_settings_name_the_key(pedestrians, message):
+    with pytest.raises(ValueError, match=message):
+        gdrl.GuideDogEnv(
+            batch_size=[2], pool_size=2, pedestrians=pedestrians, lidar={"compile": False}
+        )
+
+
+def test_a_baseline_is_evaluated_among_pedestrians(tmp_path):
+    """The evaluation reports the pedestrian metrics, keeps their paths for the pictures and
+    animates them."""
+    import json
+
+    from gdrl.evaluate import evaluate_policy
+    from tests.conftest import composed
+
+    cfg = composed(
+        "policy=pursuit",
+        "env.lidar.compile=false",
+        "env.pedestrians.count=3",
+        config_name="evaluate",
+    )
+    summary = evaluate_policy(
+        cfg, tmp_path, episodes=2, max_steps=30, plot_episodes=1, animate=(0,)
+    )
+    for key in ("pedestrian_collision_rate", "min_pedestrian_distance_m", "discomfort_rate"):
+        assert key in summary
+    assert 0 <= summary["discomfort_rate"] <= 1
+    written = json.loads((tmp_path / "eval.json").read_text())
+    path = written["trajectories"][0]
+    assert len(path["pedestrian_xy"]) == len(path["robot_xy"])
+    assert len(path["pedestrian_xy"][0]) == 3
+    assert (tmp_path / "episode_0.gif").is_file() and (tmp_path / "trajectories.png").is_file()
+
+
+def test_the_nearest_pedestrians_observation_and_the_frames(tmp_path):
+    """vector_pedestrians: the vector, then the k nearest (position, relative velocity) in the
+    robot frame, nearest first; the frames draw pedestrians with a value of their own."""
+    from gdrl.sim.raster import PEDESTRIAN
+
+    env = room_env(tmp_path, count=3)
+    env2 = gdrl.GuideDogEnv(
+        batch_size=[6],
+        pool_size=6,
+        scenario="map",
+        map_file=env.config.map_file,
+        pedestrians={"count": 3},
+        observation="vector_pedestrians",
+        observed_pedestrians=2,
+        lidar={"compile": False},
+    )
+    td = env2.reset()
+    obs = td["observation"]
+    beams = env2.config.lidar.beams
+    assert obs.shape == (6, beams + 7 + 8)
+    relative = env2.crowd.relative(
+        torch.cat((td["robot_pose"], td["follower_pose"][:, 2:]), -1), td["speed"][:, 0]
+    )
+    distance = relative[..., :2].norm(dim=-1)
+    nearest = relative[torch.arange(6), distance.argmin(-1)]
+    expected = (nearest[:, :2] / env2.config.lidar.obs_range).clamp(-1, 1)
+    assert torch.allclose(obs[:, beams + 7 : beams + 9], expected, atol=1e-6)
+    frames = gdrl.GuideDogEnv(
+        batch_size=[6],
+        pool_size=6,
+        scenario="map",
+        map_file=env.config.map_file,
+        pedestrians={"count": 3},
+        observation="frames",
+        lidar={"compile": False},
+    )
+    frames.reset()
+    pose = frames._state[:, :3]
+    ahead = pose[:, :2] + 2.0 * torch.stack((torch.cos(pose[:, 2]), torch.sin(pose[:, 2])), -1)
+    frames.crowd.position = ahead.unsqueeze(1).expand(-1, 3, -1).clone()
+    pixels = frames._observe()["pixels"]
+    assert (pixels == PEDESTRIAN).flatten(1).any(-1).all()
