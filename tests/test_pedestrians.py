@@ -92,7 +92,7 @@ def test_ray_disc_known_answers():
     assert gap.tolist() == [1.5]
 
 
-def room_env(tmp_path, count=4, **extra):
+def room_env(tmp_path, count=4, env_kwargs=None, **extra):
     import numpy as np
 
     img = np.zeros((80, 120), dtype=bool)  # 12 m x 8 m at 0.1 m
@@ -107,6 +107,7 @@ def room_env(tmp_path, count=4, **extra):
         map_file=path,
         pedestrians={"count": count, **extra},
         lidar={"compile": False},
+        **(env_kwargs or {}),
     )
 
 
@@ -176,6 +177,7 @@ def test_a_static_world_has_no_pedestrian_keys():
         ({"count": 2, "radius": [0.3, 0.2]}, "env.pedestrians.radius"),
         ({"count": 2, "radius": [5.0, 5.0]}, "no free cell"),
         ({"count": 2, "model": "orca"}, "env.pedestrians.model"),
+        ({"count": 2000}, "do not fit"),
     ],
 )
 def test_bad_pedestrian_settings_name_the_key(pedestrians, message):
@@ -217,17 +219,8 @@ def test_the_nearest_pedestrians_observation_and_the_frames(tmp_path):
     robot frame, nearest first; the frames draw pedestrians with a value of their own."""
     from gdrl.sim.raster import PEDESTRIAN
 
-    env = room_env(tmp_path, count=3)
-    env2 = gdrl.GuideDogEnv(
-        batch_size=[6],
-        pool_size=6,
-        scenario="map",
-        map_file=env.config.map_file,
-        pedestrians={"count": 3},
-        observation="vector_pedestrians",
-        observed_pedestrians=2,
-        lidar={"compile": False},
-    )
+    nearest_two = {"observation": "vector_pedestrians", "observed_pedestrians": 2}
+    env2 = room_env(tmp_path, count=3, env_kwargs=nearest_two)
     td = env2.reset()
     obs = td["observation"]
     beams = env2.config.lidar.beams
@@ -239,15 +232,7 @@ def test_the_nearest_pedestrians_observation_and_the_frames(tmp_path):
     nearest = relative[torch.arange(6), distance.argmin(-1)]
     expected = (nearest[:, :2] / env2.config.lidar.obs_range).clamp(-1, 1)
     assert torch.allclose(obs[:, beams + 7 : beams + 9], expected, atol=1e-6)
-    frames = gdrl.GuideDogEnv(
-        batch_size=[6],
-        pool_size=6,
-        scenario="map",
-        map_file=env.config.map_file,
-        pedestrians={"count": 3},
-        observation="frames",
-        lidar={"compile": False},
-    )
+    frames = room_env(tmp_path, count=3, env_kwargs={"observation": "frames"})
     frames.reset()
     pose = frames._state[:, :3]
     ahead = pose[:, :2] + 2.0 * torch.stack((torch.cos(pose[:, 2]), torch.sin(pose[:, 2])), -1)

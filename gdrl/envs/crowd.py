@@ -3,6 +3,8 @@ reset, step and what the robot's sensors and bodies make of them (``env.pedestri
 
 from __future__ import annotations
 
+import functools
+
 import numpy as np
 import torch
 from torch import Tensor
@@ -14,6 +16,7 @@ __all__ = ["Crowd"]
 
 _CANDIDATES = 16  # spawn or goal points drawn per pedestrian; the first acceptable is taken
 _CLEAR_OF_PAIR = 1.0  # [m] pedestrians start at least this far from the robot and follower
+_MAX_COVER = 0.2  # the share of a map's free space the pedestrians' discs may cover
 _GOAL_TIMEOUT = 40.0  # [s] a pedestrian that has not reached its goal by then draws another
 
 
@@ -37,18 +40,30 @@ class Crowd:
                 f"env.pedestrians.radius={list(cfg.radius)} m: a map has no free cell that clear "
                 "of its obstacles"
             )
+        # discs may cover at most _MAX_COVER of the smallest map's free space
+        free_area = float(self.point_count.min()) * grids.resolution**2
+        covered = cfg.count * torch.pi * cfg.radius[1] ** 2
+        if covered > _MAX_COVER * free_area:
+            raise ValueError(
+                f"env.pedestrians.count={cfg.count}: {covered:.1f} m^2 of pedestrians do not fit in "
+                f"{free_area:.1f} m^2 of free space (at most {_MAX_COVER:.0%} of it)"
+            )
         self.normal = _wall_normals(grids).to(device)
+        # eager: torch.compile made this step 2.3x slower on the CPU (18 ms against 42 ms for
+        # 1024 worlds of 8), the gathers from the distance fields not fusing
+        self._integrate = functools.partial(_integrate, cfg=cfg, grids=grids, normal=self.normal)
         b, n = worlds, cfg.count
         zeros = torch.zeros(b, n, 2, device=device)
         self.position, self.velocity, self.goal = zeros, zeros.clone(), zeros.clone()
         self.speed = torch.zeros(b, n, device=device)
         self.radius = torch.zeros(b, n, device=device)
         self.walked = torch.zeros(b, n, device=device)  # [s] since the goal was drawn
+        self._gap = None  # (B,) the last contacts' clearance, while the crowd has not moved
 
     # -------------------------------------------------------------------------------- state
-    def reset(self, mask: Tensor, map_index: Tensor, pair_xy: Tensor, rng) -> None:
-        """New pedestrians in the worlds of ``mask`` ``(B,)``, clear of the pair's points
-        ``pair_xy`` ``(B, P, 2)`` (robot and follower)."""
+    def reset(self, mask: Tensor, map_index: Tensor, bodies: tuple[Tensor, Tensor], rng) -> None:
+        """New pedestrians in the worlds of ``mask`` ``(B,)``, clear of the discs ``bodies``
+        (centres ``(B, M, 2)``, radii ``(M,)``) that cover the robot and the follower."""
         b, n = self.speed.shape
 
         def uniform(low, high):
@@ -57,54 +72,40 @@ class Crowd:
         where = mask.view(b, 1)
         self.speed = torch.where(where, uniform(*self.cfg.speed), self.speed)
         self.radius = torch.where(where, uniform(*self.cfg.radius), self.radius)
-        start = self._draw_points(map_index, rng, away_from=pair_xy)
+        start = self._draw_points(map_index, rng, away_from=bodies)
         self.position = torch.where(where.unsqueeze(-1), start, self.position)
         self.velocity = torch.where(where.unsqueeze(-1), 0.0, self.velocity)
         self.goal = torch.where(where.unsqueeze(-1), self._draw_points(map_index, rng), self.goal)
         self.walked = torch.where(where, 0.0, self.walked)
+        self._gap = None
 
-    def _draw_points(self, map_index: Tensor, rng, away_from: Tensor | None = None) -> Tensor:
-        """``(B, N, 2)`` free points of each world's map; with ``away_from`` ``(B, P, 2)``, the
-        first of ``_CANDIDATES`` draws at least ``_CLEAR_OF_PAIR`` from all of those points."""
+    def _draw_points(self, map_index: Tensor, rng, away_from=None) -> Tensor:
+        """``(B, N, 2)`` free points of each world's map; with ``away_from`` (discs: centres
+        ``(B, M, 2)``, radii ``(M,)``), the first of ``_CANDIDATES`` draws whose disc is at least
+        ``_CLEAR_OF_PAIR`` from all of those."""
         b, n = self.speed.shape
         count = self.point_count[map_index].view(b, 1, 1)
-        draw = torch.rand(b, n, _CANDIDATES, generator=rng, device=self.device)
+        tries = 1 if away_from is None else _CANDIDATES
+        draw = torch.rand(b, n, tries, generator=rng, device=self.device)
         index = (draw * count).long().clamp(max=self.points.shape[1] - 1)
         candidates = self.points[map_index.view(b, 1, 1), index]  # (B, N, C, 2)
         if away_from is None:
             return candidates[:, :, 0]
-        gap = torch.cdist(candidates.flatten(1, 2), away_from).amin(-1).view(b, n, _CANDIDATES)
+        centres, radii = away_from
+        gap = torch.cdist(candidates.flatten(1, 2), centres) - radii  # (B, N * C, M)
+        gap = gap.amin(-1).view(b, n, _CANDIDATES)
         first = (gap >= _CLEAR_OF_PAIR + self.radius.unsqueeze(-1)).float().argmax(-1)
         return candidates.gather(2, first.view(b, n, 1, 1).expand(b, n, 1, 2))[:, :, 0]
 
     def step(self, dt: float, map_index: Tensor, others: tuple[Tensor, Tensor] | None, rng):
         """Walks every pedestrian for ``dt`` seconds in ``substeps`` explicit Euler steps.
         ``others``: the robot's and follower's ``(positions, velocities)`` ``(B, M, 2)``."""
-        cfg, grids = self.cfg, self.pool.grids
-        h = dt / cfg.substeps
-        for _ in range(cfg.substeps):  # a few integration steps for all worlds at once
-            distance = self._lookup(grids.distance, map_index)
-            normal = self._lookup(self.normal, map_index)
-            accel = social_forces(
-                self.position,
-                self.velocity,
-                self.goal,
-                self.speed,
-                cfg,
-                others=others if cfg.react_to_robot else None,
-                wall_distance=(distance - self.radius).clamp_min(0),
-                wall_normal=normal,
-            )
-            velocity = self.velocity + h * accel
-            cap = (cfg.max_speed_factor * self.speed).unsqueeze(-1)
-            velocity = velocity * (cap / velocity.norm(dim=-1, keepdim=True).clamp_min(1e-6)).clamp(
-                max=1.0
-            )
-            moved = self.position + h * velocity
-            # the clearance bounds every point of a cell, so a disc within it is in free space
-            blocked = self._lookup(grids.clearance, map_index, moved) < self.radius
-            self.position = torch.where(blocked.unsqueeze(-1), self.position, moved)
-            self.velocity = torch.where(blocked.unsqueeze(-1), 0.0, velocity)
+        cfg = self.cfg
+        others = others if cfg.react_to_robot else None
+        self.position, self.velocity = self._integrate(
+            self.position, self.velocity, self.goal, self.speed, self.radius, map_index, others, dt
+        )
+        self._gap = None  # they moved: the last contacts are stale
         self.walked = self.walked + dt
         arrived = (self.goal - self.position).norm(dim=-1) < cfg.goal_radius
         renew = (arrived | (self.walked > _GOAL_TIMEOUT)).unsqueeze(-1)
@@ -120,14 +121,8 @@ class Crowd:
         self.step(dt, map_index, (positions, moved / dt), rng)
 
     def _lookup(self, field: Tensor, map_index: Tensor, points: Tensor | None = None) -> Tensor:
-        """``field`` ``(K, H, W, ...)`` at each pedestrian (or at ``points``), nearest cell;
-        0 off the map."""
         points = self.position if points is None else points
-        index, inside = self.pool.grids.flat_index(map_index, points)
-        flat = field.reshape(-1, *field.shape[3:])
-        values = flat[index]
-        inside = inside.view(*inside.shape, *([1] * (values.dim() - inside.dim())))
-        return torch.where(inside, values, torch.zeros_like(values))
+        return _lookup(self.pool.grids, field, map_index, points)
 
     # ------------------------------------------------------------------------ what it meets
     def occlude(self, poses: Tensor, beams: Tensor, ranges: Tensor, max_range: float) -> Tensor:
@@ -150,13 +145,18 @@ class Crowd:
         robot_points, _ = pair.body_points(state)
         follower_xy = pair.follower_pose(state)[:, :2]
         robot, follower = self.clearance(robot_points, follower_xy, pair.robot.follower_radius)
-        gap = torch.minimum(robot, follower)
+        gap = self._gap = torch.minimum(robot, follower)
         return {"pedestrian": gap < 0, "pedestrian_clearance": gap}
 
     def truth(self, pair, state: Tensor) -> dict[str, Tensor]:
         """The ground truth the env outputs: ``pedestrian_pose`` ``(B, N, 3)``,
         ``pedestrian_velocity`` ``(B, N, 2)`` and ``pedestrian_clearance`` ``(B, 1)``."""
-        gap = self.contacts(pair, state)["pedestrian_clearance"]
+        # the step's contacts hold it, unless the pedestrians moved or were reset since
+        gap = (
+            self._gap
+            if self._gap is not None
+            else self.contacts(pair, state)["pedestrian_clearance"]
+        )
         return {
             "pedestrian_pose": self.pose(),
             "pedestrian_velocity": self.velocity.clone(),
@@ -184,6 +184,47 @@ class Crowd:
         towards = torch.where(moving.unsqueeze(-1), self.velocity, self.goal - self.position)
         heading = torch.atan2(towards[..., 1], towards[..., 0])
         return torch.cat((self.position, heading.unsqueeze(-1)), dim=-1)
+
+
+def _integrate(
+    position, velocity, goal, speed, radius, map_index, others, dt, *, cfg, grids, normal
+):
+    """``substeps`` explicit Euler steps of the social force for all worlds: the new
+    ``(position, velocity)``. A move that would put a disc into an obstacle is not made."""
+    h = dt / cfg.substeps
+    cap = (cfg.max_speed_factor * speed).unsqueeze(-1)
+    for _ in range(cfg.substeps):  # a few integration steps for all worlds at once
+        accel = social_forces(
+            position,
+            velocity,
+            goal,
+            speed,
+            cfg,
+            others=others,
+            wall_distance=(_lookup(grids, grids.distance, map_index, position) - radius).clamp_min(
+                0
+            ),
+            wall_normal=_lookup(grids, normal, map_index, position),
+        )
+        velocity = velocity + h * accel
+        velocity = velocity * (cap / velocity.norm(dim=-1, keepdim=True).clamp_min(1e-6)).clamp(
+            max=1.0
+        )
+        moved = position + h * velocity
+        # the clearance bounds every point of a cell, so a disc within it is in free space
+        blocked = (_lookup(grids, grids.clearance, map_index, moved) < radius).unsqueeze(-1)
+        position = torch.where(blocked, position, moved)
+        velocity = torch.where(blocked, 0.0, velocity)
+    return position, velocity
+
+
+def _lookup(grids, field: Tensor, map_index: Tensor, points: Tensor) -> Tensor:
+    """``field`` ``(K, H, W, ...)`` at ``points`` ``(B, N, 2)``, nearest cell; 0 off the map."""
+    index, inside = grids.flat_index(map_index, points)
+    flat = field.reshape(-1, *field.shape[3:])
+    values = flat[index]
+    inside = inside.view(*inside.shape, *([1] * (values.dim() - inside.dim())))
+    return torch.where(inside, values, torch.zeros_like(values))
 
 
 def _free_points(grids, clearance: float, device) -> tuple[Tensor, Tensor]:

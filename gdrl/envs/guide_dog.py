@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+import math
 from collections.abc import Mapping
 from typing import Any
 
@@ -327,8 +328,7 @@ class GuideDogEnv(EnvBase):
         self._steps = torch.where(mask, 0, self._steps)
         scans = self._start_scans[self._episode]
         if self.crowd is not None:
-            body = torch.cat(self.pair.body_points(self._state), dim=1)
-            self.crowd.reset(mask, self.pool.map_index[self._episode], body, self.rng)
+            self.crowd.reset(mask, self.pool.map_index[self._episode], self._bodies(), self.rng)
             scans = self.crowd.occlude(self._state, self.beams, scans, self.lidar.max_range)
         scans = self._add_range_noise(scans)
         self._lidar_ranges = torch.where(mask.unsqueeze(-1), scans, self._lidar_ranges)
@@ -405,6 +405,13 @@ class GuideDogEnv(EnvBase):
         )
         self._steps = self._steps + 1
         return old_xy
+
+    def _bodies(self) -> tuple[Tensor, Tensor]:
+        """Discs over the robot and the follower: centres ``(B, 2, 2)``, radii ``(2,)`` [m]."""
+        robot = self.robot
+        centres = torch.stack((self._state[:, :2], self.pair.follower_pose(self._state)[:, :2]), 1)
+        radii = torch.tensor([math.hypot(robot.length, robot.width) / 2, robot.follower_radius])
+        return centres, radii.to(self.device)
 
     def _contacts(self) -> dict[str, Tensor]:
         contact = self.contacts(self._state, self.pool.map_index[self._episode])

@@ -51,7 +51,8 @@ class PedestrianConfig:
     field_of_view: float = 200.0  # [deg] 2 phi (ibid.)
     behind_weight: float = 0.5  # c: the weight of a force from outside the field of view (ibid.)
     max_speed_factor: float = 1.3  # speeds are capped at this times the preferred speed (ibid.)
-    substeps: int = 5  # [count] integration steps per env step
+    # [count] integration steps per env step: 0.25 s at dt = 0.5 s (pysocialforce steps 0.4 s)
+    substeps: int = 2
     goal_radius: float = 0.5  # [m] a pedestrian draws a new goal within this of its goal
 
     def validate(self, prefix: str = "env.pedestrians") -> None:
