@@ -61,40 +61,49 @@ class Crowd:
         self._gap = None  # (B,) the last contacts' clearance, while the crowd has not moved
 
     # -------------------------------------------------------------------------------- state
-    def reset(self, mask: Tensor, map_index: Tensor, bodies: tuple[Tensor, Tensor], rng) -> None:
+    def reset(self, mask: Tensor, map_index: Tensor, bodies: tuple[Tensor, Tensor], rng) -> Tensor:
         """New pedestrians in the worlds of ``mask`` ``(B,)``, clear of the discs ``bodies``
-        (centres ``(B, M, 2)``, radii ``(M,)``) that cover the robot and the follower."""
-        b, n = self.speed.shape
+        (centres ``(B, M, 2)``, radii ``(M,)``) that cover the robot and the follower. Returns
+        the worlds it drew for: on the CPU only those of ``mask`` (reading which they are is
+        free there, as the LiDAR's compaction is), elsewhere all of them, masked."""
+        rows = mask.nonzero()[:, 0] if mask.device.type == "cpu" else torch.arange(len(mask))
+        rows = rows.to(mask.device)
+        keep = mask[rows].view(-1, 1)
+        n = self.speed.shape[1]
 
         def uniform(low, high):
-            return low + (high - low) * torch.rand(b, n, generator=rng, device=self.device)
+            return low + (high - low) * torch.rand(len(rows), n, generator=rng, device=self.device)
 
-        where = mask.view(b, 1)
-        self.speed = torch.where(where, uniform(*self.cfg.speed), self.speed)
-        self.radius = torch.where(where, uniform(*self.cfg.radius), self.radius)
-        start = self._draw_points(map_index, rng, away_from=bodies)
-        self.position = torch.where(where.unsqueeze(-1), start, self.position)
-        self.velocity = torch.where(where.unsqueeze(-1), 0.0, self.velocity)
-        self.goal = torch.where(where.unsqueeze(-1), self._draw_points(map_index, rng), self.goal)
-        self.walked = torch.where(where, 0.0, self.walked)
+        radius = torch.where(keep, uniform(*self.cfg.radius), self.radius[rows])
+        self.speed[rows] = torch.where(keep, uniform(*self.cfg.speed), self.speed[rows])
+        self.radius[rows] = radius
+        centres, radii = bodies
+        start = self._draw_points(map_index[rows], rng, (centres[rows], radii), radius)
+        goal = self._draw_points(map_index[rows], rng)
+        where = keep.unsqueeze(-1)
+        self.position[rows] = torch.where(where, start, self.position[rows])
+        self.velocity[rows] = torch.where(where, 0.0, self.velocity[rows])
+        self.goal[rows] = torch.where(where, goal, self.goal[rows])
+        self.walked[rows] = torch.where(keep, 0.0, self.walked[rows])
         self._gap = None
+        return rows
 
-    def _draw_points(self, map_index: Tensor, rng, away_from=None) -> Tensor:
-        """``(B, N, 2)`` free points of each world's map; with ``away_from`` (discs: centres
-        ``(B, M, 2)``, radii ``(M,)``), the first of ``_CANDIDATES`` draws whose disc is at least
-        ``_CLEAR_OF_PAIR`` from all of those."""
-        b, n = self.speed.shape
+    def _draw_points(self, map_index: Tensor, rng, away_from=None, radius=None) -> Tensor:
+        """``(B', N, 2)`` free points of the maps ``map_index`` ``(B',)``; with ``away_from``
+        (discs: centres ``(B', M, 2)``, radii ``(M,)``), the first of ``_CANDIDATES`` draws at
+        least ``_CLEAR_OF_PAIR`` plus the pedestrian's ``radius`` ``(B', N)`` from those discs."""
+        b, n = map_index.shape[0], self.speed.shape[1]
         count = self.point_count[map_index].view(b, 1, 1)
         tries = 1 if away_from is None else _CANDIDATES
         draw = torch.rand(b, n, tries, generator=rng, device=self.device)
         index = (draw * count).long().clamp(max=self.points.shape[1] - 1)
-        candidates = self.points[map_index.view(b, 1, 1), index]  # (B, N, C, 2)
+        candidates = self.points[map_index.view(b, 1, 1), index]  # (B', N, C, 2)
         if away_from is None:
             return candidates[:, :, 0]
         centres, radii = away_from
-        gap = torch.cdist(candidates.flatten(1, 2), centres) - radii  # (B, N * C, M)
+        gap = torch.cdist(candidates.flatten(1, 2), centres) - radii  # (B', N * C, M)
         gap = gap.amin(-1).view(b, n, _CANDIDATES)
-        first = (gap >= _CLEAR_OF_PAIR + self.radius.unsqueeze(-1)).float().argmax(-1)
+        first = (gap >= _CLEAR_OF_PAIR + radius.unsqueeze(-1)).float().argmax(-1)
         return candidates.gather(2, first.view(b, n, 1, 1).expand(b, n, 1, 2))[:, :, 0]
 
     def step(self, dt: float, map_index: Tensor, others: tuple[Tensor, Tensor] | None, rng):
@@ -125,11 +134,15 @@ class Crowd:
         return _lookup(self.pool.grids, field, map_index, points)
 
     # ------------------------------------------------------------------------ what it meets
-    def occlude(self, poses: Tensor, beams: Tensor, ranges: Tensor, max_range: float) -> Tensor:
+    def occlude(self, poses, beams, ranges, max_range: float, rows: Tensor | None = None):
         """The LiDAR ``ranges`` ``(B, R)`` of a sensor at ``poses`` ``(B, 3)`` with beam angles
-        ``beams`` ``(R,)`` (its frame), cut short where a beam hits a pedestrian first."""
+        ``beams`` ``(R,)`` (its frame), cut short where a beam hits a pedestrian first; with
+        ``rows``, for those worlds only (``poses`` and ``ranges`` are theirs)."""
+        position, radius = self.position, self.radius
+        if rows is not None:
+            position, radius = position[rows], radius[rows]
         angles = beams + poses[:, 2:3]
-        hits = ray_disc_ranges(poses[:, :2], angles, self.position, self.radius, max_range)
+        hits = ray_disc_ranges(poses[:, :2], angles, position, radius, max_range)
         return torch.minimum(ranges, hits)
 
     def clearance(self, robot_points: Tensor, follower_xy: Tensor, follower_radius: float):

@@ -328,8 +328,10 @@ class GuideDogEnv(EnvBase):
         self._steps = torch.where(mask, 0, self._steps)
         scans = self._start_scans[self._episode]
         if self.crowd is not None:
-            self.crowd.reset(mask, self.pool.map_index[self._episode], self._bodies(), self.rng)
-            scans = self.crowd.occlude(self._state, self.beams, scans, self.lidar.max_range)
+            crowd, reach = self.crowd, self.lidar.max_range
+            rows = crowd.reset(mask, self.pool.map_index[self._episode], self._bodies(), self.rng)
+            seen = crowd.occlude(self._state[rows], self.beams, scans[rows], reach, rows)
+            scans = scans.index_put((rows,), seen)
         scans = self._add_range_noise(scans)
         self._lidar_ranges = torch.where(mask.unsqueeze(-1), scans, self._lidar_ranges)
 
