@@ -136,6 +136,8 @@ def test_pedestrians_never_enter_walls_and_start_clear_of_the_pair(tmp_path):
 
 
 def test_the_lidar_sees_a_pedestrian_in_front_of_the_robot(tmp_path):
+    """A 0.3 m pedestrian 2 m ahead: beam 0 reads 1.7 m (with the sensor's 0.01 m noise), the
+    beam behind does not see it; the env's own scan, not only the cast."""
     env = room_env(tmp_path, count=1)
     td = env.reset()
     pose = td["robot_pose"]
@@ -145,6 +147,11 @@ def test_the_lidar_sees_a_pedestrian_in_front_of_the_robot(tmp_path):
     ranges = env.crowd.occlude(pose, env.beams, torch.full((6, 64), 10.0), 10.0)
     assert torch.allclose(ranges[:, 0], torch.full((6,), 1.7), atol=1e-5)  # beam 0 is ahead
     assert (ranges[:, 32] == 10.0).all()  # behind: nothing
+    walls = env._scan(pose, env.pool.map_index[td["episode_index"][:, 0]], noise=False)
+    env._sense()
+    seen = env._lidar_ranges
+    assert torch.allclose(seen[:, 0], torch.minimum(walls[:, 0], torch.tensor(1.7)), atol=0.05)
+    assert torch.allclose(seen[:, 32], walls[:, 32], atol=0.05)
 
 
 def test_touching_a_pedestrian_is_a_collision_and_can_end_the_episode(tmp_path):

@@ -4,6 +4,7 @@ reset, step and what the robot's sensors and bodies make of them (``env.pedestri
 from __future__ import annotations
 
 import functools
+import math
 
 import numpy as np
 import torch
@@ -21,7 +22,8 @@ _GOAL_TIMEOUT = 40.0  # [s] a pedestrian that has not reached its goal by then d
 
 
 class Crowd:
-    """``N`` pedestrians in each of ``B`` worlds: ``position``, ``velocity``, ``goal`` ``(B, N, 2)``,
+    """``N`` pedestrians in each of ``B`` worlds of ``pool``, for the pair of ``robot`` (a
+    :class:`~gdrl.sim.robot.RobotConfig`): ``position``, ``velocity``, ``goal`` ``(B, N, 2)``,
     ``speed`` (preferred) and ``radius`` ``(B, N)``.
 
     Spawn points and goals are free cells at least a body's width from any obstacle. Pedestrians
@@ -30,10 +32,15 @@ class Crowd:
     a move that would put a disc into an obstacle is not made.
     """
 
-    def __init__(self, cfg: PedestrianConfig, pool: ScenarioPool, worlds: int, device) -> None:
+    def __init__(
+        self, cfg: PedestrianConfig, pool: ScenarioPool, worlds: int, device, robot
+    ) -> None:
         cfg.validate()
         self.cfg, self.pool, self.device = cfg, pool, device
         grids = pool.grids
+        # [m] discs over the robot's footprint (its circumscribed circle) and the follower
+        outer = math.hypot(robot.length, robot.width) / 2
+        self._body_radii = torch.tensor([outer, robot.follower_radius], device=device)
         self.points, self.point_count = _free_points(grids, cfg.radius[1] + 0.05, device)
         if (self.point_count == 0).any():
             raise ValueError(
@@ -61,9 +68,9 @@ class Crowd:
         self._gap = None  # (B,) the last contacts' clearance, while the crowd has not moved
 
     # -------------------------------------------------------------------------------- state
-    def reset(self, mask: Tensor, map_index: Tensor, bodies: tuple[Tensor, Tensor], rng) -> Tensor:
-        """New pedestrians in the worlds of ``mask`` ``(B,)``, clear of the discs ``bodies``
-        (centres ``(B, M, 2)``, radii ``(M,)``) that cover the robot and the follower. Returns
+    def reset(self, mask: Tensor, map_index: Tensor, pair, state: Tensor, rng) -> Tensor:
+        """New pedestrians in the worlds of ``mask`` ``(B,)``, clear of discs over the robot and
+        the follower of ``pair`` in states ``(B, 4)``. Returns
         the worlds it drew for: on the CPU only those of ``mask`` (reading which they are is
         free there, as the LiDAR's compaction is), elsewhere all of them, masked."""
         rows = mask.nonzero()[:, 0] if mask.device.type == "cpu" else torch.arange(len(mask))
@@ -77,8 +84,9 @@ class Crowd:
         radius = torch.where(keep, uniform(*self.cfg.radius), self.radius[rows])
         self.speed[rows] = torch.where(keep, uniform(*self.cfg.speed), self.speed[rows])
         self.radius[rows] = radius
-        centres, radii = bodies
-        start = self._draw_points(map_index[rows], rng, (centres[rows], radii), radius)
+        at = state[rows]
+        centres = torch.stack((at[:, :2], pair.follower_pose(at)[:, :2]), dim=1)
+        start = self._draw_points(map_index[rows], rng, (centres, self._body_radii), radius)
         goal = self._draw_points(map_index[rows], rng)
         where = keep.unsqueeze(-1)
         self.position[rows] = torch.where(where, start, self.position[rows])
@@ -128,10 +136,6 @@ class Crowd:
         positions = torch.stack((after[:, :2], new[:, :2]), dim=1)
         moved = torch.stack((after[:, :2] - before[:, :2], (new - old)[:, :2]), dim=1)
         self.step(dt, map_index, (positions, moved / dt), rng)
-
-    def _lookup(self, field: Tensor, map_index: Tensor, points: Tensor | None = None) -> Tensor:
-        points = self.position if points is None else points
-        return _lookup(self.pool.grids, field, map_index, points)
 
     # ------------------------------------------------------------------------ what it meets
     def occlude(self, poses, beams, ranges, max_range: float, rows: Tensor | None = None):

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import dataclasses
-import math
 from collections.abc import Mapping
 from typing import Any
 
@@ -133,7 +132,7 @@ class GuideDogEnv(EnvBase):
         self.pair = pair.to(self.device)
         self.crowd = None  # env.pedestrians.count = 0: a static world
         if cfg.pedestrians.count:
-            self.crowd = Crowd(cfg.pedestrians, self.pool, cfg.worlds, self.device)
+            self.crowd = Crowd(cfg.pedestrians, self.pool, cfg.worlds, self.device, cfg.robot)
         self._collision_keys = ("robot", "follower", "jackknife") + ("pedestrian",) * (
             self.crowd is not None
         )
@@ -329,7 +328,9 @@ class GuideDogEnv(EnvBase):
         scans = self._start_scans[self._episode]
         if self.crowd is not None:
             crowd, reach = self.crowd, self.lidar.max_range
-            rows = crowd.reset(mask, self.pool.map_index[self._episode], self._bodies(), self.rng)
+            rows = crowd.reset(
+                mask, self.pool.map_index[self._episode], self.pair, self._state, self.rng
+            )
             seen = crowd.occlude(self._state[rows], self.beams, scans[rows], reach, rows)
             scans = scans.index_put((rows,), seen)
         scans = self._add_range_noise(scans)
@@ -407,13 +408,6 @@ class GuideDogEnv(EnvBase):
         )
         self._steps = self._steps + 1
         return old_xy
-
-    def _bodies(self) -> tuple[Tensor, Tensor]:
-        """Discs over the robot and the follower: centres ``(B, 2, 2)``, radii ``(2,)`` [m]."""
-        robot = self.robot
-        centres = torch.stack((self._state[:, :2], self.pair.follower_pose(self._state)[:, :2]), 1)
-        radii = torch.tensor([math.hypot(robot.length, robot.width) / 2, robot.follower_radius])
-        return centres, radii.to(self.device)
 
     def _contacts(self) -> dict[str, Tensor]:
         contact = self.contacts(self._state, self.pool.map_index[self._episode])

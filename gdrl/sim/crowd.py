@@ -150,11 +150,9 @@ def ray_disc_ranges(
     hit = (gap <= radii.square().unsqueeze(1)) & (along + half_chord >= 0)
     distance = torch.where(inside, 0.0, entry.clamp_min(0))
     distance = torch.where(hit | inside, distance, max_range)
-    return (
-        distance.amin(dim=-1).clamp(max=max_range)
-        if distance.shape[-1]
-        else (torch.full(angles.shape, max_range, device=angles.device))
-    )
+    if distance.shape[-1] == 0:  # no discs: nothing in the way
+        return torch.full(angles.shape, max_range, device=angles.device)
+    return distance.amin(dim=-1).clamp(max=max_range)
 
 
 def disc_clearance(points: Tensor, centres: Tensor, radii: Tensor) -> Tensor:
