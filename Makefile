@@ -9,13 +9,13 @@ STAMP := $(VENV)/.installed
 BENCH_STAMP := $(VENV)/.installed-bench
 BENCH := outputs/bench
 
-.PHONY: install train demo test test-all lint format bench clean
+.PHONY: install train demo test test-all docs-check lint format bench clean
 
 $(STAMP): pyproject.toml
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install --quiet --upgrade pip
 	$(PY) -m pip install --quiet $(TORCH_SPEC)
-	$(PY) -m pip install --quiet -e ".[dev]"
+	$(PY) -m pip install --quiet -e ".[dev,export]"
 	touch $(STAMP)
 
 install: $(STAMP)
@@ -34,6 +34,10 @@ test: $(STAMP)
 test-all: $(STAMP)
 	$(PY) -m pytest -m "slow or not slow" $(ARGS)
 
+## Every command line of the README, run on a tiny budget (debug=tiny); CI runs it after the tests.
+docs-check: $(STAMP)
+	$(PY) -m pytest -m slow tests/test_docs.py $(ARGS)
+
 lint: $(STAMP)
 	$(VENV)/bin/ruff check .
 	$(VENV)/bin/ruff format --check .
@@ -43,7 +47,7 @@ format: $(STAMP)
 	$(VENV)/bin/ruff format .
 
 $(BENCH_STAMP): $(STAMP) pyproject.toml
-	$(PY) -m pip install --quiet -e ".[dev,bench]"
+	$(PY) -m pip install --quiet -e ".[dev,export,bench]"
 	touch $(BENCH_STAMP)
 
 ## The benchmark suite (about 25 minutes here); tables on stdout, JSON and plots in outputs/bench/.
@@ -55,6 +59,7 @@ bench: $(BENCH_STAMP)
 	$(PY) benchmarks/train_throughput.py --json $(BENCH)/train_throughput.json
 	$(PY) benchmarks/learner.py --json $(BENCH)/learner.json
 	$(PY) benchmarks/baselines.py --json $(BENCH)/baselines.json
+	$(PY) benchmarks/deploy.py --json $(BENCH)/deploy.json
 	$(PY) benchmarks/gpu.py --json $(BENCH)/gpu.json
 
 clean:

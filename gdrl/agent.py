@@ -29,6 +29,7 @@ from torchrl.objectives import DQNLoss, HardUpdate, SoftUpdate
 
 from gdrl.compiling import compile_or_eager
 from gdrl.envs.factory import STACKED_PIXELS
+from gdrl.objectives import large_margin_loss
 
 __all__ = [
     "Agent",
@@ -63,19 +64,35 @@ class Agent:
     max_grad_norm: float
     device: torch.device
     prioritized: bool = False
+    demos: ReplayBuffer | None = None  # expert transitions, kept for the whole run (DQfD)
+    demo_margin: float = 0.8
+    demo_weight: float = 1.0
 
-    def update(self, batch) -> torch.Tensor:
+    def update(self, batch, demo=None) -> torch.Tensor:
         """One gradient step on a sampled ``batch``: loss, backward, clip, Adam, target network,
-        priorities. Returns the (detached) loss."""
-        loss_td = self.loss_fn(batch)
+        priorities. Returns the (detached) loss.
+
+        ``demo``: expert transitions (from :attr:`demos`) learnt from as DQfD does: the TD loss
+        on ``batch`` and ``demo`` together, plus ``demo_weight`` times the large-margin loss
+        that puts the expert's action ``demo_margin`` above the others. ``batch`` may then be
+        ``None`` (pre-training on demonstrations alone).
+        """
+        if demo is None:
+            loss_td = self.loss_fn(batch)
+            loss = loss_td["loss"]
+        else:
+            loss_td = self.loss_fn(demo if batch is None else torch.cat([batch, demo]))
+            q = self.loss.value_network(demo.select(*self.actor.in_keys).clone())
+            supervised = large_margin_loss(q["action_value"], demo["action"], self.demo_margin)
+            loss = loss_td["loss"] + self.demo_weight * supervised
         self.optimizer.zero_grad(set_to_none=True)
-        loss_td["loss"].backward()
+        loss.backward()
         torch.nn.utils.clip_grad_norm_(self.loss.parameters(), self.max_grad_norm)
         self.optimizer.step()
         self.target_updater.step()
         if self.prioritized:
             self.buffer.update_tensordict_priority(batch)
-        return loss_td["loss"].detach()
+        return loss.detach()
 
     def state_dict(self, *, buffer: bool = True) -> dict[str, Any]:
         """Networks, optimiser, exploration and (with ``buffer``) the replay buffer's contents."""

@@ -93,6 +93,7 @@ def validate_train_config(cfg: DictConfig) -> None:
             f"model={cfg.model.name} reads env.observation={wanted}, but env.observation={have}"
         )
     _number(cfg.eval, "eval.episodes", minimum=0, integer=True)
+    _validate_demonstrations(cfg)
     metric = cfg.get("optimized_metric", "success_rate")
     if metric not in SUMMARY_METRICS:
         raise ConfigError(
@@ -101,3 +102,26 @@ def validate_train_config(cfg: DictConfig) -> None:
         )
     if str(cfg.device) not in ("cpu", "cuda", "auto") and not str(cfg.device).startswith("cuda:"):
         raise ConfigError(f"device must be cpu, cuda or auto, got {cfg.device!r}")
+
+
+def _validate_demonstrations(cfg: DictConfig) -> None:
+    demos = cfg.algo.get("demonstrations")
+    if not demos:
+        return
+    frames = _number(demos, "algo.demonstrations.frames", minimum=0, strict=False, integer=True)
+    if not frames:
+        return
+    for key in ("worlds", "batch_size"):
+        _number(demos, f"algo.demonstrations.{key}", minimum=0, integer=True)
+    for key in ("margin", "weight", "pretrain_updates"):
+        _number(demos, f"algo.demonstrations.{key}", minimum=0, strict=False)
+    if cfg.algo.prioritized:
+        raise ConfigError(
+            "algo.demonstrations: not with algo.prioritized=true (uniform replay only)"
+        )
+    if cfg.env.get("kind", "guide_dog") != "guide_dog" or cfg.env.get("observation") == "frames":
+        raise ConfigError(
+            "algo.demonstrations: the expert drives the guide-dog world with vector observations "
+            f"only, got env.kind={cfg.env.get('kind', 'guide_dog')}, "
+            f"env.observation={cfg.env.get('observation')}"
+        )

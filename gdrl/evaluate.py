@@ -24,6 +24,7 @@ from gdrl.envs.config import GuideDogConfig
 from gdrl.envs.factory import env_kind, guide_dog_env, make_env, scenario_label
 from gdrl.envs.rewards import RewardConfig
 from gdrl.evaluation import TimedPolicy, eval_payload, plot_results, run_episodes, summarize
+from gdrl.loading import run_config
 from gdrl.train import resolve_device
 
 __all__ = [
@@ -78,7 +79,7 @@ def evaluate_checkpoint(
     opts = EvalOptions(**options)
     opts.validate()
     payload = load_checkpoint(checkpoint)
-    cfg = _run_config(payload, env_overrides, checkpoint)
+    cfg = run_config(payload, env_overrides, checkpoint)
     env = _held_out_env(cfg, opts)
     # the agent as the run built it; its loss module holds the trained Q-network's parameters
     agent = build_agent(cfg, env, env.device)
@@ -146,19 +147,6 @@ def _evaluate(env, policy, cfg, out_dir: Path, opts: EvalOptions, facts, title) 
         path = out_dir / f"episode_{int(i)}.{opts.animation_format}"
         _animate(env, results[int(i)], path, opts.fps)
     return summary
-
-
-def _run_config(payload: dict, env_overrides, checkpoint) -> DictConfig:
-    """The checkpoint's run config, on today's schema (:func:`with_current_schema`), with
-    ``env_overrides`` applied; a key the schema lacks is an error."""
-    cfg = with_current_schema(OmegaConf.create(payload["config"]))
-    OmegaConf.set_struct(cfg, True)
-    try:
-        return OmegaConf.merge(cfg, OmegaConf.from_dotlist(list(env_overrides)))
-    except Exception as err:  # omegaconf raises its own key errors; name the override
-        raise ValueError(
-            f"cannot apply {list(env_overrides)} to {checkpoint}'s config: {err}"
-        ) from err
 
 
 def with_current_schema(cfg: DictConfig) -> DictConfig:

@@ -36,6 +36,7 @@ from gdrl.training import (
     timed,
     write_artifacts,
 )
+from gdrl.training.demonstrations import add_demonstrations, pretrain
 from gdrl.training.metrics import env_seconds
 
 __all__ = ["build_envs", "fit", "main", "resolve_device", "train"]
@@ -96,6 +97,13 @@ def train(cfg: DictConfig, run_dir: str | Path) -> dict[str, Any]:
         )
     logger = _make_logger(cfg, run_dir)
     timer = PhaseTimer(PHASES)
+    demos = cfg.algo.get("demonstrations") or {}
+    if demos.get("frames") and state.frames < int(cfg.algo.total_frames):
+        with timer("other"):
+            add_demonstrations(cfg, state.agent, device)
+        if state.updates == 0:
+            with timer("learner"):
+                state.updates += pretrain(state.agent, int(demos.get("pretrain_updates", 0)))
     if state.frames < int(cfg.algo.total_frames):
         fit(cfg, env, eval_env, state, timer=timer, logger=logger, run_dir=run_dir)
 
@@ -156,13 +164,15 @@ def fit(cfg: DictConfig, env, eval_env, state: TrainState, *, timer, logger, run
 
 
 def _learn(agent: Agent, algo, state: TrainState, timer: PhaseTimer) -> list[torch.Tensor]:
-    """``algo.num_updates`` gradient steps on batches sampled from the replay buffer."""
+    """``algo.num_updates`` gradient steps on batches sampled from the replay buffer (and from
+    the demonstrations, when the run has them)."""
     losses = []
     for _ in range(int(algo.num_updates)):
         with timer("replay"):
             batch = agent.buffer.sample().to(agent.device)
+            demo = agent.demos.sample().to(agent.device) if agent.demos is not None else None
         with timer("learner"):
-            losses.append(agent.update(batch))
+            losses.append(agent.update(batch, demo))
     state.updates += len(losses)
     return losses
 

@@ -23,6 +23,7 @@ BENCH = Path(__file__).resolve().parents[1] / "benchmarks"
         ("train_throughput.py", ["--repeats", "0"], "--repeats must be >= 1"),
         ("learner.py", ["--rounds", "0"], "--rounds and --updates must be >= 1"),
         ("baselines.py", ["--worlds", "0"], "--worlds and --rounds must be >= 1"),
+        ("deploy.py", ["--repeats", "0"], "--rounds and --repeats must be >= 1"),
     ],
 )
 def test_nonsense_settings_are_refused(script, args, message):

@@ -1,6 +1,9 @@
 # The paper's Table 3, exactly: Adam, batch 64, buffer 10,000, epsilon 0.2, gamma 0.99, lr 1e-4.
 # Double DQN (eq. 6) with a delayed target network and Huber loss. The paper does not give the
 # target-update rule, the replay ratio or the budget: those below are ours.
+defaults:
+  - /policy@demonstrations.expert: lattice   # the expert below; policy@algo.demonstrations.expert=NAME
+  - _self_
 name: d3qn_paper
 total_frames: 2000000        # [frames]
 frames_per_batch: 512        # [frames] per collection (env.batch_size x steps)
@@ -25,3 +28,10 @@ target_update:
   kind: hard                 # hard | soft
   interval: 1000             # [updates] hard: copy every N updates
   tau: 0.005                 # soft: Polyak factor per update
+demonstrations:              # DQfD (Hester et al. 2018): an expert's transitions, kept all run
+  frames: 0                  # [transitions] the expert drives before training; 0: none
+  worlds: 64                 # [worlds] it drives at once (training pool episodes)
+  batch_size: 64             # demonstrations added to each sampled batch
+  margin: 0.8                # large-margin loss: the expert's Q above the others' by this
+  weight: 1.0                # that loss's weight beside the TD loss
+  pretrain_updates: 0        # gradient steps on demonstrations alone, before collecting

@@ -20,7 +20,8 @@ class LatticePolicy:
     is where the plan said it would be (within ``replan_tolerance`` metres and radians) and
     re-plans from where it is when not. A world with no plan, or past its plan's end, is
     driven by the :class:`~gdrl.baselines.LookaheadPolicy` (the lattice never returns a
-    colliding plan; :meth:`stats` says how often it had none).
+    colliding plan; :meth:`stats` says how often it had none). ``planned`` (``(B, 1)`` bool)
+    says which worlds' actions came from a plan.
 
     Args:
         env: the :class:`~gdrl.envs.guide_dog.GuideDogEnv` it drives.
@@ -76,6 +77,7 @@ class LatticePolicy:
             action = planned
         self._cursor += 1
         td.set("action", action)
+        td.set("planned", in_plan.unsqueeze(-1))  # False: the fallback chose this action
         return td
 
     def _replan(self, td: TensorDictBase, worlds: torch.Tensor) -> None:

@@ -1,0 +1,267 @@
+"""From checkpoint to robot: load_policy, ONNX and torch.export graphs, their sidecar, the
+numpy runtime (gdrl.deploy) against the env, and bad input."""
+
+from __future__ import annotations
+
+import json
+import math
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+import torch
+from torchrl.envs.utils import RandomPolicy
+
+import gdrl
+from gdrl.checkpoint import CheckpointError
+from gdrl.deploy import Commander, GuidePolicy, ObservationBuilder, resample_scan
+from gdrl.envs.factory import guide_dog_env, make_env
+from gdrl.export import export_policy
+from gdrl.export.card import action_card, vector_layout
+from gdrl.loading import load_trained
+from gdrl.train import train
+from tests.conftest import TINY, composed
+
+AGENTS = {
+    "vector": (*TINY, "env.observed_targets=2"),
+    "frames": (*TINY, "experiment=paper", "algo.total_frames=512"),
+}
+
+
+@pytest.fixture(scope="module")
+def checkpoints(tmp_path_factory):
+    out = {}
+    for name, overrides in AGENTS.items():
+        run = tmp_path_factory.mktemp(name)
+        train(composed(*overrides), run)
+        out[name] = run / "checkpoint.pt"
+    return out
+
+
+@pytest.fixture(scope="module")
+def exported(checkpoints, tmp_path_factory):
+    folder = tmp_path_factory.mktemp("exported")
+    return {
+        name: export_policy(path, folder / f"{name}.onnx", format="onnx")
+        for name, path in checkpoints.items()
+    }
+
+
+def observations(trained, count=1024):
+    """``count`` observations of the agent's own env, driven by random actions."""
+    worlds = 64
+    env = make_env(trained.config, batch_size=[worlds], pool_size=worlds)
+    rollout = env.rollout(count // worlds, RandomPolicy(env.action_spec), break_when_any_done=False)
+    key = trained.actor.in_keys[0]
+    return rollout[key].reshape(count, *rollout[key].shape[2:])
+
+
+@pytest.mark.parametrize("name", ["vector", "frames"])
+def test_onnx_and_torch_give_the_same_greedy_actions(checkpoints, exported, name):
+    trained = load_trained(checkpoints[name])
+    obs = observations(trained)
+    with torch.no_grad():
+        out = trained.actor(
+            trained.env.observation_spec.zero()
+            .expand(len(obs))
+            .clone()
+            .set(trained.actor.in_keys[0], obs)
+        )
+    policy = GuidePolicy(exported[name])
+    action, q = policy.q_values(obs.numpy())
+    assert action.dtype == np.int64 and action.shape == (1024,)
+    np.testing.assert_allclose(q, out["action_value"].numpy(), rtol=1e-4, atol=1e-5)
+    assert (action == out["action"].numpy()).all()
+
+
+def test_torch_export_program_matches_the_actor(checkpoints, tmp_path):
+    path = export_policy(checkpoints["vector"], tmp_path / "policy.pt2", format="pt2")
+    program = torch.export.load(path)
+    trained = load_trained(checkpoints["vector"])
+    obs = observations(trained, 256)
+    action, q = program.module()(obs)
+    with torch.no_grad():
+        expected = trained.actor(
+            trained.env.observation_spec.zero().expand(256).clone().set("observation", obs)
+        )
+    assert torch.equal(action, expected["action"])
+    torch.testing.assert_close(q, expected["action_value"])
+    assert json.loads((tmp_path / "policy.pt2.json").read_text())["format"] == "pt2"
+
+
+def test_the_sidecar_describes_the_input_and_actions(checkpoints, exported):
+    card = json.loads(exported["vector"].with_name("vector.onnx.json").read_text())
+    env = guide_dog_env(load_trained(checkpoints["vector"]).env)
+    size = sum(part["size"] for part in card["observation"]["layout"])
+    assert card["input"] == {"name": "observation", "shape": ["batch", size], "dtype": "float32"}
+    assert size == 64 + 7 + 3  # two observed targets
+    assert card["lidar"]["angles_rad"] == pytest.approx(env.beams.tolist())
+    assert card["actions"]["names"] == ["LEFT", "IDLE", "RIGHT", "FASTER", "SLOWER"]
+    assert card["actions"]["target_speeds_m_s"] == pytest.approx([0.12, 0.24, 0.36])
+    assert card["gdrl_version"] == gdrl.__version__
+    frames = json.loads(exported["frames"].with_name("frames.onnx.json").read_text())
+    assert frames["input"] == {
+        "name": "pixels_stack",
+        "shape": ["batch", 4, 64, 64],
+        "dtype": "uint8",
+    }
+
+
+def test_load_policy_is_the_greedy_actor(checkpoints):
+    actor = gdrl.load_policy(checkpoints["vector"])
+    env = make_env(load_trained(checkpoints["vector"]).config, batch_size=[8], pool_size=8)
+    td = actor(env.reset())
+    q = td["action_value"]
+    assert torch.equal(td["action"], q.argmax(-1))
+    assert torch.equal(actor(td.clone())["action"], td["action"])  # no exploration in it
+
+
+@pytest.mark.parametrize("targets", [1, 2])
+def test_the_runtime_builds_the_env_observation(tmp_path, targets):
+    env = make_env(
+        batch_size=[64], pool_size=64, observed_targets=targets, cane_sensor={"noise_std": 0.0}
+    )
+    card = {"observation": {"kind": "vector"}, "input": {"shape": ["batch", 0]}}
+    card["observation"]["layout"] = vector_layout(env)
+    card["lidar"] = {
+        "beams": 64,
+        "angles_rad": env.beams.tolist(),
+        "max_range_m": env.lidar.max_range,
+        "observation_range_m": env.config.lidar.obs_range,
+    }
+    card["pair"] = {"cane_length_m": env.robot.cane_length, "hitch_offset_m": env.robot.hitch}
+    card["actions"] = action_card(env)
+    builder = ObservationBuilder(card)
+    td = env.rollout(20, RandomPolicy(env.action_spec), break_when_any_done=False)[:, -1]
+    pose = td["robot_pose"]
+    index = torch.minimum(
+        td["target_index"] + torch.arange(targets), env.pool.num_targets[td["episode_index"]] - 1
+    )
+    world = env.pool.targets[td["episode_index"], index]  # (B, K, 2)
+    delta = world - pose[:, None, :2]
+    cos, sin = torch.cos(pose[:, 2:3]), torch.sin(pose[:, 2:3])
+    local = torch.stack(
+        (cos * delta[..., 0] + sin * delta[..., 1], -sin * delta[..., 0] + cos * delta[..., 1]), -1
+    )
+    built = builder.build(
+        td["lidar_ranges"].numpy(),
+        td["hitch_angle"][:, 0].numpy(),
+        td["speed"][:, 0].numpy(),
+        td["turn_rate"][:, 0].numpy(),
+        local.numpy(),
+    )
+    np.testing.assert_allclose(built, td["observation"].numpy(), atol=2e-6)
+
+
+def test_the_commander_gives_the_env_commands():
+    env = make_env(batch_size=[1], pool_size=1)
+    card = {"actions": action_card(env)}
+    rng = np.random.default_rng(0)
+    for turn_model in ("rate", "arc"):
+        card["actions"]["turn_model"] = turn_model
+        env.action_config.turn_model = turn_model
+        commander = Commander(card)
+        for _ in range(50):
+            level, speed, rate, action = (
+                rng.integers(3),
+                rng.uniform(0, 0.36),
+                rng.uniform(-0.6, 0.6),
+                rng.integers(5),
+            )
+            commander.level = int(level)
+            got = commander.command(int(action), speed, rate)
+            want = env.commands(
+                torch.tensor([level]),
+                torch.tensor([speed]),
+                torch.tensor([rate]),
+                torch.tensor([action]),
+            )
+            assert got.speed_level == int(want[0])
+            assert got.speed == pytest.approx(float(want[1]), abs=1e-6)
+            assert got.turn_rate == pytest.approx(float(want[2]), abs=1e-6)
+    env.action_config.turn_model = "rate"
+
+
+def test_resample_scan_known_answers():
+    beams = np.arange(8) * (2 * math.pi / 8)
+    # the same angles: the same ranges
+    ranges = np.arange(1.0, 9.0)
+    np.testing.assert_allclose(resample_scan(ranges, 0.0, 2 * math.pi / 8, beams, 10.0), ranges)
+    # a 720-ray LaserScan from -pi, all 5 m but one 1.2 m return at 0.3 rad: the beam at 0 rad
+    # (the nearer of 0 and 0.785) keeps that nearest return; the rest clip to 4 m
+    scan = np.full(720, 5.0)
+    inc = 2 * math.pi / 720
+    scan[round((0.3 + math.pi) / inc)] = 1.2
+    scan[10] = np.inf  # no return: max range
+    out = resample_scan(scan, -math.pi, inc, beams, 4.0)
+    assert out[0] == pytest.approx(1.2) and (out[1:] == 4.0).all()
+    # a coarser scan: each beam takes the nearest ray
+    out = resample_scan([1.0, 2.0], 0.0, math.pi, beams, 10.0)
+    assert out.tolist() == [1.0, 1.0, 1.0, 2.0, 2.0, 2.0, 2.0, 1.0]
+
+
+def test_the_runtime_decides_from_a_laser_scan(exported):
+    policy = GuidePolicy(exported["vector"])
+    scan = np.full(360, 3.0)
+    decision = policy.act(
+        scan,
+        angle_min=-math.pi,
+        angle_increment=math.radians(1.0),
+        hitch_angle=0.1,
+        speed=0.12,
+        turn_rate=0.0,
+        targets=[[2.0, 0.5]],
+    )
+    assert decision.name in policy.commander.names and decision.q_values.shape == (5,)
+    assert decision.observation.shape == (74,)
+    with pytest.raises(ValueError, match="lidar_ranges: expected 64"):
+        policy.act(scan, hitch_angle=0.0, speed=0.0, turn_rate=0.0, targets=[2.0, 0.0])
+    with pytest.raises(ValueError, match="targets"):
+        policy.act(scan[:64], hitch_angle=0.0, speed=0.0, turn_rate=0.0, targets=[2.0, 0.0, 1.0])
+
+
+def test_deploy_runs_where_torch_cannot_be_imported(exported):
+    script = f"""
+import sys, importlib.abc
+class Block(importlib.abc.MetaPathFinder):
+    def find_spec(self, name, path, target=None):
+        if name.split('.')[0] in ('torch', 'torchrl', 'tensordict', 'hydra', 'omegaconf'):
+            raise ImportError('blocked: ' + name)
+sys.meta_path.insert(0, Block())
+import numpy as np
+from gdrl.deploy import GuidePolicy
+policy = GuidePolicy({str(exported["vector"])!r})
+d = policy.act(np.full(64, 2.0), hitch_angle=0.0, speed=0.0, turn_rate=0.0, targets=[3.0, 0.0])
+assert 'torch' not in sys.modules
+print(d.name, d.speed, d.turn_rate)
+"""
+    done = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True)
+    assert done.returncode == 0, done.stderr
+    assert done.stdout.split()[0] in ("LEFT", "IDLE", "RIGHT", "FASTER", "SLOWER")
+
+
+def test_bad_input_names_the_key_or_file(checkpoints, tmp_path):
+    with pytest.raises(CheckpointError, match="nowhere"):
+        export_policy(tmp_path / "nowhere.pt", tmp_path / "p.onnx")
+    with pytest.raises(ValueError, match="format: unknown export format 'tflite'"):
+        export_policy(checkpoints["vector"], tmp_path / "p.tflite", format="tflite")
+    with pytest.raises(FileNotFoundError, match="missing.onnx"):
+        GuidePolicy(tmp_path / "missing.onnx")
+    (tmp_path / "lonely.onnx").write_bytes(b"")
+    with pytest.raises(FileNotFoundError, match="sidecar"):
+        GuidePolicy(tmp_path / "lonely.onnx")
+
+
+def test_export_cli(checkpoints, tmp_path):
+    out = tmp_path / "cli.onnx"
+    cmd = [
+        sys.executable,
+        "-m",
+        "gdrl.export",
+        f"checkpoint={checkpoints['vector']}",
+        f"output={out}",
+    ]
+    done = subprocess.run(cmd, capture_output=True, text=True)
+    assert done.returncode == 0, done.stderr[-2000:]
+    assert out.is_file() and (tmp_path / "cli.onnx.json").is_file()
