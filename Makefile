@@ -15,7 +15,7 @@ $(STAMP): pyproject.toml
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install --quiet --upgrade pip
 	$(PY) -m pip install --quiet $(TORCH_SPEC)
-	$(PY) -m pip install --quiet -e ".[dev,export]"
+	$(PY) -m pip install --quiet -e ".[dev,export,loggers]"
 	touch $(STAMP)
 
 install: $(STAMP)
@@ -47,7 +47,7 @@ format: $(STAMP)
 	$(VENV)/bin/ruff format .
 
 $(BENCH_STAMP): $(STAMP) pyproject.toml
-	$(PY) -m pip install --quiet -e ".[dev,export,bench]"
+	$(PY) -m pip install --quiet -e ".[dev,export,loggers,bench]"
 	touch $(BENCH_STAMP)
 
 ## The benchmark suite (about 25 minutes here); tables on stdout, JSON and plots in outputs/bench/.

@@ -24,6 +24,12 @@ COMPARED = (
     ("follower_collision_rate", lambda e: e["follower_collision"], "follower coll."),
     ("jackknife_rate", lambda e: e.get("jackknife", False), "jackknife"),
 )
+# with pedestrians in the worlds, the column that says how often one was hit
+PEDESTRIAN_COLUMN = (
+    "pedestrian_collision_rate",
+    lambda e: e.get("pedestrian_collision"),
+    "pedestrian coll.",
+)
 
 
 def is_comparison(runs) -> bool:
@@ -44,16 +50,22 @@ def comparison_table(runs, bootstrap_ci, fmt) -> list[str]:
         "Decision time: wall time of one batched decision for all worlds, on this machine.",
         "",
     ]
-    header = " | ".join(h for _, _, h in COMPARED)
     for scenario in sorted(groups):
+        members_of = groups[scenario]
+        columns = COMPARED
+        if any(
+            r.summary.get(PEDESTRIAN_COLUMN[0]) is not None for m in members_of.values() for r in m
+        ):
+            columns = (*COMPARED, PEDESTRIAN_COLUMN)
+        header = " | ".join(h for _, _, h in columns)
         lines += [
             f"### {scenario}",
             "",
             f"| variant | n | {header} | decision [ms] |",
-            "|---|---:|" + "---|" * len(COMPARED) + "---:|",
+            "|---|---:|" + "---|" * len(columns) + "---:|",
         ]
-        for (_, variant), members in sorted(groups[scenario].items()):
-            cells, n = _cells(members, bootstrap_ci, fmt)
+        for (_, variant), members in sorted(members_of.items()):
+            cells, n = _cells(members, bootstrap_ci, fmt, columns)
             ms = [r.summary.get("decision_ms_per_step") for r in members]
             ms = [m for m in ms if m is not None]
             timing = f"{sum(ms) / len(ms):.1f}" if ms else "–"
@@ -62,15 +74,15 @@ def comparison_table(runs, bootstrap_ci, fmt) -> list[str]:
     return lines
 
 
-def _cells(members, bootstrap_ci, fmt) -> tuple[list[str], str]:
+def _cells(members, bootstrap_ci, fmt, columns=COMPARED) -> tuple[list[str], str]:
     """The row's cells and its ``n`` (``3 seeds``, ``64 episodes``)."""
     if len(members) == 1 and members[0].kind == "baseline" and members[0].episodes:
         episodes = members[0].episodes
         cells = [
-            fmt(*bootstrap_ci([_number(value(e)) for e in episodes])) for _, value, _ in COMPARED
+            fmt(*bootstrap_ci([_number(value(e)) for e in episodes])) for _, value, _ in columns
         ]
         return cells, f"{len(episodes)} episodes"
-    cells = [fmt(*bootstrap_ci([r.summary.get(key) for r in members])) for key, _, _ in COMPARED]
+    cells = [fmt(*bootstrap_ci([r.summary.get(key) for r in members])) for key, _, _ in columns]
     return cells, f"{len(members)} seeds" if members[0].kind == "agent" else f"{len(members)} runs"
 
 

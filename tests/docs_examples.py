@@ -19,8 +19,9 @@ ROOT = Path(__file__).resolve().parents[1]
 DOCUMENTS = [ROOT / "README.md", *sorted((ROOT / "docs").rglob("*.md"))]
 ILLUSTRATION = "python illustration"
 
-# what a test machine lacks: such commands are composed (--cfg job), not run
-NOT_HERE = ("device=cuda", "submitit_slurm")
+# what a test machine lacks (a GPU, a cluster, an account): such commands are composed
+# (--cfg all, the job's config and Hydra's, with its launcher), not run
+NOT_HERE = ("device=cuda", "submitit_slurm", "logger=wandb")
 # the budget of every command (conf/debug/tiny.yaml, and a few evaluation episodes)
 TINY_TRAIN = {"debug": "tiny"}
 TINY_EVAL = {"eval.episodes": "4", "eval.max_steps": "20", "eval.plot_episodes": "1"}
@@ -52,13 +53,19 @@ def tiny_command(
 ) -> tuple[dict[str, str], list[str]]:
     """``line`` as ``(environment variables, argv after python)`` on a tiny budget:
     ``checkpoint=...`` and ``<date_time>`` paths point at the test's own runs, a sweep is one
-    seed per variant, and what needs a GPU or a cluster is only composed (``--cfg job``)."""
+    seed per variant, and what needs a GPU, a cluster or an account is only composed."""
     words = shlex.split(line)
     at = words.index("python")
     variables = dict(_split(w) for w in words[:at])
     app, args = words[at + 2], words[at + 3 :]
-    if any(flag in line for flag in NOT_HERE):
-        return variables, ["-m", app, *args, "--cfg", "job"]
+    if any(flag in line for flag in NOT_HERE):  # composed only: Hydra's --cfg excludes -m
+        return variables, [
+            "-m",
+            app,
+            *[a for a in args if a not in ("-m", "--multirun")],
+            "--cfg",
+            "all",
+        ]
     if app == "gdrl.report":
         return variables, ["-m", app, str(sweep)]
     options = dict(_split(a) for a in args if "=" in a and not a.startswith("hydra.sweeper"))

@@ -7,6 +7,7 @@ import json
 import math
 import subprocess
 import sys
+from types import SimpleNamespace
 
 import numpy as np
 import pytest
@@ -215,6 +216,16 @@ def test_the_runtime_decides_from_a_laser_scan(exported):
     )
     assert decision.name in policy.commander.names and decision.q_values.shape == (5,)
     assert decision.observation.shape == (74,)
+    # a LaserScan message as ROS gives it: the same decision
+    msg = SimpleNamespace(
+        ranges=scan,
+        angle_min=-math.pi,
+        angle_increment=math.radians(1.0),
+        range_min=0.1,
+        range_max=30.0,
+    )
+    again = policy.act(msg, hitch_angle=0.1, speed=0.12, turn_rate=0.0, targets=[[2.0, 0.5]])
+    np.testing.assert_array_equal(again.observation, decision.observation)
     with pytest.raises(ValueError, match="lidar_ranges: expected 64"):
         policy.act(scan, hitch_angle=0.0, speed=0.0, turn_rate=0.0, targets=[2.0, 0.0])
     with pytest.raises(ValueError, match="targets"):

@@ -246,3 +246,42 @@ def test_the_nearest_pedestrians_observation_and_the_frames(tmp_path):
     frames.crowd.position = ahead.unsqueeze(1).expand(-1, 3, -1).clone()
     pixels = frames._observe()["pixels"]
     assert (pixels == PEDESTRIAN).flatten(1).any(-1).all()
+
+
+def test_in_corridors_pedestrians_walk_to_and_fro_along_the_route():
+    """``routes: auto`` in a corridor: every goal is a point of the map's route (its centre
+    line), each pedestrian takes the next one in its direction, both directions are walked."""
+    env = gdrl.GuideDogEnv(
+        batch_size=[8],
+        pool_size=8,
+        scenario="corridor",
+        pedestrians={"count": 6},
+        lidar={"compile": False},
+    )
+    env.reset()
+    crowd, map_index = env.crowd, env.pool.map_index[env._episode]
+    assert crowd.route is not None
+    route = crowd.route[map_index]  # (B, T, 2)
+    legs = [crowd.leg.clone()]
+    for _ in range(60):  # 30 s of walking
+        crowd.step(env.dt, map_index, None, env.rng)
+        legs.append(crowd.leg.clone())
+        off_route = (crowd.goal.unsqueeze(2) - route.unsqueeze(1)).norm(dim=-1).amin(-1)
+        assert (off_route < 1e-5).all()
+    steps = torch.stack(legs).diff(dim=0)
+    assert steps.abs().max() <= 1  # one route point after the other
+    assert (steps != 0).sum() >= 24  # they reach their goals and go on
+    assert (crowd.direction == 1).any() and (crowd.direction == -1).any()
+
+
+def test_free_routes_off_the_corridor_setting():
+    env = gdrl.GuideDogEnv(
+        batch_size=[2],
+        pool_size=2,
+        scenario="corridor",
+        pedestrians={"count": 2, "routes": "free"},
+        lidar={"compile": False},
+    )
+    assert env.crowd.route is None
+    with pytest.raises(ValueError, match="env.pedestrians.routes"):
+        gdrl.GuideDogEnv(batch_size=[2], pool_size=2, pedestrians={"count": 2, "routes": "lanes"})

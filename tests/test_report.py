@@ -169,3 +169,30 @@ def test_agents_against_baselines_per_scenario(tmp_path):
     cells = [c.strip() for c in agent_row.split("|")]
     assert cells[2] == "2 seeds" and cells[3].startswith("0.600 [")
     assert "expected the two variants" not in report
+
+
+def test_with_pedestrians_the_comparison_adds_their_collisions(tmp_path):
+    episodes = [
+        {
+            "success": True,
+            "follower_collision": False,
+            "robot_collision": False,
+            "pedestrian_collision": i == 0,
+        }
+        for i in range(4)
+    ]
+    base = make_run(tmp_path, "pursuit", "paper", 0, None, curve=False)
+    summary = {"policy": "pursuit", "scenario": "random", "pedestrian_collision_rate": 0.25}
+    (base / "eval.json").write_text(json.dumps({"summary": summary, "episodes": episodes}))
+    agent = {"variant": "D3QN paper (random-trained)", "scenario": "random"}
+    for seed, rate in enumerate([0.5, 0.7]):
+        make_run(
+            tmp_path, f"a{seed}", "paper", 0, {**agent, "pedestrian_collision_rate": rate}, False
+        )
+    report = write_report(tmp_path).read_text()
+    table = report.split("### random")[1]
+    assert "pedestrian coll." in table.splitlines()[2]
+    pursuit = next(line for line in table.splitlines() if line.startswith("| pursuit"))
+    assert [c.strip() for c in pursuit.split("|")][-3].startswith("0.250 [")
+    agent_row = next(line for line in table.splitlines() if line.startswith("| D3QN"))
+    assert [c.strip() for c in agent_row.split("|")][-3].startswith("0.600 [")

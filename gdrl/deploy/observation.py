@@ -79,7 +79,8 @@ class ObservationBuilder:
 
     def build(self, lidar_ranges, hitch_angle, speed, turn_rate, targets, pedestrians=None):
         """``lidar_ranges`` ``(..., beams)`` [m] at the policy's beam angles (see
-        :func:`resample_scan`), ``hitch_angle`` [rad], ``speed`` [m/s], ``turn_rate`` [rad/s],
+        :func:`resample_scan`), ``hitch_angle`` [rad] (0 with the cane straight behind, positive
+        with the person to the robot's left), ``speed`` [m/s], ``turn_rate`` [rad/s],
         ``targets`` ``(..., K, 2)`` or ``(..., 2)`` [m]: the local target and the next ones, in
         the robot frame (x ahead, y left); ``pedestrians`` ``(..., N, 4)``: position [m] and
         velocity [m/s] in the robot frame, for ``vector_pedestrians``."""

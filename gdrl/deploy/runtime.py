@@ -102,9 +102,15 @@ class GuidePolicy:
     ) -> Decision:
         """One decision from readings in SI units (:meth:`ObservationBuilder.build`). With
         ``angle_min`` and ``angle_increment`` (a LaserScan's), ``ranges`` is resampled to the
-        policy's beams; without them it must be those beams already."""
+        policy's beams; without them it must be those beams already. ``ranges`` may also be a
+        ROS ``LaserScan`` message (anything with its ``ranges``, ``angle_min``,
+        ``angle_increment``, ``range_min`` and ``range_max``)."""
         if self.builder is None:
             raise ValueError("a frames policy: give its pixels_stack to q_values()")
+        if hasattr(ranges, "angle_increment"):  # a LaserScan
+            scan = ranges
+            ranges, angle_min, angle_increment = scan.ranges, scan.angle_min, scan.angle_increment
+            range_min, range_max = scan.range_min, scan.range_max
         if angle_min is not None or angle_increment is not None:
             if angle_min is None or angle_increment is None:
                 raise ValueError("give both angle_min and angle_increment, or neither")

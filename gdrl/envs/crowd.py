@@ -26,14 +26,25 @@ class Crowd:
     :class:`~gdrl.sim.robot.RobotConfig`): ``position``, ``velocity``, ``goal`` ``(B, N, 2)``,
     ``speed`` (preferred) and ``radius`` ``(B, N)``.
 
-    Spawn points and goals are free cells at least a body's width from any obstacle. Pedestrians
-    walk straight at their goals (the social force bends their paths round each other and off the
-    walls), draw a new goal on arrival or after ``_GOAL_TIMEOUT`` seconds, and never enter a wall:
+    Spawn points are free cells at least a body's width from any obstacle. Pedestrians walk
+    straight at their goals (the social force bends their paths round each other and off the
+    walls), take a new goal on arrival or after ``_GOAL_TIMEOUT`` seconds, and never enter a wall:
     a move that would put a disc into an obstacle is not made.
+
+    Goals are free cells drawn anywhere on the map, or, ``along_path``, the points of the map's
+    route (its first episode's start, local targets and goal: a corridor's centre line) taken in
+    turn, each pedestrian walking it in a direction of its own and turning back at its ends.
     """
 
     def __init__(
-        self, cfg: PedestrianConfig, pool: ScenarioPool, worlds: int, device, robot
+        self,
+        cfg: PedestrianConfig,
+        pool: ScenarioPool,
+        worlds: int,
+        device,
+        robot,
+        *,
+        along_path: bool = False,
     ) -> None:
         cfg.validate()
         self.cfg, self.pool, self.device = cfg, pool, device
@@ -65,6 +76,11 @@ class Crowd:
         self.speed = torch.zeros(b, n, device=device)
         self.radius = torch.zeros(b, n, device=device)
         self.walked = torch.zeros(b, n, device=device)  # [s] since the goal was drawn
+        self.route = None  # along_path: (K, T, 2) the route points of each map, (K,) how many
+        if along_path:
+            self.route, self.route_length = _routes(pool, device)
+            self.leg = torch.zeros(b, n, dtype=torch.long, device=device)  # the goal's point
+            self.direction = torch.ones(b, n, dtype=torch.long, device=device)  # +1 or -1
         self._gap = None  # (B,) the last contacts' clearance, while the crowd has not moved
 
     # -------------------------------------------------------------------------------- state
@@ -87,7 +103,10 @@ class Crowd:
         at = state[rows]
         centres = torch.stack((at[:, :2], pair.follower_pose(at)[:, :2]), dim=1)
         start = self._draw_points(map_index[rows], rng, (centres, self._body_radii), radius)
-        goal = self._draw_points(map_index[rows], rng)
+        if self.route is None:
+            goal = self._draw_points(map_index[rows], rng)
+        else:
+            goal = self._start_route(rows, keep, map_index[rows], start, rng)
         where = keep.unsqueeze(-1)
         self.position[rows] = torch.where(where, start, self.position[rows])
         self.velocity[rows] = torch.where(where, 0.0, self.velocity[rows])
@@ -126,8 +145,42 @@ class Crowd:
         self.walked = self.walked + dt
         arrived = (self.goal - self.position).norm(dim=-1) < cfg.goal_radius
         renew = (arrived | (self.walked > _GOAL_TIMEOUT)).unsqueeze(-1)
-        self.goal = torch.where(renew, self._draw_points(map_index, rng), self.goal)
+        if self.route is None:
+            goal = self._draw_points(map_index, rng)
+        else:
+            goal = self._advance_route(renew[..., 0], map_index)
+        self.goal = torch.where(renew, goal, self.goal)
         self.walked = torch.where(renew[..., 0], 0.0, self.walked)
+
+    # ------------------------------------------------------------------------------ routes
+    def _start_route(self, rows, keep, map_index, start, rng) -> Tensor:
+        """Each new pedestrian of ``rows`` heads for the route point after its nearest one, in
+        a random direction; returns the goals ``(B', N, 2)``."""
+        route, length = self.route[map_index], self.route_length[map_index]  # (B', T, 2)
+        last = (length - 1).view(-1, 1)
+        gap = torch.cdist(start, route)  # (B', N, T)
+        beyond = torch.arange(route.shape[1], device=self.device) >= length.view(-1, 1, 1)
+        nearest = gap.masked_fill(beyond, math.inf).argmin(-1)
+        coin = torch.rand(nearest.shape, generator=rng, device=self.device) < 0.5
+        direction = torch.where(coin, 1, -1)
+        direction = torch.where(nearest + direction > last, -1, direction)
+        direction = torch.where(nearest + direction < 0, 1, direction)
+        leg = (nearest + direction).clamp(min=0).minimum(last)
+        self.leg[rows] = torch.where(keep, leg, self.leg[rows])
+        self.direction[rows] = torch.where(keep, direction, self.direction[rows])
+        return route.gather(1, leg.unsqueeze(-1).expand(-1, -1, 2))
+
+    def _advance_route(self, renew: Tensor, map_index: Tensor) -> Tensor:
+        """The next route point of the pedestrians that ``renew`` ``(B, N)``, turning back at
+        the route's ends; returns every pedestrian's route goal ``(B, N, 2)``."""
+        last = (self.route_length[map_index] - 1).view(-1, 1)
+        step = self.leg + self.direction
+        turn = (step < 0) | (step > last)
+        direction = torch.where(renew & turn, -self.direction, self.direction)
+        leg = torch.where(renew, self.leg + direction, self.leg).clamp(min=0).minimum(last)
+        self.leg, self.direction = leg, direction
+        route = self.route[map_index]
+        return route.gather(1, leg.unsqueeze(-1).expand(-1, -1, 2))
 
     def walk(self, dt: float, pair, before: Tensor, after: Tensor, map_index: Tensor, rng) -> None:
         """The pedestrians' step while the pair moved from states ``before`` to ``after``
@@ -259,6 +312,16 @@ def _free_points(grids, clearance: float, device) -> tuple[Tensor, Tensor]:
         points[k, : len(p)] = p
     counts = torch.tensor([len(p) for p in per_map], device=device)
     return torch.as_tensor(points, device=device), counts
+
+
+def _routes(pool: ScenarioPool, device) -> tuple[Tensor, Tensor]:
+    """Per map, the route of its first episode: the start, the local targets and the goal,
+    ``(K, T + 1, 2)`` padded with the goal, and the count of real points ``(K,)``."""
+    maps = pool.grids.distance.shape[0]
+    first = [int((pool.map_index == k).nonzero()[0, 0]) for k in range(maps)]  # once, at build
+    episodes = torch.tensor(first, device=pool.start.device)
+    points = torch.cat((pool.start[episodes, None, :2], pool.targets[episodes]), dim=1)
+    return points.to(device), (pool.num_targets[episodes] + 1).to(device)
 
 
 def _wall_normals(grids) -> Tensor:

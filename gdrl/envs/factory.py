@@ -65,6 +65,7 @@ def env_kwargs_from_config(
 
 
 STACKED_PIXELS = "pixels_stack"
+GUIDE_DOG_ONLY = ("pool_size", "lidar")  # set by conf/debug/tiny.yaml for any env
 
 
 def frame_stacker(frame_stack: int) -> CatFrames:
@@ -105,7 +106,10 @@ def make_env(cfg: Mapping[str, Any] | None = None, **overrides: Any) -> EnvBase:
     if env_kind(cfg) == "highway":  # another simulator for the same agent
         from gdrl.envs.highway import make_highway_env
 
-        return make_highway_env(**{**env_cfg, **overrides})  # an unknown key is a TypeError
+        # debug=tiny's speed-ups of the guide-dog world (a small pool, an eager LiDAR) have no
+        # meaning there; any other unknown key is a TypeError
+        kwargs = {k: v for k, v in {**env_cfg, **overrides}.items() if k not in GUIDE_DOG_ONLY}
+        return make_highway_env(**kwargs)
     if "env" in cfg:
         kwargs = env_kwargs_from_config(cfg["env"], cfg.get("reward"))
     else:

@@ -132,7 +132,11 @@ class GuideDogEnv(EnvBase):
         self.pair = pair.to(self.device)
         self.crowd = None  # env.pedestrians.count = 0: a static world
         if cfg.pedestrians.count:
-            self.crowd = Crowd(cfg.pedestrians, self.pool, cfg.worlds, self.device, cfg.robot)
+            routes = cfg.pedestrians.routes
+            along = routes == "path" or (routes == "auto" and cfg.scenario == "corridor")
+            self.crowd = Crowd(
+                cfg.pedestrians, self.pool, cfg.worlds, self.device, cfg.robot, along_path=along
+            )
         self._collision_keys = ("robot", "follower", "jackknife") + ("pedestrian",) * (
             self.crowd is not None
         )

@@ -33,6 +33,9 @@ __all__ = [
 ]
 
 
+ROUTES = ("auto", "free", "path")
+
+
 @dataclass
 class PedestrianConfig:
     """``env.pedestrians``: how many walk in each world, and their model."""
@@ -54,6 +57,9 @@ class PedestrianConfig:
     # [count] integration steps per env step: 0.25 s at dt = 0.5 s (pysocialforce steps 0.4 s)
     substeps: int = 2
     goal_radius: float = 0.5  # [m] a pedestrian draws a new goal within this of its goal
+    # where they walk: free (goals anywhere free), path (to and fro along the map's route, a
+    # corridor's centre line), auto (path in corridors, free elsewhere)
+    routes: str = "auto"
 
     def validate(self, prefix: str = "env.pedestrians") -> None:
         if self.count < 0:
@@ -72,6 +78,8 @@ class PedestrianConfig:
                 raise ValueError(f"{prefix}.{name} must be > 0, got {getattr(self, name)}")
         if self.substeps < 1:
             raise ValueError(f"{prefix}.substeps must be >= 1, got {self.substeps}")
+        if self.routes not in ROUTES:
+            raise ValueError(f"{prefix}.routes: unknown {self.routes!r}; choose one of {ROUTES}")
 
 
 def social_forces(
