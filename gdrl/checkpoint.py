@@ -24,16 +24,17 @@ def save_checkpoint(path: str | Path, payload: dict[str, Any]) -> Path:
     return path
 
 
-def load_checkpoint(path: str | Path) -> dict[str, Any]:
+def load_checkpoint(path: str | Path, *, key: str = "resume") -> dict[str, Any]:
+    """The payload of a checkpoint file; ``key`` is the config key that named it, for errors."""
     path = Path(path).expanduser()
     if not path.is_file():
-        raise CheckpointError(f"resume: checkpoint {path} does not exist")
+        raise CheckpointError(f"{key}: checkpoint {path} does not exist")
     try:
         payload = torch.load(path, map_location="cpu", weights_only=False)
     except Exception as err:  # torch raises several kinds for a corrupt file
-        raise CheckpointError(f"resume: cannot read checkpoint {path} ({err})") from err
+        raise CheckpointError(f"{key}: cannot read checkpoint {path} ({err})") from err
     if not isinstance(payload, dict) or "loss" not in payload:
-        raise CheckpointError(f"resume: {path} is not a gdrl checkpoint")
+        raise CheckpointError(f"{key}: {path} is not a gdrl checkpoint")
     return payload
 
 

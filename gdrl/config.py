@@ -62,6 +62,8 @@ def validate_train_config(cfg: DictConfig) -> None:
             f"algo.batch_size={algo.batch_size} is larger than algo.buffer_size={algo.buffer_size}"
         )
     worlds = cfg.env.batch_size[0] if "batch_size" in cfg.env else 1
+    if not isinstance(worlds, int) or worlds < 1:
+        raise ConfigError(f"env.batch_size must be [B] with B >= 1, got {list(cfg.env.batch_size)}")
     if "frames_per_batch" in algo and algo.frames_per_batch % worlds:
         raise ConfigError(
             f"algo.frames_per_batch={algo.frames_per_batch} is not a multiple of "

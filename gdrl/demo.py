@@ -17,6 +17,7 @@ import hydra
 from omegaconf import DictConfig
 
 from gdrl.baselines import PursuitPolicy
+from gdrl.cli import user_errors
 from gdrl.envs.factory import make_env
 from gdrl.evaluation import eval_payload, plot_results, run_episodes, summarize
 
@@ -57,10 +58,11 @@ def run_demo(cfg: DictConfig, out_dir: Path) -> dict:
 
 @hydra.main(version_base="1.3", config_path="../conf", config_name="demo")
 def main(cfg: DictConfig) -> None:
-    if cfg.policy != "pursuit":
-        raise ValueError(f"policy: unknown policy {cfg.policy!r}; choose pursuit")
-    out_dir = Path(hydra.core.hydra_config.HydraConfig.get().runtime.output_dir)
-    run_demo(cfg, out_dir)
+    with user_errors():
+        if cfg.policy != "pursuit":
+            raise ValueError(f"policy: unknown policy {cfg.policy!r}; choose pursuit")
+        out_dir = Path(hydra.core.hydra_config.HydraConfig.get().runtime.output_dir)
+        run_demo(cfg, out_dir)
 
 
 if __name__ == "__main__":

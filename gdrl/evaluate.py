@@ -20,6 +20,7 @@ from omegaconf import DictConfig, OmegaConf
 
 from gdrl.agent import build_agent
 from gdrl.checkpoint import load_checkpoint, load_loss_state
+from gdrl.cli import user_errors
 from gdrl.envs.config import GuideDogConfig
 from gdrl.envs.factory import env_kind, guide_dog_env, make_env, scenario_label
 from gdrl.envs.rewards import RewardConfig
@@ -78,7 +79,7 @@ def evaluate_checkpoint(
     """
     opts = EvalOptions(**options)
     opts.validate()
-    payload = load_checkpoint(checkpoint)
+    payload = load_checkpoint(checkpoint, key="checkpoint")
     cfg = run_config(payload, env_overrides, checkpoint)
     env = _held_out_env(cfg, opts)
     # the agent as the run built it; its loss module holds the trained Q-network's parameters
@@ -187,6 +188,11 @@ def format_table(summary: dict[str, Any]) -> str:
 
 @hydra.main(version_base="1.3", config_path="../conf", config_name="evaluate")
 def main(cfg: DictConfig) -> float:
+    with user_errors():
+        return _main(cfg)
+
+
+def _main(cfg: DictConfig) -> float:
     hydra_cfg = hydra.core.hydra_config.HydraConfig.get()
     out_dir = Path(hydra_cfg.runtime.output_dir)
     if (cfg.checkpoint is None) == (cfg.get("policy") is None):

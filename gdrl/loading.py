@@ -52,7 +52,7 @@ def load_trained(
     from gdrl.agent import build_agent
     from gdrl.envs.factory import env_kind, make_env
 
-    payload = load_checkpoint(checkpoint)
+    payload = load_checkpoint(checkpoint, key="checkpoint")
     cfg = run_config(payload, env_overrides, checkpoint)
     cfg.compile = False
     one = {"batch_size": [1]}

@@ -36,6 +36,7 @@ import numpy as np
 import yaml
 from scipy import stats
 
+from gdrl.cli import user_errors
 from gdrl.comparison import comparison_table, is_comparison
 from gdrl.envs.factory import scenario_label
 from gdrl.evaluation import PEDESTRIAN_METRICS, SUMMARY_METRICS, safe_success
@@ -365,7 +366,8 @@ def main(argv=None) -> Path:
     )
     args = parser.parse_args(argv)
     logging.basicConfig(level=logging.INFO, format="%(levelname)s %(message)s")
-    path = write_report(args.dir)
+    with user_errors():
+        path = write_report(args.dir)
     print(path.read_text())  # the CLI's output
     return path
 

@@ -9,7 +9,9 @@ the thin Hydra shell around it that returns ``cfg.optimized_metric`` to sweepers
 
 from __future__ import annotations
 
+import json
 import logging
+import signal
 import sys
 import time
 from pathlib import Path
@@ -25,6 +27,7 @@ from tqdm import tqdm
 
 from gdrl.agent import Agent, build_agent
 from gdrl.checkpoint import load_checkpoint, save_checkpoint
+from gdrl.cli import user_errors
 from gdrl.config import validate_train_config
 from gdrl.envs.factory import env_kind, make_env
 from gdrl.evaluation import run_episodes, summarize
@@ -39,7 +42,7 @@ from gdrl.training import (
 from gdrl.training.demonstrations import add_demonstrations, pretrain
 from gdrl.training.metrics import env_seconds
 
-__all__ = ["build_envs", "fit", "main", "resolve_device", "train"]
+__all__ = ["TrainingInterrupted", "build_envs", "fit", "main", "resolve_device", "train"]
 
 log = logging.getLogger(__name__)
 
@@ -75,6 +78,47 @@ def build_envs(cfg: DictConfig, device: torch.device):
     return env, make_env(cfg, **held_out)
 
 
+class TrainingInterrupted(Exception):
+    """SIGINT or SIGTERM stopped the run; its last checkpoint is ``checkpoint``."""
+
+    def __init__(self, signum: int, frames: int, checkpoint: Path) -> None:
+        self.signum, self.frames, self.checkpoint = signum, frames, checkpoint
+        name = signal.Signals(signum).name
+        super().__init__(
+            f"{name} at {frames} frames: checkpoint {checkpoint} written; "
+            f"continue with resume={checkpoint}"
+        )
+
+
+class _StopRequests:
+    """SIGINT and SIGTERM, while training, ask the loop to stop after its batch (a second one
+    stops at once); the previous handlers come back on exit. Main thread only, as Python's
+    signal handlers are."""
+
+    SIGNALS = (signal.SIGINT, signal.SIGTERM)
+
+    def __init__(self) -> None:
+        self.signum: int | None = None
+        self._previous = {}
+
+    def __enter__(self) -> _StopRequests:
+        import threading
+
+        if threading.current_thread() is threading.main_thread():
+            self._previous = {s: signal.signal(s, self._request) for s in self.SIGNALS}
+        return self
+
+    def _request(self, signum, frame) -> None:
+        if self.signum is not None:  # asked twice: stop now
+            raise KeyboardInterrupt
+        self.signum = signum
+        log.warning("%s: stopping after this batch", signal.Signals(signum).name)
+
+    def __exit__(self, *exc) -> None:
+        for s, handler in self._previous.items():
+            signal.signal(s, handler)
+
+
 def evaluate(actor, eval_env, cfg: DictConfig):
     results = run_episodes(eval_env, actor, max_steps=int(cfg.eval.max_steps))
     return results, summarize(results)
@@ -84,6 +128,8 @@ def train(cfg: DictConfig, run_dir: str | Path) -> dict[str, Any]:
     """Trains, evaluates and writes the checkpoint, ``eval.json`` and plots into ``run_dir``."""
     run_dir = Path(run_dir)
     run_dir.mkdir(parents=True, exist_ok=True)
+    for stale in run_dir.glob("*.tmp"):  # a write that a kill interrupted; the last file stands
+        stale.unlink()
     validate_train_config(cfg)
     resume = load_checkpoint(cfg.resume) if cfg.resume else None
     torch.manual_seed(int(cfg.seed))
@@ -95,6 +141,10 @@ def train(cfg: DictConfig, run_dir: str | Path) -> dict[str, Any]:
         log.info(
             "resumed from %s at %d frames, %d updates", cfg.resume, state.frames, state.updates
         )
+        if state.frames >= int(cfg.algo.total_frames):  # a finished run: nothing to do
+            finished = _finished(cfg, resume)
+            if finished is not None:
+                return finished
     logger = _make_logger(cfg, run_dir)
     timer = PhaseTimer(PHASES)
     demos = cfg.algo.get("demonstrations") or {}
@@ -105,7 +155,9 @@ def train(cfg: DictConfig, run_dir: str | Path) -> dict[str, Any]:
             with timer("learner"):
                 state.updates += pretrain(state.agent, int(demos.get("pretrain_updates", 0)))
     if state.frames < int(cfg.algo.total_frames):
-        fit(cfg, env, eval_env, state, timer=timer, logger=logger, run_dir=run_dir)
+        stopped = fit(cfg, env, eval_env, state, timer=timer, logger=logger, run_dir=run_dir)
+        if stopped is not None:
+            raise TrainingInterrupted(stopped, state.frames, _checkpoint(cfg, state, run_dir))
 
     results, summary = evaluate(state.agent.actor, eval_env, cfg)
     _checkpoint(cfg, state, run_dir)
@@ -127,8 +179,9 @@ def train(cfg: DictConfig, run_dir: str | Path) -> dict[str, Any]:
     return summary
 
 
-def fit(cfg: DictConfig, env, eval_env, state: TrainState, *, timer, logger, run_dir) -> None:
-    """Collects and learns until ``algo.total_frames``; evaluates and checkpoints on the way."""
+def fit(cfg: DictConfig, env, eval_env, state: TrainState, *, timer, logger, run_dir):
+    """Collects and learns until ``algo.total_frames``; evaluates and checkpoints on the way.
+    Returns ``None``, or the signal (SIGINT, SIGTERM) that stopped it after a batch."""
     algo, agent = cfg.algo, state.agent
     total = int(algo.total_frames)
     next_eval = state.frames + int(cfg.eval.every_frames or total + 1)
@@ -137,30 +190,34 @@ def fit(cfg: DictConfig, env, eval_env, state: TrainState, *, timer, logger, run
     interactive = cfg.progress_bar and sys.stderr.isatty()
     bar = tqdm(total=total, initial=state.frames, unit="frames", disable=not interactive)
     started = time.perf_counter()
-    for data in timed(collector, timer, "policy"):
-        timer.move(env_seconds(data), "policy", "env")
-        with timer("replay"):
-            state.frames += data.numel()
-            agent.buffer.extend(agent.to_store(data))
-        losses = (
-            _learn(agent, algo, state, timer) if state.frames >= algo.init_random_frames else []
-        )
-        with timer("other"):
-            agent.egreedy.step(data.numel())
-            collector.update_policy_weights_()
-            metrics = _record(state, data, losses, started)
-            if state.frames >= next_eval:
-                _, summary = evaluate(agent.actor, eval_env, cfg)
-                metrics.update({f"eval/{k}": v for k, v in summary.items()})
-                next_eval += int(cfg.eval.every_frames)
-            _log(logger, metrics, state.frames)
-            bar.update(data.numel())
-            bar.set_postfix(_postfix(metrics))
-            if state.frames >= next_ckpt:
-                _checkpoint(cfg, state, run_dir)
-                next_ckpt += int(cfg.checkpoint.every_frames)
+    with _StopRequests() as stop:
+        for data in timed(collector, timer, "policy"):
+            timer.move(env_seconds(data), "policy", "env")
+            with timer("replay"):
+                state.frames += data.numel()
+                agent.buffer.extend(agent.to_store(data))
+            losses = (
+                _learn(agent, algo, state, timer) if state.frames >= algo.init_random_frames else []
+            )
+            with timer("other"):
+                agent.egreedy.step(data.numel())
+                collector.update_policy_weights_()
+                metrics = _record(state, data, losses, started)
+                if state.frames >= next_eval:
+                    _, summary = evaluate(agent.actor, eval_env, cfg)
+                    metrics.update({f"eval/{k}": v for k, v in summary.items()})
+                    next_eval += int(cfg.eval.every_frames)
+                _log(logger, metrics, state.frames)
+                bar.update(data.numel())
+                bar.set_postfix(_postfix(metrics))
+                if state.frames >= next_ckpt:
+                    _checkpoint(cfg, state, run_dir)
+                    next_ckpt += int(cfg.checkpoint.every_frames)
+            if stop.signum is not None:
+                break
     collector.shutdown()
     bar.close()
+    return stop.signum
 
 
 def _learn(agent: Agent, algo, state: TrainState, timer: PhaseTimer) -> list[torch.Tensor]:
@@ -243,6 +300,23 @@ def _checkpoint(cfg: DictConfig, state: TrainState, run_dir: Path) -> Path:
     return save_checkpoint(run_dir / "checkpoint.pt", payload)
 
 
+def _finished(cfg: DictConfig, resume: dict):
+    """A resumed run that has all its frames: the summary of its ``eval.json`` if it has one
+    (nothing is trained or written again), else ``None`` (it is evaluated again)."""
+    frames = resume["state"]["frames"]
+    done = Path(cfg.resume).with_name("eval.json")
+    log.info(
+        "resume: %s has %d of algo.total_frames=%d frames: nothing to train",
+        cfg.resume,
+        frames,
+        int(cfg.algo.total_frames),
+    )
+    if not done.is_file():
+        return None
+    print(f"{cfg.resume}: the run is finished ({frames} frames); its evaluation is {done}")
+    return json.loads(done.read_text())["summary"]
+
+
 def _mismatch(cfg: DictConfig, env) -> str:
     return (
         f"resume: {cfg.resume} does not match model={cfg.model.name} with "
@@ -269,7 +343,11 @@ def main(cfg: DictConfig) -> float:
     began = time.perf_counter()
     run_dir = Path(hydra.core.hydra_config.HydraConfig.get().runtime.output_dir)
     try:
-        summary = train(cfg, run_dir)
+        with user_errors():
+            summary = train(cfg, run_dir)
+    except TrainingInterrupted as stopped:
+        print(f"interrupted: {stopped}", file=sys.stderr)
+        raise SystemExit(128 + stopped.signum) from None
     except Exception:
         log.exception("training failed; run directory %s", run_dir)
         raise

@@ -7,11 +7,17 @@ from pathlib import Path
 import hydra
 from omegaconf import DictConfig
 
+from gdrl.cli import user_errors
 from gdrl.export.graph import FORMATS, export_policy
 
 
 @hydra.main(version_base="1.3", config_path="../../conf", config_name="export")
 def main(cfg: DictConfig) -> None:
+    with user_errors():
+        _main(cfg)
+
+
+def _main(cfg: DictConfig) -> None:
     if cfg.checkpoint is None:
         raise ValueError("export: give checkpoint=PATH (a checkpoint.pt written by gdrl.train)")
     if cfg.format not in FORMATS:
