@@ -276,3 +276,43 @@ def test_export_cli(checkpoints, tmp_path):
     done = subprocess.run(cmd, capture_output=True, text=True)
     assert done.returncode == 0, done.stderr[-2000:]
     assert out.is_file() and (tmp_path / "cli.onnx.json").is_file()
+
+
+def test_the_runtime_builds_the_pedestrian_observation():
+    env = make_env(
+        batch_size=[16],
+        pool_size=16,
+        observation="vector_pedestrians",
+        pedestrians={"count": 5},
+        cane_sensor={"noise_std": 0.0},
+        lidar={"compile": False},
+    )
+    card = {"observation": {"kind": "vector_pedestrians", "layout": vector_layout(env)}}
+    card["input"] = {"shape": ["batch", 0]}
+    card["lidar"] = {
+        "beams": 64,
+        "angles_rad": env.beams.tolist(),
+        "max_range_m": env.lidar.max_range,
+        "observation_range_m": env.config.lidar.obs_range,
+    }
+    card["pair"] = {"cane_length_m": env.robot.cane_length, "hitch_offset_m": env.robot.hitch}
+    td = env.rollout(6, RandomPolicy(env.action_spec), break_when_any_done=False)[:, -1]
+    people = env.crowd.relative(env._state, env._speed)  # (B, N, 4), robot frame
+    pose, target = td["next", "robot_pose"], td["next", "local_target"]
+    delta = target - pose[:, :2]
+    cos, sin = torch.cos(pose[:, 2]), torch.sin(pose[:, 2])
+    local = torch.stack(
+        (cos * delta[:, 0] + sin * delta[:, 1], -sin * delta[:, 0] + cos * delta[:, 1]), -1
+    )
+    built = ObservationBuilder(card).build(
+        td["next", "lidar_ranges"].numpy(),
+        td["next", "hitch_angle"][:, 0].numpy(),
+        td["next", "speed"][:, 0].numpy(),
+        td["next", "turn_rate"][:, 0].numpy(),
+        local.numpy(),
+        people.numpy(),
+    )
+    # worlds that ended at the last step were reset since: the crowd's state is a new episode's
+    going = ~td["next", "done"][:, 0].numpy()
+    assert going.sum() >= 8
+    np.testing.assert_allclose(built[going], td["next", "observation"].numpy()[going], atol=2e-6)
