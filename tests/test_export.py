@@ -19,7 +19,7 @@ from gdrl.checkpoint import CheckpointError
 from gdrl.deploy import Commander, GuidePolicy, ObservationBuilder, resample_scan
 from gdrl.envs.factory import guide_dog_env, make_env
 from gdrl.export import export_policy
-from gdrl.export.card import action_card, vector_layout
+from gdrl.export.card import action_card, env_card
 from gdrl.loading import load_trained
 from gdrl.train import train
 from tests.conftest import TINY, composed
@@ -56,6 +56,14 @@ def observations(trained, count=1024):
     rollout = env.rollout(count // worlds, RandomPolicy(env.action_spec), break_when_any_done=False)
     key = trained.actor.in_keys[0]
     return rollout[key].reshape(count, *rollout[key].shape[2:])
+
+
+def robot_frame(pose, points):
+    """World ``points`` ``(B, K, 2)`` in the frame of robots at ``pose`` ``(B, 3)``."""
+    delta = points - pose[:, None, :2]
+    cos, sin = torch.cos(pose[:, 2:3]), torch.sin(pose[:, 2:3])
+    x, y = delta[..., 0], delta[..., 1]
+    return torch.stack((cos * x + sin * y, -sin * x + cos * y), dim=-1)
 
 
 @pytest.mark.parametrize("name", ["vector", "frames"])
@@ -123,28 +131,13 @@ def test_the_runtime_builds_the_env_observation(tmp_path, targets):
     env = make_env(
         batch_size=[64], pool_size=64, observed_targets=targets, cane_sensor={"noise_std": 0.0}
     )
-    card = {"observation": {"kind": "vector"}, "input": {"shape": ["batch", 0]}}
-    card["observation"]["layout"] = vector_layout(env)
-    card["lidar"] = {
-        "beams": 64,
-        "angles_rad": env.beams.tolist(),
-        "max_range_m": env.lidar.max_range,
-        "observation_range_m": env.config.lidar.obs_range,
-    }
-    card["pair"] = {"cane_length_m": env.robot.cane_length, "hitch_offset_m": env.robot.hitch}
-    card["actions"] = action_card(env)
-    builder = ObservationBuilder(card)
+    builder = ObservationBuilder(env_card(env))  # the sidecar's own description of the env
     td = env.rollout(20, RandomPolicy(env.action_spec), break_when_any_done=False)[:, -1]
     pose = td["robot_pose"]
     index = torch.minimum(
         td["target_index"] + torch.arange(targets), env.pool.num_targets[td["episode_index"]] - 1
     )
-    world = env.pool.targets[td["episode_index"], index]  # (B, K, 2)
-    delta = world - pose[:, None, :2]
-    cos, sin = torch.cos(pose[:, 2:3]), torch.sin(pose[:, 2:3])
-    local = torch.stack(
-        (cos * delta[..., 0] + sin * delta[..., 1], -sin * delta[..., 0] + cos * delta[..., 1]), -1
-    )
+    local = robot_frame(pose, env.pool.targets[td["episode_index"], index])  # (B, K, 2)
     built = builder.build(
         td["lidar_ranges"].numpy(),
         td["hitch_angle"][:, 0].numpy(),
@@ -287,24 +280,10 @@ def test_the_runtime_builds_the_pedestrian_observation():
         cane_sensor={"noise_std": 0.0},
         lidar={"compile": False},
     )
-    card = {"observation": {"kind": "vector_pedestrians", "layout": vector_layout(env)}}
-    card["input"] = {"shape": ["batch", 0]}
-    card["lidar"] = {
-        "beams": 64,
-        "angles_rad": env.beams.tolist(),
-        "max_range_m": env.lidar.max_range,
-        "observation_range_m": env.config.lidar.obs_range,
-    }
-    card["pair"] = {"cane_length_m": env.robot.cane_length, "hitch_offset_m": env.robot.hitch}
     td = env.rollout(6, RandomPolicy(env.action_spec), break_when_any_done=False)[:, -1]
     people = env.crowd.relative(env._state, env._speed)  # (B, N, 4), robot frame
-    pose, target = td["next", "robot_pose"], td["next", "local_target"]
-    delta = target - pose[:, :2]
-    cos, sin = torch.cos(pose[:, 2]), torch.sin(pose[:, 2])
-    local = torch.stack(
-        (cos * delta[:, 0] + sin * delta[:, 1], -sin * delta[:, 0] + cos * delta[:, 1]), -1
-    )
-    built = ObservationBuilder(card).build(
+    local = robot_frame(td["next", "robot_pose"], td["next", "local_target"].unsqueeze(1))
+    built = ObservationBuilder(env_card(env)).build(
         td["next", "lidar_ranges"].numpy(),
         td["next", "hitch_angle"][:, 0].numpy(),
         td["next", "speed"][:, 0].numpy(),

@@ -75,7 +75,6 @@ class ObservationBuilder:
         self.hitch = float(card["pair"]["hitch_offset_m"])
         self.targets = sum(name.startswith("target_") for name in self.layout)
         self.pedestrians = sum(name.startswith("pedestrian_") for name in self.layout)
-        self.size = int(card["input"]["shape"][-1])
 
     def build(self, lidar_ranges, hitch_angle, speed, turn_rate, targets, pedestrians=None):
         """``lidar_ranges`` ``(..., beams)`` [m] at the policy's beam angles (see

@@ -8,7 +8,7 @@ from gdrl.agent import observation_key
 from gdrl.envs.factory import guide_dog_env
 from gdrl.loading import TrainedAgent
 
-__all__ = ["policy_card"]
+__all__ = ["action_card", "env_card", "policy_card", "vector_layout"]
 
 
 def policy_card(trained: TrainedAgent, *, format: str = "onnx") -> dict[str, Any]:
@@ -30,23 +30,32 @@ def policy_card(trained: TrainedAgent, *, format: str = "onnx") -> dict[str, Any
         },
     }
     env = guide_dog_env(trained.env)
-    if env is None:
-        return card
-    cfg = env.config
-    card["observation"] = {
-        "kind": cfg.observation,
-        "frame_stack": cfg.frame_stack if cfg.observation == "frames" else None,
-        "layout": vector_layout(env) if cfg.observation != "frames" else None,
-    }
-    card["lidar"] = {
-        "beams": cfg.lidar.beams,
-        "angles_rad": [round(float(a), 7) for a in env.beams],
-        "max_range_m": cfg.lidar.max_range,
-        "observation_range_m": cfg.lidar.obs_range,
-    }
-    card["pair"] = {"cane_length_m": env.robot.cane_length, "hitch_offset_m": env.robot.hitch}
-    card["actions"] = action_card(env)
+    if env is not None:
+        card.update(env_card(env))
     return card
+
+
+def env_card(env) -> dict[str, Any]:
+    """The sidecar's part that a guide-dog env gives: ``observation`` (kind, frame stack,
+    :func:`vector_layout`), ``lidar``, ``pair`` and ``actions`` (:func:`action_card`); all
+    :class:`gdrl.deploy.ObservationBuilder` and :class:`gdrl.deploy.Commander` read."""
+    cfg = env.config
+    frames = cfg.observation == "frames"
+    return {
+        "observation": {
+            "kind": cfg.observation,
+            "frame_stack": cfg.frame_stack if frames else None,
+            "layout": None if frames else vector_layout(env),
+        },
+        "lidar": {
+            "beams": cfg.lidar.beams,
+            "angles_rad": [round(float(a), 7) for a in env.beams],
+            "max_range_m": cfg.lidar.max_range,
+            "observation_range_m": cfg.lidar.obs_range,
+        },
+        "pair": {"cane_length_m": env.robot.cane_length, "hitch_offset_m": env.robot.hitch},
+        "actions": action_card(env),
+    }
 
 
 def vector_layout(env) -> list[dict[str, Any]]:
