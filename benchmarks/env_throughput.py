@@ -3,12 +3,15 @@
     python benchmarks/env_throughput.py --json outputs/bench/env_throughput.json
     python benchmarks/env_throughput.py --observation vector --batch-sizes 1024 --compile
     python benchmarks/env_throughput.py --observation vector --batch-sizes 1024 --pedestrians 0 8
+    python benchmarks/env_throughput.py --backends auto torch   # numba's kernels vs tensor code
 
 Each record is ``{"observation", "batch_size", "world_steps_per_s", ...}``; the rate is the median
 over ``--repeats`` timed blocks of ``--steps`` steps (``step_and_maybe_reset``, so finished worlds
 reset as in training). Frames are timed with the ``CatFrames`` stack of ``make_env``. With
 ``--pedestrians 0 8`` each batch size is measured static and with 8 pedestrians per world, one
-after the other, and the table gives the ratio to the static world.
+after the other, and the table gives the ratio to the static world. With ``--backends auto
+torch`` each setting is measured with the fused kernels (``env.backend=auto``) and with the
+tensor reference, one after the other, and the table gives the kernels' speed-up.
 """
 
 from __future__ import annotations
@@ -74,6 +77,7 @@ def measure(
         "compile": compile,
         "device": device,
         "pedestrians": int(env_kwargs.get("pedestrians", {}).get("count", 0)),
+        "backend": env_kwargs.get("backend", "auto"),
     }
 
 
@@ -97,6 +101,13 @@ def main(argv=None) -> list[dict]:
     parser.add_argument(
         "--pedestrians", type=int, nargs="+", default=[0], help="pedestrians per world"
     )
+    parser.add_argument(
+        "--backends",
+        nargs="+",
+        default=["auto"],
+        choices=["auto", "kernel", "torch"],
+        help="env.backend values, measured side by side (the first is the one compared)",
+    )
     args = parser.parse_args(argv)
     if min(args.pedestrians) < 0:
         parser.error("--pedestrians must all be >= 0")
@@ -111,7 +122,7 @@ def main(argv=None) -> list[dict]:
     torch.set_grad_enabled(False)
     kinds = ["vector", "frames"] if args.observation == "both" else [args.observation]
     records = []
-    print(f"{'observation':>11} {'B':>6} {'world-steps/s':>14} {'(min..max)':>22}")
+    print(f"{'observation':>11} {'B':>6} {'backend':>8} {'world-steps/s':>14} {'(min..max)':>22}")
     for kind in kinds:
         sizes = args.batch_sizes or (
             [1, 16, 64, 256, 1024] if kind == "vector" else [1, 16, 64, 256]
@@ -119,29 +130,49 @@ def main(argv=None) -> list[dict]:
         for batch in sizes:
             static = None
             for count in args.pedestrians:  # side by side, so the ratio shares the machine's state
-                rec = measure(
-                    kind,
-                    batch,
-                    steps=args.steps,
-                    repeats=args.repeats,
-                    device=args.device,
-                    compile=args.compile,
-                    beams=args.beams,
-                    pedestrians={"count": count},
-                )
+                recs = [
+                    measure(
+                        kind,
+                        batch,
+                        steps=args.steps,
+                        repeats=args.repeats,
+                        device=args.device,
+                        compile=args.compile,
+                        beams=args.beams,
+                        pedestrians={"count": count},
+                        backend=backend,
+                    )
+                    for backend in args.backends
+                ]
+                rec = recs[0]
+                for other in recs[1:]:
+                    rec[f"vs_{other['backend']}"] = (
+                        rec["world_steps_per_s"] / other["world_steps_per_s"]
+                    )
                 static = rec["world_steps_per_s"] if count == 0 else static
                 if static is not None:
                     rec["vs_static"] = rec["world_steps_per_s"] / static
-                records.append(rec)
-                ratio = f"  x{rec['vs_static']:.2f} of static" if count and static else ""
-                print(
-                    f"{kind:>11} {batch:>6} {rec['world_steps_per_s']:>14,.0f} "
-                    f"({rec['min']:>9,.0f}..{rec['max']:>9,.0f}){'' if not count else f'  {count} pedestrians'}{ratio}",
-                    flush=True,
-                )
+                records.extend(recs)
+                _print(kind, batch, count, recs, static)
     if args.json:
         write_records(args.json, records)
     return records
+
+
+def _print(kind: str, batch: int, count: int, recs: list[dict], static) -> None:
+    for i, rec in enumerate(recs):
+        notes = f"  {count} pedestrians" if count else ""
+        if i == 0 and count and static:
+            notes += f"  x{rec['vs_static']:.2f} of static"
+        if i == 0 and len(recs) > 1:
+            for other in recs[1:]:
+                name = other["backend"]
+                notes += f"  x{rec['vs_' + name]:.2f} vs {name}"
+        print(
+            f"{kind:>11} {batch:>6} {rec['backend']:>8} {rec['world_steps_per_s']:>14,.0f} "
+            f"({rec['min']:>9,.0f}..{rec['max']:>9,.0f}){notes}",
+            flush=True,
+        )
 
 
 if __name__ == "__main__":

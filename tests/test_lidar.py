@@ -19,42 +19,52 @@ def wall_at_x(x_m: float, res: float = 0.2, h: int = 100, w: int = 100):
     return grid
 
 
+# every known answer holds for the tensor reference and for numba's kernel (gdrl.sim.kernels)
+both = pytest.mark.parametrize("backend", ["torch", "kernel"])
+
+
 def cast(grids, origins, angles, max_range=10.0, **kw):
+    kw.setdefault("backend", "torch")
     origins = torch.as_tensor(origins, dtype=torch.float32)
     angles = torch.as_tensor(angles, dtype=torch.float32)
     index = torch.zeros(origins.shape[0], dtype=torch.long)
     return cast_rays(grids, index, origins, angles, max_range, **kw)
 
 
-def test_ray_hits_wall_at_two_metres():
+@both
+def test_ray_hits_wall_at_two_metres(backend):
     grids = stack(wall_at_x(12.0))
-    r = cast(grids, [[10.0, 7.3]], [[0.0]])
+    r = cast(grids, [[10.0, 7.3]], [[0.0]], backend=backend)
     assert r.item() == pytest.approx(2.0, abs=1e-3)
 
 
-def test_oblique_ray_hits_wall_at_known_distance():
+@both
+def test_oblique_ray_hits_wall_at_known_distance(backend):
     grids = stack(wall_at_x(12.0))
-    r = cast(grids, [[10.0, 7.3]], [[math.radians(60)]])
+    r = cast(grids, [[10.0, 7.3]], [[math.radians(60)]], backend=backend)
     assert r.item() == pytest.approx(2.0 / math.cos(math.radians(60)), abs=1e-3)
 
 
-def test_axis_parallel_rays_on_cell_boundaries():
+@both
+def test_axis_parallel_rays_on_cell_boundaries(backend):
     # Regression: a ray running exactly along a cell boundary used to crawl by 1e-4 cells.
     grids = stack(wall_at_x(12.0))
     # y exactly on a cell boundary, heading along x and along -y towards the map edge
-    r = cast(grids, [[10.0, 7.2], [10.0, 7.2]], [[0.0], [-math.pi / 2]])
+    r = cast(grids, [[10.0, 7.2], [10.0, 7.2]], [[0.0], [-math.pi / 2]], backend=backend)
     assert r[0].item() == pytest.approx(2.0, abs=1e-3)
     assert r[1].item() == pytest.approx(7.2, abs=1e-3)  # the outside of the map is a wall
 
 
-def test_inside_obstacle_is_zero_and_miss_is_max_range():
+@both
+def test_inside_obstacle_is_zero_and_miss_is_max_range(backend):
     grids = stack(wall_at_x(12.0))
-    r = cast(grids, [[13.0, 5.0], [5.0, 10.0]], [[0.0], [math.pi]], max_range=3.0)
+    r = cast(grids, [[13.0, 5.0], [5.0, 10.0]], [[0.0], [math.pi]], max_range=3.0, backend=backend)
     assert r[0].item() == 0.0
     assert r[1].item() == pytest.approx(3.0)
 
 
-def test_beam_zero_ahead_counter_clockwise():
+@both
+def test_beam_zero_ahead_counter_clockwise(backend):
     beams = beam_angles(8)
     assert beams.tolist() == pytest.approx([i * math.pi / 4 for i in range(8)])
     grid = open_grid(100, 100, wall=False)
@@ -62,11 +72,11 @@ def test_beam_zero_ahead_counter_clockwise():
     grids = stack(grid)
     # robot at (10, 10.1) facing +x: the wall is on its left, 1.5 m away, seen by beam 2 (90 deg)
     pose = torch.tensor([[10.0, 10.1, 0.0]])
-    r = lidar_scan(grids, torch.zeros(1, dtype=torch.long), pose, beams, 10.0)
+    r = lidar_scan(grids, torch.zeros(1, dtype=torch.long), pose, beams, 10.0, backend=backend)
     assert r[0, 2].item() == pytest.approx(1.5, abs=1e-3)
     # rotate the robot by +90 deg: now the wall is ahead, beam 0
     pose = torch.tensor([[10.0, 10.1, math.pi / 2]])
-    r = lidar_scan(grids, torch.zeros(1, dtype=torch.long), pose, beams, 10.0)
+    r = lidar_scan(grids, torch.zeros(1, dtype=torch.long), pose, beams, 10.0, backend=backend)
     assert r[0, 0].item() == pytest.approx(1.5, abs=1e-3)
 
 
@@ -93,7 +103,8 @@ def cluttered(size: int, blocks: int, largest: int, seed: int) -> np.ndarray:
     return grid
 
 
-def test_agrees_with_brute_force_marching_on_random_maps():
+@both
+def test_agrees_with_brute_force_marching_on_random_maps(backend):
     grid = cluttered(60, 25, 6, seed=1)
     rng = np.random.default_rng(1)
     res = 0.2
@@ -102,7 +113,9 @@ def test_agrees_with_brute_force_marching_on_random_maps():
     picks = free[rng.choice(len(free), 40)]
     origins = (picks[:, ::-1] + rng.uniform(0.05, 0.95, size=(40, 2))) * res
     angles = rng.uniform(-math.pi, math.pi, size=(40, 6))
-    ranges, converged = cast(grids, origins, angles, max_range=8.0, return_converged=True)
+    ranges, converged = cast(
+        grids, origins, angles, max_range=8.0, return_converged=True, backend=backend
+    )
     assert converged.all()
     ranges = ranges.numpy().astype(np.float64)
     marched = np.array(
@@ -124,11 +137,18 @@ def test_agrees_with_brute_force_marching_on_random_maps():
     assert np.mean(np.abs(ranges - marched) < 0.005) > 0.95
 
 
-def test_too_few_iterations_report_a_lower_bound_and_not_converged():
+@both
+def test_too_few_iterations_report_a_lower_bound_and_not_converged(backend):
     grids = stack(wall_at_x(19.0), resolution=0.2)
-    full = cast(grids, [[1.0, 1.0]], [[0.05]], max_range=30.0)
+    full = cast(grids, [[1.0, 1.0]], [[0.05]], max_range=30.0, backend=backend)
     short, converged = cast(
-        grids, [[1.0, 1.0]], [[0.05]], max_range=30.0, max_iterations=3, return_converged=True
+        grids,
+        [[1.0, 1.0]],
+        [[0.05]],
+        max_range=30.0,
+        max_iterations=3,
+        return_converged=True,
+        backend=backend,
     )
     assert not converged.item()
     assert short.item() < full.item()

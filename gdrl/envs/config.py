@@ -18,6 +18,7 @@ from typing import Any
 from gdrl.envs.actions import ActionConfig
 from gdrl.envs.observations import OBSERVATION_TYPES
 from gdrl.sim.crowd import PedestrianConfig
+from gdrl.sim.kernels import BACKENDS
 from gdrl.sim.robot import RobotConfig
 from gdrl.world.scenarios import SCENARIOS, CorridorConfig, RandomConfig
 
@@ -32,7 +33,8 @@ class LidarConfig:
     max_range: float = 10.0  # [m] (Table 1)
     noise_std: float = 0.01  # [m] Gaussian range noise
     max_iterations: int = 40  # [count] ray-march iterations (exact on the default maps)
-    # torch.compile the ray march once per process; a failed compile warns and runs eagerly
+    # torch.compile the tensor march once per process, where it runs (env.backend torch, or auto
+    # without the kernels); a failed compile warns and runs eagerly
     compile: bool = True
     # [m] vector observation: ranges (and the target distance) clipped to this, divided by it;
     # None: max_range
@@ -103,6 +105,10 @@ class GuideDogConfig:
     target_spacing: float = 2.0  # [m] between local targets along the global path
     target_radius: float = 0.5  # [m] a local target (and the goal) counts as reached within this
     collide_cane: bool = False  # also check the cane segment, as part of the follower
+    # the hot loops (LiDAR march, frames raster, body-point collisions): "auto" numba's fused
+    # kernels where available (gdrl.sim.kernels), else the tensor code; "kernel" insists on the
+    # kernels, "torch" runs the tensor reference
+    backend: str = "auto"
     robot: RobotConfig = field(default_factory=RobotConfig)
     lidar: LidarConfig = field(default_factory=LidarConfig)
     cane_sensor: CaneSensorConfig = field(default_factory=CaneSensorConfig)
@@ -134,6 +140,8 @@ class GuideDogConfig:
             raise ValueError(f"{prefix}.observed_targets must be >= 1, got {self.observed_targets}")
         if self.frame_stack < 1:
             raise ValueError(f"{prefix}.frame_stack must be >= 1, got {self.frame_stack}")
+        if self.backend not in BACKENDS:
+            raise ValueError(f"{prefix}.backend must be one of {BACKENDS}, got {self.backend!r}")
         for name in ("dt", "target_radius", "max_steps", "substeps", "pool_size", "resolution"):
             if not getattr(self, name) > 0:
                 raise ValueError(f"{prefix}.{name} must be > 0, got {getattr(self, name)}")

@@ -10,6 +10,7 @@ import numpy as np
 import torch
 from torch import Tensor
 
+from gdrl.sim import kernels
 from gdrl.sim.crowd import PedestrianConfig, disc_clearance, ray_disc_ranges, social_forces
 from gdrl.world.scenarios import ScenarioPool
 
@@ -45,6 +46,7 @@ class Crowd:
         robot,
         *,
         along_path: bool = False,
+        backend: str = "auto",
     ) -> None:
         cfg.validate()
         self.cfg, self.pool, self.device = cfg, pool, device
@@ -67,9 +69,12 @@ class Crowd:
                 f"{free_area:.1f} m^2 of free space (at most {_MAX_COVER:.0%} of it)"
             )
         self.normal = _wall_normals(grids).to(device)
-        # eager: torch.compile made this step 2.3x slower on the CPU (18 ms against 42 ms for
-        # 1024 worlds of 8), the gathers from the distance fields not fusing
-        self._integrate = functools.partial(_integrate, cfg=cfg, grids=grids, normal=self.normal)
+        # On the CPU numba's kernel walks each world in registers (gdrl.sim.kernels.walk); the
+        # tensor code below is its reference, and runs eagerly: torch.compile made it 2.3x slower
+        # on the CPU (42 ms against 18 ms for 1024 worlds of 8), the gathers not fusing.
+        self._kernel = kernels.on_cpu(backend, device)
+        walk = kernels.walk if self._kernel else _integrate
+        self._integrate = functools.partial(walk, cfg=cfg, grids=grids, normal=self.normal)
         b, n = worlds, cfg.count
         zeros = torch.zeros(b, n, 2, device=device)
         self.position, self.velocity, self.goal = zeros, zeros.clone(), zeros.clone()
@@ -205,8 +210,9 @@ class Crowd:
     def clearance(self, robot_points: Tensor, follower_xy: Tensor, follower_radius: float):
         """``(robot, follower)`` ``(B,)`` [m]: the gap from the robot's body and from the
         follower's disc to the nearest pedestrian (negative: touching)."""
-        robot = disc_clearance(robot_points, self.position, self.radius)
-        follower = disc_clearance(follower_xy.unsqueeze(1), self.position, self.radius)
+        gaps = kernels.disc_clearance if self._kernel else disc_clearance
+        robot = gaps(robot_points, self.position, self.radius)
+        follower = gaps(follower_xy.unsqueeze(1), self.position, self.radius)
         return robot, follower - follower_radius
 
     def contacts(self, pair, state: Tensor) -> dict[str, Tensor]:

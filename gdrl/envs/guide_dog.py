@@ -135,7 +135,13 @@ class GuideDogEnv(EnvBase):
             routes = cfg.pedestrians.routes
             along = routes == "path" or (routes == "auto" and cfg.scenario == "corridor")
             self.crowd = Crowd(
-                cfg.pedestrians, self.pool, cfg.worlds, self.device, cfg.robot, along_path=along
+                cfg.pedestrians,
+                self.pool,
+                cfg.worlds,
+                self.device,
+                cfg.robot,
+                along_path=along,
+                backend=cfg.backend,
             )
         self._collision_keys = ("robot", "follower", "jackknife") + ("pedestrian",) * (
             self.crowd is not None
@@ -226,7 +232,7 @@ class GuideDogEnv(EnvBase):
         self.rng.manual_seed(int(seed) if seed is not None else torch.seed())
 
     # --------------------------------------------------------------------------------- sensing
-    def _scan(self, poses, map_index, *, noise: bool = True):
+    def _scan(self, poses, map_index, *, noise: bool = True, discs=None):
         return lidar_scan(
             self.pool.grids,
             map_index,
@@ -237,6 +243,8 @@ class GuideDogEnv(EnvBase):
             generator=self.rng if noise else None,
             max_iterations=self.lidar.max_iterations,
             compile=self.lidar.compile,
+            backend=self.config.backend,
+            discs=discs,
         )
 
     def _add_range_noise(self, ranges):
@@ -425,7 +433,9 @@ class GuideDogEnv(EnvBase):
         ``robot.max_hitch_angle``), ``(B,)`` bool each, for pair states ``(B, 4)`` on maps
         ``map_index`` ``(B,)``: a pure function, for the env's step and a planner's rollouts."""
         if margins:
-            contact = self.pair.contacts(self.pool.grids, map_index, state)
+            contact = self.pair.contacts(
+                self.pool.grids, map_index, state, backend=self.config.backend
+            )
         else:
             robot, follower = self.pair.collisions(self.pool.grids, map_index, state)
             contact = {"robot": robot, "follower": follower}
@@ -449,12 +459,9 @@ class GuideDogEnv(EnvBase):
     def _sense(self) -> None:
         """The LiDAR scan from the new poses (with its noise)."""
         poses, map_index = self._state[:, :3], self.pool.map_index[self._episode]
-        if self.crowd is None:
-            self._lidar_ranges = self._scan(poses, map_index)
-        else:  # the walls, then the pedestrians in front of them, then the sensor's noise
-            ranges = self._scan(poses, map_index, noise=False)
-            ranges = self.crowd.occlude(poses, self.beams, ranges, self.lidar.max_range)
-            self._lidar_ranges = self._add_range_noise(ranges)
+        # the walls, then the pedestrians in front of them, then the sensor's noise
+        discs = None if self.crowd is None else (self.crowd.position, self.crowd.radius)
+        self._lidar_ranges = self._scan(poses, map_index, discs=discs)
 
     def _end_conditions(self, contact, progress: TargetProgress):
         """``(terminated, truncated, success)``, ``(B,)`` bool each."""

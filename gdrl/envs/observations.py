@@ -150,6 +150,7 @@ class FramesObservation(ObservationType):
             target_radius=0.3,
             pedestrian_radius=config.pedestrians.radius[1],
             device=self.device,
+            backend=config.backend,
         )
 
     def specs(self, batch_size):

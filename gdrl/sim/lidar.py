@@ -16,6 +16,12 @@ few; reading how many are left is free there, where on an accelerator it would b
 accelerators march every ray the full count). ``compile=True`` fuses an iteration into one kernel
 with ``torch.compile`` (a few seconds of compilation once per process; the speed-up is measured in
 ``docs/performance.md``).
+
+This tensor code is the reference. Where numba's kernels are available (:mod:`gdrl.sim.kernels`,
+``backend="auto"``, the default), the march runs there instead: each ray to its end in registers,
+with the same steps in float32 (ranges within ``1e-5`` m of the reference's, checked by the tests).
+Pedestrians and other discs in the way (``discs``) are cut in by :func:`gdrl.sim.crowd.ray_disc_ranges`
+here, and inside the kernel there.
 """
 
 from __future__ import annotations
@@ -27,6 +33,8 @@ import torch
 from torch import Tensor
 
 from gdrl.compiling import compile_or_eager
+from gdrl.sim import kernels
+from gdrl.sim.crowd import ray_disc_ranges
 from gdrl.sim.grid import GridStack
 
 __all__ = ["beam_angles", "cast_rays", "lidar_scan"]
@@ -84,6 +92,8 @@ def cast_rays(
     compile: bool = False,
     compact: bool | None = None,
     return_converged: bool = False,
+    backend: str = "auto",
+    discs: tuple[Tensor, Tensor] | None = None,
 ):
     """Distance [m] from ``origins`` along world ``angles`` to the first occupied cell.
 
@@ -98,6 +108,10 @@ def cast_rays(
         compact: drop finished rays every 8 iterations. It needs the count of unfinished rays on
             the host, which is free on the CPU and a sync elsewhere, so ``None`` means "on the CPU
             only". Results are identical either way.
+        backend: ``"auto"`` (the fused kernel where available, else this tensor code),
+            ``"kernel"`` or ``"torch"``; ``compile`` and ``compact`` apply to ``"torch"``.
+        discs: ``(centres (B, N, 2), radii (B, N))`` [m], e.g. pedestrians: a ray stops at the
+            first disc in front of the walls.
 
     Returns:
         ``(B, R)`` ranges [m]; with ``return_converged``, also a ``(B, R)`` bool of the rays that
@@ -107,6 +121,12 @@ def cast_rays(
         raise ValueError(f"max_range must be > 0 [m], got {max_range}")
     if max_iterations < 1:
         raise ValueError(f"max_iterations must be >= 1, got {max_iterations}")
+    if kernels.uses_kernel(backend, angles.device):
+        ranges, converged = kernels.cast_rays(
+            grids, map_index, origins, angles, max_range, max_iterations=max_iterations,
+            discs=discs,
+        )  # fmt: skip
+        return (ranges, converged) if return_converged else ranges
     if compact is None:
         compact = angles.device.type == "cpu"
     shape = angles.shape
@@ -130,6 +150,10 @@ def cast_rays(
         for _ in range(rest):
             t = _march(t, *rays, *shared)
     ranges = (t.clamp(max=t_max) * grids.resolution).reshape(shape)
+    if discs is not None:
+        ranges = torch.minimum(
+            ranges, ray_disc_ranges(origins, angles.view(shape), *discs, max_range)
+        )
     if return_converged:
         return ranges, finished(t, *rays).reshape(shape)
     return ranges
@@ -191,10 +215,12 @@ def lidar_scan(
     generator: torch.Generator | None = None,
     max_iterations: int = 40,
     compile: bool = False,
+    backend: str = "auto",
+    discs: tuple[Tensor, Tensor] | None = None,
 ) -> Tensor:
     """A scan from sensors at ``poses`` ``(B, 3)`` = ``(x, y, yaw)``, beams ``(R,)`` in the sensor frame.
 
-    Gaussian range noise of ``noise_std`` [m] is added, then ranges are clipped to ``[0, max_range]``.
+    ``backend`` and ``discs`` are those of :func:`cast_rays`. Gaussian range noise of ``noise_std`` [m] is added, then ranges are clipped to ``[0, max_range]``.
     Returns ``(B, R)`` [m].
     """
     angles = poses[:, 2:3] + beams
@@ -206,6 +232,8 @@ def lidar_scan(
         max_range,
         max_iterations=max_iterations,
         compile=compile,
+        backend=backend,
+        discs=discs,
     )
     if noise_std > 0:
         noise = torch.randn(ranges.shape, generator=generator, device=ranges.device)

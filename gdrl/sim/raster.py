@@ -15,7 +15,9 @@ pixel takes the beam nearest to its bearing and compares its distance with that 
 ====================  ======  ===================================================
 
 Everything per pixel is a constant of the image (polar coordinates, nearest beam), precomputed
-once, so a frame is a gather and a few comparisons per pixel for all worlds together.
+once, so a frame is a gather and a few comparisons per pixel for all worlds together. On the CPU
+numba's kernel (:func:`gdrl.sim.kernels.render`) draws the same frame by default; this tensor
+code is its reference (``backend="torch"``).
 """
 
 from __future__ import annotations
@@ -24,6 +26,8 @@ import math
 
 import torch
 from torch import Tensor
+
+from gdrl.sim import kernels
 
 __all__ = ["EgocentricRaster"]
 
@@ -52,12 +56,14 @@ class EgocentricRaster:
         target_radius: float = 0.3,
         pedestrian_radius: float = 0.3,
         device: torch.device | str = "cpu",
+        backend: str = "auto",
     ) -> None:
         if size < 8:
             raise ValueError(f"frame_size must be >= 8 [px], got {size}")
         if not extent > 0:
             raise ValueError(f"frame_extent must be > 0 [m], got {extent}")
         self.size = size
+        self.kernel = kernels.on_cpu(backend, device)
         self.pixel = extent / size  # [m]
         self.max_range = max_range
         self.half = extent / 2
@@ -80,14 +86,12 @@ class EgocentricRaster:
 
     def _stamp(self, image: Tensor, centre: Tensor, kernel: Tensor, value: int) -> None:
         """Writes ``value`` on the pixels of ``kernel`` around ``centre`` ``(B, 2)`` (or each of
-        ``(B, M, 2)``), clipped to the image."""
+        ``(B, M, 2)``), clipped to the image: ``image`` is ``(B, P + 1)``, and pixels off the
+        image are written to its last column, which is no pixel."""
         pixels = (centre.unsqueeze(-2) + kernel).reshape(centre.shape[0], -1, 2)  # (B, N, 2)
         inside = ((pixels >= 0) & (pixels < self.size)).all(dim=-1)
-        flat = pixels[..., 0].clamp(0, self.size - 1) * self.size + pixels[..., 1].clamp(
-            0, self.size - 1
-        )
-        current = image.gather(1, flat)
-        image.scatter_(1, flat, torch.where(inside, value, current).to(image.dtype))
+        flat = torch.where(inside, pixels[..., 0] * self.size + pixels[..., 1], self.size**2)
+        image.scatter_(1, flat, value)
 
     def render(
         self,
@@ -99,18 +103,27 @@ class EgocentricRaster:
         """Frames from ranges ``(B, R)`` [m], robot-frame follower and target ``(B, 2)`` [m] and
         pedestrians ``(B, N, 2)`` [m]."""
         batch = lidar_ranges.shape[0]
-        per_pixel = lidar_ranges[:, self.nearest_beam]  # (B, P)
-        image = (self.distance < per_pixel).to(torch.uint8).mul_(FREE)
-        # a beam that saw nothing within range marks no obstacle pixel
-        hit = ((per_pixel - self.distance).abs_() <= self.pixel) & (per_pixel < self.max_range)
         # Targets beyond the frame are drawn on its border, in their direction.
         limit = self.half - self.pixel
         farthest = target_xy.abs().amax(dim=-1, keepdim=True).clamp_min(1e-6)
-        target = target_xy * (limit / farthest).clamp(max=1.0)
-        self._stamp(image, self._pixel_of(follower_xy), self.follower_kernel, FOLLOWER)
-        self._stamp(image, self._pixel_of(target), self.target_kernel, TARGET)
-        image.masked_fill_(hit, OBSTACLE)
+        target = self._pixel_of(target_xy * (limit / farthest).clamp(max=1.0))
+        follower = self._pixel_of(follower_xy)
+        pedestrians = None
         if pedestrians_xy is not None and pedestrians_xy.shape[1]:
-            pixels = self._pixel_of(pedestrians_xy)
-            self._stamp(image, pixels, self.pedestrian_kernel, PEDESTRIAN)
-        return image.view(batch, 1, self.size, self.size)
+            pedestrians = self._pixel_of(pedestrians_xy)
+        if self.kernel:
+            image = kernels.render(self, lidar_ranges, follower, target, pedestrians)
+            return image.view(batch, 1, self.size, self.size)
+        per_pixel = lidar_ranges[:, self.nearest_beam]  # (B, P)
+        image = (self.distance < per_pixel).to(torch.uint8).mul_(FREE)
+        image = torch.nn.functional.pad(image, (0, 1))  # the column for pixels off the image
+        # a beam that saw nothing within range marks no obstacle pixel
+        hit = ((per_pixel - self.distance).abs_() <= self.pixel) & (per_pixel < self.max_range)
+        self._stamp(image, follower, self.follower_kernel, FOLLOWER)
+        self._stamp(image, target, self.target_kernel, TARGET)
+        image = image[:, :-1].masked_fill_(hit, OBSTACLE)
+        if pedestrians is not None:
+            image = torch.nn.functional.pad(image, (0, 1))
+            self._stamp(image, pedestrians, self.pedestrian_kernel, PEDESTRIAN)
+            image = image[:, :-1]
+        return image.reshape(batch, 1, self.size, self.size)

@@ -9,7 +9,7 @@ from dataclasses import dataclass
 import torch
 from torch import Tensor
 
-from gdrl.sim import kinematics
+from gdrl.sim import kernels, kinematics
 from gdrl.sim.collision import (
     collides,
     disc_points,
@@ -154,10 +154,16 @@ class GuidePair:
             follower_world = torch.cat((follower_world, cane_world), dim=1)
         return robot_world, follower_world
 
-    def contacts(self, grids: GridStack, map_index: Tensor, state: Tensor) -> dict[str, Tensor]:
+    def contacts(
+        self, grids: GridStack, map_index: Tensor, state: Tensor, *, backend: str = "auto"
+    ) -> dict[str, Tensor]:
         """Collisions and margin-zone entries of both bodies from one placement of the points:
         ``robot``, ``follower``, ``robot_in_margin``, ``follower_in_margin``, each ``(B,)``.
-        Each body's cells are found once and read from both grids (off the map counts as hit)."""
+        Each body's cells are found once and read from both grids (off the map counts as hit).
+        ``backend`` as :func:`gdrl.sim.lidar.cast_rays`: on the CPU, numba's kernel
+        (:func:`gdrl.sim.kernels.body_contacts`) by default, this tensor code otherwise."""
+        if kernels.on_cpu(backend, state.device):
+            return kernels.body_contacts(grids, map_index, self._poses(state))
         robot_world, follower_world = self.body_points(state)
         occupied, inflated = grids.occupied.reshape(-1), grids.inflated.reshape(-1)
         out = {}
@@ -166,6 +172,19 @@ class GuidePair:
             out[name] = (occupied[index] | ~inside).any(dim=-1)
             out[f"{name}_in_margin"] = (inflated[index] | ~inside).any(dim=-1)
         return out
+
+    def _poses(self, state: Tensor):
+        """``(points, pose)`` of the robot, the follower and the cane (no points unless it
+        collides), as :meth:`body_points` places them."""
+        cane_points, cane_pose = self.cane_points[:0], state[:, :3]
+        if self.collide_cane:
+            hitch = kinematics.hitch_position(state, hitch_offset=self.robot.hitch)
+            cane_points, cane_pose = self.cane_points, torch.cat((hitch, state[:, 3:4]), dim=-1)
+        return (
+            (self.robot_points, state[:, :3]),
+            (self.follower_points, self.follower_pose(state)),
+            (cane_points, cane_pose),
+        )
 
     def straight_state(self, pose: Tensor) -> Tensor:
         """The state ``(B, 4)`` of robot ``pose`` ``(B, 3)`` with the follower straight behind."""

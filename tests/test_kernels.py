@@ -1,0 +1,228 @@
+"""numba's fused kernels against the tensor reference they replace: the same ray hits, contacts,
+frames and crowd steps on random maps and poses, and the backend switch."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+import torch
+
+import gdrl
+from gdrl.envs.crowd import _integrate
+from gdrl.sim import kernels
+from gdrl.sim.crowd import disc_clearance, ray_disc_ranges
+from gdrl.sim.grid import GridStack
+from gdrl.sim.lidar import cast_rays
+from gdrl.sim.raster import EgocentricRaster
+from gdrl.sim.robot import GuidePair, RobotConfig
+from tests.conftest import open_grid, stack
+
+pytestmark = pytest.mark.skipif(not kernels.available("cpu"), reason="numba is not installed")
+
+
+def random_maps(count: int, size: int, seed: int) -> np.ndarray:
+    """Walled maps with random blocks of 1 to 7 cells."""
+    rng = np.random.default_rng(seed)
+    maps = []
+    for _ in range(count):
+        grid = open_grid(size, size)
+        for _ in range(size // 3):
+            r, c = rng.integers(1, size - 8, size=2)
+            grid[r : r + rng.integers(1, 8), c : c + rng.integers(1, 8)] = True
+        maps.append(grid)
+    return np.stack(maps)
+
+
+def random_rays(grids: GridStack, worlds: int, beams: int, seed: int):
+    """Origins in free cells of random maps, and random world angles."""
+    g = torch.Generator().manual_seed(seed)
+    maps = grids.occupied.shape[0]
+    map_index = torch.randint(maps, (worlds,), generator=g)
+    free = [torch.nonzero(~grids.occupied[k]) for k in range(maps)]
+    cells = torch.stack(
+        [free[k][torch.randint(len(free[k]), (1,), generator=g)][0] for k in map_index.tolist()]
+    )
+    offset = torch.rand(worlds, 2, generator=g)
+    origins = (cells.flip(-1) + offset) * grids.resolution
+    angles = torch.rand(worlds, beams, generator=g) * 2 * math.pi - math.pi
+    return map_index, origins, angles
+
+
+def hit_cells(grids, map_index, origins, angles, ranges) -> torch.Tensor:
+    """The flat cell just past each hit (where the ray stopped)."""
+    direction = torch.stack((torch.cos(angles), torch.sin(angles)), dim=-1)
+    past = origins.unsqueeze(1) + (ranges.unsqueeze(-1) + 1e-4) * direction
+    index, inside = grids.flat_index(map_index, past)
+    return torch.where(inside, index, -1)
+
+
+@pytest.mark.parametrize("beams, resolution, seed", [(64, 0.2, 0), (37, 0.1, 1), (5, 0.25, 2)])
+def test_the_march_hits_the_same_cells_within_1e_5_m(beams, resolution, seed):
+    grids = stack(*random_maps(4, 90, seed), resolution=resolution)
+    map_index, origins, angles = random_rays(grids, 300, beams, seed)
+    for max_range, iterations in ((10.0, 40), (4.0, 40), (30.0, 5)):  # short budgets too
+        args = (grids, map_index, origins, angles, max_range)
+        kernel, done = cast_rays(*args, max_iterations=iterations, return_converged=True)
+        reference, ref_done = cast_rays(
+            *args, max_iterations=iterations, return_converged=True, backend="torch"
+        )
+        assert (kernel - reference).abs().max() <= 1e-5
+        assert torch.equal(done, ref_done)
+        cells = hit_cells(grids, map_index, origins, angles, kernel)
+        same = cells == hit_cells(grids, map_index, origins, angles, reference)
+        assert same[done].all()
+        if iterations == 40:
+            assert done.float().mean() > 0.95
+
+
+def test_a_one_world_scan_and_an_odd_beam_count():
+    grids = stack(*random_maps(1, 60, 3))
+    map_index, origins, angles = random_rays(grids, 1, 7, 3)
+    kernel = cast_rays(grids, map_index, origins, angles, 10.0)
+    assert torch.allclose(kernel, cast_rays(grids, map_index, origins, angles, 10.0, backend="torch"), atol=1e-5)  # fmt: skip
+
+
+def test_pedestrian_discs_cut_the_rays_as_the_reference_does():
+    grids = stack(*random_maps(2, 80, 4))
+    map_index, origins, angles = random_rays(grids, 200, 32, 4)
+    g = torch.Generator().manual_seed(4)
+    centres = origins.unsqueeze(1) + torch.randn(200, 6, 2, generator=g) * 2.0
+    radii = torch.rand(200, 6, generator=g) * 0.1 + 0.25
+    discs = (centres, radii)
+    kernel = cast_rays(grids, map_index, origins, angles, 10.0, discs=discs)
+    walls = cast_rays(grids, map_index, origins, angles, 10.0, backend="torch")
+    reference = torch.minimum(walls, ray_disc_ranges(origins, angles, centres, radii, 10.0))
+    assert (kernel < walls - 1e-3).float().mean() > 0.05  # the discs are in the way of some rays
+    # the ray-disc root sqrt(r^2 - gap) loses digits in float32 at grazing hits: 1e-4 m
+    assert (kernel - reference).abs().max() <= 1e-4
+
+
+@pytest.mark.parametrize("collide_cane", [False, True])
+def test_body_contacts_match_on_random_poses(collide_cane):
+    grids = stack(*random_maps(3, 80, 5))
+    pair = GuidePair(RobotConfig(), spacing=grids.resolution / 2, collide_cane=collide_cane)
+    g = torch.Generator().manual_seed(5)
+    worlds = 2000
+    state = torch.cat(
+        (torch.rand(worlds, 2, generator=g) * 17 - 0.5, torch.rand(worlds, 2, generator=g) * 7),
+        dim=1,
+    )  # some poses half off the map
+    map_index = torch.randint(3, (worlds,), generator=g)
+    kernel = pair.contacts(grids, map_index, state)
+    reference = pair.contacts(grids, map_index, state, backend="torch")
+    assert kernel.keys() == reference.keys()
+    for key in reference:
+        assert torch.equal(kernel[key], reference[key]), key
+    assert 0.1 < reference["robot"].float().mean() < 0.9  # both outcomes are covered
+    assert (reference["follower_in_margin"] & ~reference["follower"]).any()
+
+
+def test_frames_are_identical_with_pedestrians_at_the_border():
+    g = torch.Generator().manual_seed(6)
+    worlds = 64
+    ranges = torch.rand(worlds, 64, generator=g) * 12  # some beyond the 10 m range
+    follower = torch.randn(worlds, 2, generator=g)
+    target = torch.randn(worlds, 2, generator=g) * 10  # many beyond the frame: drawn on its border
+    pedestrians = (torch.rand(worlds, 8, 2, generator=g) - 0.5) * 14  # some half off the frame
+    kw = dict(num_beams=64, max_range=10.0)
+    kernel = EgocentricRaster(**kw, backend="kernel")
+    reference = EgocentricRaster(**kw, backend="torch")
+    for peds in (None, pedestrians):
+        frames = kernel.render(ranges, follower, target, peds)
+        assert torch.equal(frames, reference.render(ranges, follower, target, peds))
+    values = set(frames.unique().tolist())
+    assert values == {0, 64, 128, 192, 224, 255}
+
+
+def test_a_pedestrian_half_off_the_frame_is_drawn_on_its_edge():
+    raster = EgocentricRaster(num_beams=8, max_range=10.0, backend="torch")
+    frame = raster.render(
+        torch.full((1, 8), 10.0), torch.tensor([[-1.0, 0.0]]), torch.tensor([[3.0, 0.0]]),
+        torch.tensor([[[6.4, 0.0]]]),  # its centre on the frame's top edge, 6.4 m ahead
+    )  # fmt: skip
+    top_row = frame[0, 0, 0]
+    assert (top_row == 224).sum() >= 2  # the pixels of its disc inside the frame, every time
+
+
+def crowd_case(worlds: int = 256):
+    env = gdrl.make_env(batch_size=[worlds], pool_size=8, pedestrians={"count": 6})
+    env.reset()
+    for _ in range(3):
+        env.rand_step()
+    crowd = env.crowd
+    g = torch.Generator().manual_seed(7)
+    positions = crowd.position[:, :2] + torch.randn(worlds, 2, 2, generator=g)
+    others = (positions, torch.randn(worlds, 2, 2, generator=g))
+    map_index = env.pool.map_index[env._episode]
+    args = (crowd.position, crowd.velocity, crowd.goal, crowd.speed, crowd.radius, map_index)
+    return env, crowd, args, others
+
+
+def test_a_crowd_step_is_as_close_to_float64_as_the_reference():
+    env, crowd, args, others = crowd_case()
+    kw = dict(cfg=crowd.cfg, grids=env.pool.grids, normal=crowd.normal)
+    position, velocity = kernels.walk(*args, others, 0.5, **kw)
+    reference, _ = _integrate(*args, others, 0.5, **kw)
+    g = env.pool.grids
+    g64 = GridStack(
+        g.occupied, g.inflated, g.clearance.double(), g.distance.double(), g.resolution,
+        g.origin, g.safety_margin,
+    )  # fmt: skip
+    double = lambda t: t.double() if t.is_floating_point() else t  # noqa: E731
+    exact, _ = _integrate(
+        *map(double, args), tuple(map(double, others)), 0.5, cfg=crowd.cfg, grids=g64,
+        normal=crowd.normal.double(),
+    )  # fmt: skip
+    moved = (reference - crowd.position).abs().amax()
+    assert moved > 0.05  # they walked
+    kernel_error = (position.double() - exact).abs().amax()
+    reference_error = (reference.double() - exact).abs().amax()
+    # The elliptic repulsion is ill-conditioned in float32 (both are off by up to 1e-3 m at
+    # a few close pairs); the kernel is to be no worse than the tensor code.
+    assert kernel_error <= max(2 * reference_error, 1e-5)
+    assert (position.double() - exact).abs().median() < 1e-5
+    assert torch.isfinite(velocity).all()
+
+
+def test_disc_clearance_matches():
+    g = torch.Generator().manual_seed(8)
+    points, centres = torch.randn(100, 30, 2, generator=g), torch.randn(100, 5, 2, generator=g)
+    radii = torch.rand(100, 5, generator=g) * 0.3
+    expected = disc_clearance(points, centres, radii)
+    assert torch.allclose(kernels.disc_clearance(points, centres, radii), expected, atol=1e-5)
+
+
+def test_the_env_observes_the_same_world_with_either_backend():
+    make = lambda backend: gdrl.make_env(batch_size=[32], pool_size=8, backend=backend)  # noqa: E731
+    kernel, reference = make("kernel"), make("torch")
+    torch.manual_seed(0)
+    a, b = kernel.reset(), reference.reset()
+    for _ in range(10):
+        action = torch.randint(kernel.n_actions, (32,))
+        a["action"], b["action"] = action, action.clone()
+        a = kernel.step(a)["next"]
+        b = reference.step(b)["next"]
+        assert (a["observation"] - b["observation"]).abs().max() < 1e-4  # the ranges' rounding
+        assert torch.equal(a["done"], b["done"])
+
+
+def test_the_backend_switch_and_its_errors(monkeypatch):
+    with pytest.raises(ValueError, match="backend must be one of"):
+        kernels.uses_kernel("numba", "cpu")
+    with pytest.raises(ValueError, match=r"env\.backend must be one of"):
+        gdrl.make_env(batch_size=[1], pool_size=1, backend="fast")
+    assert kernels.uses_kernel("auto", "cpu") and not kernels.uses_kernel("torch", "cpu")
+    assert not kernels.uses_kernel("auto", "meta")
+    with pytest.raises(ValueError, match="no fused kernel for meta"):
+        kernels.uses_kernel("kernel", "meta")
+    # without numba, "auto" is the tensor code and "kernel" an error naming what to install
+    monkeypatch.setattr(kernels, "_cpu", lambda: None)
+    assert not kernels.uses_kernel("auto", "cpu")
+    with pytest.raises(ValueError, match="the CPU needs numba"):
+        kernels.uses_kernel("kernel", "cpu")
+    grids = stack(open_grid(20, 20))
+    ranges = cast_rays(grids, torch.zeros(1, dtype=torch.long), torch.tensor([[2.0, 2.0]]),
+                       torch.zeros(1, 1), 10.0)  # fmt: skip
+    assert ranges.item() == pytest.approx(1.8, abs=1e-3)  # the wall at x = 3.8 m
