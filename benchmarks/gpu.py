@@ -3,8 +3,10 @@
     python benchmarks/gpu.py --json outputs/bench/gpu.json
 
 * env: world-steps/s of the batched ``GuideDogEnv`` on the GPU, vector (B = 1024 ... 16384) and
-  frames (B = 256 ... 4096), eager and with the LiDAR march compiled, with the CPU at B = 1024
-  (vector) and 256 (frames) in the same run for the ratio;
+  frames (B = 256 ... 4096), as a user builds it (the LiDAR kernel of ``gdrl.sim.kernels`` where
+  ``numba-cuda`` is installed, the ``gpu`` extra) and on the tensor reference
+  (``env.backend=torch``), eager and with its march compiled, with the CPU at B = 1024 (vector)
+  and 256 (frames) in the same run for the ratio;
 * training: ``gdrl.train.train`` frames/s at the default config with ``device=cuda``, vector
   (``--train-frames`` frames) and, with ``--frames-training``, the paper's CNN on frames.
 
@@ -42,20 +44,32 @@ def main(argv=None) -> list[dict]:
     print(f"gpu.py on {card}")
     records = []
     torch.set_grad_enabled(False)
-    rows = [("cpu", "vector", 1024, False), ("cpu", "frames", 256, False)]
-    rows += [("cuda", "vector", b, False) for b in (1024, 4096, 16384)]
-    rows += [("cuda", "frames", b, False) for b in (256, 1024, 4096)]
+    from gdrl.sim import kernels
+
+    kernel = kernels.available("cuda")
+    print(f"the LiDAR kernel on CUDA: {'yes' if kernel else 'no (pip install gdrl[gpu])'}")
+    rows = [("cpu", "vector", 1024, False, "auto"), ("cpu", "frames", 256, False, "auto")]
+    rows += [("cuda", "vector", b, False, "auto") for b in (1024, 4096, 16384)]
+    rows += [("cuda", "frames", b, False, "auto") for b in (256, 1024, 4096)]
+    rows += [("cuda", "vector", 16384, False, "torch"), ("cuda", "frames", 4096, False, "torch")]
     if not args.no_compile:
-        rows += [("cuda", "vector", 16384, True), ("cuda", "frames", 4096, True)]
-    for device, observation, batch, compiled in rows:
+        rows += [("cuda", "vector", 16384, True, "torch"), ("cuda", "frames", 4096, True, "torch")]
+    for device, observation, batch, compiled, backend in rows:
         rec = measure(
-            observation, batch, steps=30, repeats=5, device=device, compile=compiled, beams=64
+            observation,
+            batch,
+            steps=30,
+            repeats=5,
+            device=device,
+            compile=compiled,
+            beams=64,
+            backend=backend,
         )
-        rec.update(card=card, benchmark="env")
+        rec.update(card=card, benchmark="env", cuda_kernel=kernel)
         records.append(rec)
         print(
-            f"env  {device:>4} {observation:>6} B={batch:>5} compile={compiled!s:>5} "
-            f"{rec['world_steps_per_s']:>12,.0f} world-steps/s",
+            f"env  {device:>4} {observation:>6} B={batch:>5} backend={backend:>5} "
+            f"compile={compiled!s:>5} {rec['world_steps_per_s']:>12,.0f} world-steps/s",
             flush=True,
         )
     torch.set_grad_enabled(True)

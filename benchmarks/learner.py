@@ -1,12 +1,21 @@
 """Milliseconds per learner update of the default agent: eager, fused Adam, compiled loss, both.
 
     python benchmarks/learner.py --json outputs/bench/learner.json
+    python benchmarks/learner.py --observation frames --json outputs/bench/learner_frames.json
 
 One update is what ``gdrl.train`` does per gradient step: sample 256 transitions, ``DQNLoss``
 (double DQN, Huber, 3-step targets), backward, gradient clipping, Adam, soft target update. The
 buffer is filled first with 20 batches of the default env (64 worlds x 16 steps) collected by the
 untrained actor. The variants run in interleaved rounds (``--rounds``, each ``--updates``
 updates), and the table gives the median round.
+
+With ``--observation frames`` the agent is the paper's D3QN on 4 x 64 x 64 frames, and the
+variants are the CNN's: eager, channels_last, the bf16 conv trunk (autocast, oneDNN on AMX), the
+default (fused Adam and the compiled loss), and all together. Each row also gives the FLOPs of
+an update (``torch.utils.flop_counter``: the online network's forward and backward, the target's
+forward), the rate they are done at, and that rate's share of the machine's GEMM rate measured in
+the same run (a float32 and a bf16 2048 x 2048 matmul): the FLOP bound is the update's FLOPs at
+that rate.
 """
 
 from __future__ import annotations
@@ -16,6 +25,7 @@ import statistics
 import time
 from pathlib import Path
 
+import torch
 from _records import write_records  # benchmarks/ is on sys.path when run as a script
 from _train import train_config
 from omegaconf import OmegaConf
@@ -26,6 +36,14 @@ from gdrl.agent import build_agent
 from gdrl.envs.factory import make_env
 
 VARIANTS = ("eager", "fused Adam", "compiled loss", "fused Adam + compiled loss")
+FRAME_VARIANTS = (
+    "eager",
+    "channels_last",
+    "bf16 trunk",
+    "fused Adam + compiled loss",
+    "channels_last + fused Adam + compiled loss (the default)",
+    "bf16 trunk + channels_last + fused Adam + compiled loss",
+)
 
 
 def main(argv=None) -> list[dict]:
@@ -35,10 +53,57 @@ def main(argv=None) -> list[dict]:
     parser.add_argument("--json", type=Path)
     parser.add_argument("--rounds", type=int, default=7)
     parser.add_argument("--updates", type=int, default=32, help="updates per timed round")
+    parser.add_argument("--observation", choices=["vector", "frames"], default="vector")
     args = parser.parse_args(argv)
     if args.rounds < 1 or args.updates < 1:
         parser.error("--rounds and --updates must be >= 1")
-    cfg = train_config("vector")
+    cfg = train_config(args.observation)
+    filler = _filled_agent(cfg)
+    names = VARIANTS if args.observation == "vector" else FRAME_VARIANTS
+    steps = {name: _variant(cfg, filler, name) for name in names}
+    times = {name: [] for name in names}
+    for _ in range(args.rounds):
+        for name, step in steps.items():
+            start = time.perf_counter()
+            for _ in range(args.updates):
+                step()
+            times[name].append((time.perf_counter() - start) / args.updates * 1000)
+    flops = _update_flops(cfg, filler.env)
+    peak = {dtype: _gemm_rate(dtype) for dtype in (torch.float32, torch.bfloat16)}
+    base = statistics.median(times["eager"])
+    records = []
+    print(
+        f"{args.observation} learner, {flops / 1e9:.2f} GFLOP per update; GEMM rate here: "
+        f"{peak[torch.float32] / 1e9:.0f} GFLOP/s float32, {peak[torch.bfloat16] / 1e9:.0f} bf16"
+    )
+    print(f"{'learner':<56} {'ms/update':>10} {'speed-up':>9} {'GFLOP/s':>8} {'of GEMM':>8}")
+    for name in names:
+        ms = statistics.median(times[name])
+        rate = flops / (ms / 1000)
+        gemm = peak[torch.bfloat16 if "bf16" in name else torch.float32]
+        records.append(
+            {
+                "variant": name,
+                "observation": args.observation,
+                "ms_per_update": ms,
+                "speedup": base / ms,
+                "flops_per_update": flops,
+                "flop_rate": rate,
+                "gemm_rate": gemm,
+                "flop_bound_ms": flops / gemm * 1000,
+            }
+        )
+        print(
+            f"{name:<56} {ms:>10.2f} {base / ms:>9.2f} {rate / 1e9:>8.1f} {rate / gemm:>8.1%}",
+            flush=True,
+        )
+    if args.json:
+        write_records(args.json, records)
+    return records
+
+
+def _filled_agent(cfg):
+    """An agent whose buffer holds 20 batches of the env, collected by its untrained actor."""
     algo = cfg.algo
     env = make_env(cfg)
     filler = build_agent(cfg, env, "cpu")
@@ -52,37 +117,63 @@ def main(argv=None) -> list[dict]:
     for data in collector:
         filler.buffer.extend(filler.to_store(data))
     collector.shutdown()
+    filler.env = env
+    return filler
 
-    def variant(name):
-        compiled = OmegaConf.merge(cfg, {"compile": "compiled" in name})
-        agent = build_agent(compiled, env, "cpu", fused="fused" in name)
-        agent.buffer = filler.buffer  # every variant samples the same transitions
 
-        def step():
-            agent.update(agent.buffer.sample())
+def _variant(cfg, filler, name):
+    """One update of the agent built the way ``name`` says, on ``filler``'s transitions."""
+    overrides = {"compile": "compiled" in name}
+    if cfg.model.network.get("_target_") == "gdrl.models.D3QN":
+        overrides["model"] = {
+            "network": {
+                "trunk_dtype": "bfloat16" if "bf16" in name else "float32",
+                "channels_last": "channels_last" in name,
+            }
+        }
+    agent = build_agent(OmegaConf.merge(cfg, overrides), filler.env, "cpu", fused="fused" in name)
+    agent.buffer = filler.buffer  # every variant samples the same transitions
 
-        for _ in range(10):  # warm-up, and compilation
-            step()
-        return step
+    def step():
+        agent.update(agent.buffer.sample())
 
-    steps = {name: variant(name) for name in VARIANTS}
-    times = {name: [] for name in VARIANTS}
-    for _ in range(args.rounds):
-        for name, step in steps.items():
-            start = time.perf_counter()
-            for _ in range(args.updates):
-                step()
-            times[name].append((time.perf_counter() - start) / args.updates * 1000)
-    base = statistics.median(times["eager"])
-    records = []
-    print(f"{'learner':<28} {'ms/update':>10} {'speed-up':>9}")
-    for name in VARIANTS:
-        ms = statistics.median(times[name])
-        records.append({"variant": name, "ms_per_update": ms, "speedup": base / ms})
-        print(f"{name:<28} {ms:>10.2f} {base / ms:>9.2f}", flush=True)
-    if args.json:
-        write_records(args.json, records)
-    return records
+    for _ in range(10):  # warm-up, and compilation
+        step()
+    return step
+
+
+def _update_flops(cfg, env) -> int:
+    """The FLOPs of one update's network work on a plain copy of the network (the counter cannot
+    walk TensorDict modules): the online network's forward and backward on the batch, and two
+    forwards without gradients (double DQN's online choice and the target's value at the next
+    observations)."""
+    from hydra.utils import instantiate
+    from torch.utils.flop_counter import FlopCounterMode
+
+    from gdrl.agent import observation_key
+
+    network = instantiate(cfg.model.network, num_actions=env.action_spec.space.n)
+    sample = env.reset()[observation_key(env)][:1]
+    batch = sample.expand(int(cfg.algo.batch_size), *sample.shape[1:]).clone()
+    network(batch)  # lazy layers take their shapes
+    with FlopCounterMode(display=False) as counter:
+        network(batch).sum().backward()
+        with torch.no_grad():
+            network(batch)
+            network(batch)
+    return counter.get_total_flops()
+
+
+def _gemm_rate(dtype, n: int = 2048, repeats: int = 10) -> float:
+    """FLOP/s of an ``n x n`` matmul in ``dtype``: the machine's practical peak (median)."""
+    a, b = torch.randn(n, n, dtype=dtype), torch.randn(n, n, dtype=dtype)
+    a @ b
+    rates = []
+    for _ in range(repeats):
+        start = time.perf_counter()
+        a @ b
+        rates.append(2 * n**3 / (time.perf_counter() - start))
+    return statistics.median(rates)
 
 
 if __name__ == "__main__":

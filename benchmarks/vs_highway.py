@@ -9,9 +9,10 @@ Rows (world-steps/s, median over ``--repeats`` timed blocks):
 * gdrl's ``gdrl/GuideDog-v0`` gymnasium env, one world at a time, and in a
   ``gymnasium.vector.SyncVectorEnv`` of ``--sync-copies`` copies (what a gymnasium user gets);
 * gdrl's batched ``GuideDogEnv`` through ``step_and_maybe_reset`` at ``--batch-vector`` and
-  ``--batch-frames`` worlds (``benchmarks/env_throughput.py``'s measurement), eager and with the
-  LiDAR march compiled (``lidar.compile=true``), and for vectors also with 16 beams, as many as
-  highway's ``LidarObservation`` has cells (gdrl's default is 64).
+  ``--batch-frames`` worlds (``benchmarks/env_throughput.py``'s measurement): as a user builds
+  it (numba's kernels), on the tensor reference (``env.backend=torch``) eager and with its march
+  compiled (``lidar.compile=true``), and for vectors also with 16 beams, as many as highway's
+  ``LidarObservation`` has cells (gdrl's default is 64).
 
 The ratios divide each gdrl row by highway-env's row of the same observation kind (vector rows by
 the LiDAR row, frames rows by the grayscale row). A peer that is not installed is reported as
@@ -116,6 +117,7 @@ def gdrl_batched(
     *,
     steps: int,
     repeats: int,
+    backend: str = "auto",
     compile: bool = False,
     beams: int = 64,
 ) -> dict:
@@ -127,10 +129,13 @@ def gdrl_batched(
         device="cpu",
         compile=compile,
         beams=beams,
+        backend=backend,
     )
-    compiled = ", lidar.compile" if compile else ""
+    how = "" if backend == "auto" else f", env.backend={backend}"
+    how += ", lidar.compile" if compile else ""
     return {
-        "simulator": f"gdrl GuideDogEnv (batched, B={worlds}, {beams} beams{compiled})",
+        "simulator": f"gdrl GuideDogEnv (batched, B={worlds}, {beams} beams{how})",
+        "backend": backend,
         "compile": compile,
         "beams": beams,
         "observation": observation,
@@ -148,9 +153,11 @@ def main(argv=None) -> list[dict]:
     parser.add_argument("--steps", type=int, default=100, help="steps per timed block (gym envs)")
     parser.add_argument("--repeats", type=int, default=5)
     parser.add_argument("--sync-copies", type=int, default=16, help="copies in the SyncVectorEnv")
-    parser.add_argument("--batch-vector", type=int, default=4096, help="gdrl worlds, vector")
-    parser.add_argument("--batch-frames", type=int, default=1024, help="gdrl worlds, frames")
-    parser.add_argument("--no-compile", action="store_true", help="skip the compiled gdrl rows")
+    parser.add_argument("--batch-vector", type=int, default=1024, help="gdrl worlds, vector")
+    parser.add_argument("--batch-frames", type=int, default=256, help="gdrl worlds, frames")
+    parser.add_argument(
+        "--no-compile", action="store_true", help="skip the compiled tensor-reference row"
+    )
     args = parser.parse_args(argv)
     for name in ("steps", "repeats", "sync_copies", "batch_vector", "batch_frames"):
         if getattr(args, name) < 1:
@@ -165,9 +172,14 @@ def main(argv=None) -> list[dict]:
             gdrl_gym(kind, 1, steps=args.steps, repeats=args.repeats),
             gdrl_gym(kind, args.sync_copies, steps=args.steps * 4, repeats=args.repeats),
             gdrl_batched(kind, batch, steps=30, repeats=args.repeats),
+            gdrl_batched(kind, batch, steps=30, repeats=args.repeats, backend="torch"),
         ]
         if not args.no_compile:
-            rows.append(gdrl_batched(kind, batch, steps=30, repeats=args.repeats, compile=True))
+            rows.append(
+                gdrl_batched(
+                    kind, batch, steps=30, repeats=args.repeats, backend="torch", compile=True
+                )
+            )
         if kind == "vector":  # as many beams as highway's LidarObservation has cells
             rows.append(gdrl_batched(kind, batch, steps=30, repeats=args.repeats, beams=16))
         base = rows[0].get("world_steps_per_s")

@@ -37,6 +37,7 @@ from gdrl.training import (
     batch_metrics,
     summary_table,
     timed,
+    trim_scalar_logs,
     write_artifacts,
 )
 from gdrl.training.demonstrations import add_demonstrations, pretrain
@@ -145,6 +146,8 @@ def train(cfg: DictConfig, run_dir: str | Path) -> dict[str, Any]:
             finished = _finished(cfg, resume)
             if finished is not None:
                 return finished
+        if trim_scalar_logs(run_dir, state.frames):  # logged after the checkpoint, before a kill
+            log.info("resume: dropped the log rows past %d frames", state.frames)
     logger = _make_logger(cfg, run_dir)
     timer = PhaseTimer(PHASES)
     demos = cfg.algo.get("demonstrations") or {}

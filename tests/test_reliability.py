@@ -109,3 +109,71 @@ def test_a_failing_job_keeps_the_other_results_and_the_multirun_fails(tmp_path):
 
     report = write_report(sweep).read_text()
     assert "1 of 2 runs intact" in report and "0" in report.split("runs intact")[1]
+
+
+def _scalar_steps(run: Path) -> dict[str, list[int]]:
+    return {
+        str(path.relative_to(run)): [
+            int(float(row.split(",")[0])) for row in path.read_text().splitlines()
+        ]
+        for path in run.glob("*/scalars/**/*.csv")
+    }
+
+
+@pytest.mark.slow
+def test_sigkill_at_random_moments_then_resume_to_the_end(tmp_path):
+    """Killed three times at random moments, resumed each time from the last checkpoint: the
+    run ends with all its frames, its counters continue, and no curve or CSV holds a step
+    twice."""
+    import random
+
+    run, total = tmp_path / "run", 12_288
+    args = [*TINY, f"algo.total_frames={total}", "checkpoint.every_frames=1024",
+            "eval.every_frames=0", f"hydra.run.dir={run}"]  # fmt: skip
+    rng = random.Random(0)
+    kills = 0
+    for _ in range(3):
+        resume = [f"resume={run / 'checkpoint.pt'}"] if (run / "checkpoint.pt").exists() else []
+        proc = subprocess.Popen(
+            [sys.executable, "-m", "gdrl.train", *args, *resume],
+            cwd=ROOT,
+            stdout=subprocess.DEVNULL,
+            stderr=subprocess.DEVNULL,
+        )
+        first = run / "train" / "scalars" / "train" / "epsilon.csv"
+        deadline = time.monotonic() + 240
+        while not first.exists() and time.monotonic() < deadline and proc.poll() is None:
+            time.sleep(0.1)
+        time.sleep(rng.uniform(0.5, 4.0))  # some moment of the run: training, saving, logging
+        if proc.poll() is None:
+            proc.kill()
+            kills += 1
+        proc.wait(timeout=60)
+        assert load_checkpoint(run / "checkpoint.pt")["state"]["frames"] > 0
+    assert kills >= 2
+    done = _run("gdrl.train", *args, f"resume={run / 'checkpoint.pt'}")
+    assert done.returncode == 0, done.stderr[-2000:]
+    result = json.loads((run / "eval.json").read_text())
+    assert result["summary"]["frames"] == total
+    curves = result["curves"]
+    assert curves["frames"] == sorted(set(curves["frames"]))  # nothing twice, in order
+    for name, steps in _scalar_steps(run).items():
+        assert steps == sorted(steps) and len(steps) == len(set(steps)), name
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("compile", [False, True])
+def test_the_same_seed_gives_the_same_run(tmp_path, compile):
+    """On one machine the same seed gives the same eval.json (timings aside) and loss curve,
+    with the loss compiled and without."""
+    timings = ("train_seconds", "time_s", "time_share")
+
+    def run(where):
+        train(composed(*TINY, "seed=5", f"compile={str(compile).lower()}"), tmp_path / where)
+        result = json.loads((tmp_path / where / "eval.json").read_text())
+        for key in timings:
+            result["summary"].pop(key)
+        return result
+
+    first, second = run("a"), run("b")
+    assert first["curves"]["loss"] and first == second

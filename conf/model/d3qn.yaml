@@ -11,3 +11,4 @@ network:
   value_hidden: 256          # the text says 256; Table 2 lists 512
   advantage_hidden: 256
   trunk_dtype: float32       # bfloat16: the conv trunk under autocast (CPU AMX / GPU); head fp32
+  channels_last: true        # NHWC weights and input for the trunk (faster oneDNN convolutions)

@@ -94,7 +94,7 @@ class ObservationBuilder:
         follower = np.stack((-self.hitch - self.cane * np.cos(phi), self.cane * np.sin(phi)), -1)
         parts = [
             np.minimum(ranges / self.obs_range, 1.0),
-            follower / (self.cane + self.hitch),
+            np.clip(follower / (self.cane + self.hitch), -1.0, 1.0),
             np.asarray(speed, np.float32).reshape(*batch, 1) / self.layout["speed"]["scale"],
             np.asarray(turn_rate, np.float32).reshape(*batch, 1)
             / self.layout["turn_rate"]["scale"],

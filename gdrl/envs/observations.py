@@ -125,7 +125,8 @@ class VectorObservation(ObservationType):
         vector = torch.cat(
             (
                 (percept.lidar_ranges / scale).clamp(max=1.0),
-                percept.follower / (cfg.robot.cane_length + cfg.robot.hitch),
+                # at most 1 in exact maths; the clamp catches float32's last bit (a fuzzed case)
+                (percept.follower / (cfg.robot.cane_length + cfg.robot.hitch)).clamp(-1.0, 1.0),
                 (percept.speed / self.speed_scale).unsqueeze(-1),
                 (percept.turn_rate / self.turn_rate_scale).unsqueeze(-1),
                 where.flatten(1),

@@ -80,6 +80,9 @@ class D3QN(nn.Module):
             (oneDNN's bf16 kernels on CPUs with AMX or AVX-512 bf16, tensor cores on GPUs). The
             features are cast back to float32, so the value and advantage streams, the Q-values
             and the TD targets keep float32 precision.
+        channels_last: keep the conv trunk's weights and its input in the channels-last memory
+            layout (NHWC), which oneDNN's convolutions run faster on the CPU (1.6x per update,
+            ``docs/performance.md``); the same maths in another layout.
     """
 
     def __init__(
@@ -92,6 +95,7 @@ class D3QN(nn.Module):
         value_hidden: int = 256,
         advantage_hidden: int = 256,
         trunk_dtype: str = "float32",
+        channels_last: bool = True,
     ) -> None:
         super().__init__()
         if frame_stack < 1:
@@ -100,6 +104,9 @@ class D3QN(nn.Module):
             raise ValueError(f"trunk_dtype must be float32 or bfloat16, got {trunk_dtype!r}")
         self.trunk_dtype = trunk_dtype
         self.features = paper_conv_trunk(frame_stack, num_cells, kernel_size, pool)
+        self.channels_last = channels_last
+        if channels_last:
+            self.features.to(memory_format=torch.channels_last)
         self.head = DuelingHead(num_actions, value_hidden, advantage_hidden)
 
     def forward(self, frames: Tensor) -> Tensor:
@@ -107,6 +114,8 @@ class D3QN(nn.Module):
             frames = frames.float().div_(255.0)
         batch = frames.shape[:-3]
         frames = frames.reshape(-1, *frames.shape[-3:])
+        if self.channels_last:
+            frames = frames.contiguous(memory_format=torch.channels_last)
         with torch.autocast(
             frames.device.type, dtype=torch.bfloat16, enabled=self.trunk_dtype == "bfloat16"
         ):

@@ -4,7 +4,7 @@ artefacts a run writes."""
 
 from __future__ import annotations
 
-from gdrl.training.artifacts import summary_table, write_artifacts
+from gdrl.training.artifacts import summary_table, trim_scalar_logs, write_artifacts
 from gdrl.training.metrics import batch_metrics
 from gdrl.training.state import LearningCurves, TrainState
 from gdrl.training.timing import PhaseTimer, timed
@@ -16,5 +16,6 @@ __all__ = [
     "batch_metrics",
     "summary_table",
     "timed",
+    "trim_scalar_logs",
     "write_artifacts",
 ]

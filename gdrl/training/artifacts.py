@@ -82,3 +82,19 @@ def summary_table(summary: dict, wall_seconds: float) -> str:
     )
     width = max(len(name) for name, _ in rows)
     return "\n".join([title, *(f"  {name:<{width}}  {value}" for name, value in rows)])
+
+
+def trim_scalar_logs(run_dir: Path, frames: int) -> int:
+    """Drops the rows past ``frames`` from the CSV logger's files under ``run_dir``
+    (``*/scalars/**/*.csv``, ``step,value`` rows): what a killed run logged after its last
+    checkpoint, which the resumed run logs again. Returns how many rows went."""
+    dropped = 0
+    for path in Path(run_dir).glob("*/scalars/**/*.csv"):
+        rows = path.read_text().splitlines()
+        kept = [row for row in rows if row and int(float(row.split(",", 1)[0])) <= frames]
+        if len(kept) < len(rows):
+            dropped += len(rows) - len(kept)
+            tmp = path.with_suffix(".csv.tmp")
+            tmp.write_text("".join(f"{row}\n" for row in kept))
+            tmp.replace(path)
+    return dropped

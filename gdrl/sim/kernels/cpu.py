@@ -1,14 +1,17 @@
-"""The CPU kernel: numba ``njit``, cached on disk, a ``prange`` over pairs of rays.
+"""The CPU kernels: numba ``njit``, cached on disk, a ``prange`` over chunks of rays or worlds.
 
 A ray's march is one chain of dependent operations (position, cell, gather, step: about 75
-cycles an iteration), so a core marching one ray at a time waits on it. Two rays marched side by
-side give the core two independent chains to interleave: 1.5x faster, measured, where four or
-eight rays gave no more (``docs/performance.md``).
+cycles an iteration), so a core that marches one ray to its end waits on that chain. The march
+here goes the other way round, as the tensor reference does: each sweep moves every live ray of
+a chunk one step and drops the finished ones. Consecutive rays of a sweep are independent, so the
+core overlaps them: 3.5x faster than one ray at a time, 1.9x faster than two rays side by side
+(``docs/performance.md``). A chunk's state (512 rays) stays in the first-level cache.
 """
 
 from __future__ import annotations
 
-from numba import float32, njit, prange
+import numpy as np
+from numba import njit, prange
 from numba.extending import register_jitable
 
 from gdrl.sim.kernels.bodies import body_contact
@@ -16,23 +19,24 @@ from gdrl.sim.kernels.crowd import nearest_gap, walk_world
 from gdrl.sim.kernels.raster import render_world
 from gdrl.sim.kernels.rays import axis, disc_hit, march_step
 
+CHUNK = 512  # rays per sweep
+
 
 def _cast(
     field, bases, row_stride, width, height, starts, dx, dy, per_world, t_max, max_iterations,
     origins, resolution, centres, radii, max_range, ranges, converged,
 ):  # fmt: skip
     n = dx.shape[0]
-    for pair in prange((n + 1) // 2):
-        a = 2 * pair
-        b = min(a + 1, n - 1)  # an odd count marches its last ray twice
-        wa, wb = a // per_world, b // per_world
-        ta, tb = _march_pair(
-            field, bases, row_stride, width, height, starts, dx, dy, t_max, max_iterations,
-            a, b, wa, wb, converged,
+    for chunk in prange((n + CHUNK - 1) // CHUNK):
+        lo, hi = chunk * CHUNK, min(chunk * CHUNK + CHUNK, n)
+        t = _sweep(
+            field, bases, row_stride, width, height, starts, dx, dy, per_world, t_max,
+            max_iterations, lo, hi, converged,
         )  # fmt: skip
-        for ray, world, t in ((a, wa, ta), (b, wb, tb)):
-            distance = t * resolution
+        for ray in range(lo, hi):
+            distance = t[ray - lo] * resolution
             if centres.shape[1] > 0:
+                world = ray // per_world
                 hit = disc_hit(
                     origins[world, 0], origins[world, 1], dx[ray], dy[ray], centres, radii,
                     world, max_range,
@@ -42,39 +46,44 @@ def _cast(
 
 
 @register_jitable
-def _march_pair(
-    field, bases, row_stride, width, height, starts, dx, dy, t_max, max_iterations, a, b, wa, wb,
-    converged,
+def _sweep(
+    field, bases, row_stride, width, height, starts, dx, dy, per_world, t_max, max_iterations,
+    lo, hi, converged,
 ):  # fmt: skip
-    """Rays ``a`` and ``b`` (of worlds ``wa``, ``wb``) marched in lockstep; writes their
-    finished flags and returns their distances [cells], clamped to ``t_max``."""
-    xa, ya, xb, yb = axis(dx[a]), axis(dy[a]), axis(dx[b]), axis(dy[b])
-    ta = tb = float32(0.0)
-    fa = fb = False
-    for _ in range(max_iterations):
-        ta, fa = march_step(
-            field, bases[wa], row_stride, width, height, starts[wa, 0], starts[wa, 1],
-            dx[a], dy[a], xa, ya, ta, t_max,
-        )  # fmt: skip
-        tb, fb = march_step(
-            field, bases[wb], row_stride, width, height, starts[wb, 0], starts[wb, 1],
-            dx[b], dy[b], xb, yb, tb, t_max,
-        )  # fmt: skip
-        if fa & fb:
+    """Rays ``lo`` to ``hi`` marched sweep by sweep: their distances [cells], clamped to
+    ``t_max``; their finished flags into ``converged``."""
+    m = hi - lo
+    t = np.zeros(m, dtype=np.float32)
+    live = np.arange(m)
+    per_ray = np.empty((4, m), dtype=np.float32)  # the axes' offsets and inverses
+    for j in range(m):
+        _, per_ray[0, j], per_ray[1, j] = axis(dx[lo + j])
+        _, per_ray[2, j], per_ray[3, j] = axis(dy[lo + j])
+    count = m
+    for sweep in range(max_iterations + 1):
+        kept = 0
+        for k in range(count):
+            j = live[k]
+            ray = lo + j
+            world = ray // per_world
+            x_axis = (per_ray[0, j] > 0, per_ray[0, j], per_ray[1, j])
+            y_axis = (per_ray[2, j] > 0, per_ray[2, j], per_ray[3, j])
+            ahead, finished = march_step(
+                field, bases[world], row_stride, width, height, starts[world, 0],
+                starts[world, 1], dx[ray], dy[ray], x_axis, y_axis, t[j], t_max,
+            )  # fmt: skip
+            if finished or sweep == max_iterations:  # the last sweep only looks
+                converged[ray] = finished
+                continue
+            t[j] = ahead
+            live[kept] = j
+            kept += 1
+        count = kept
+        if count == 0:
             break
-    if not fa:  # the budget is spent: does the ray stand where it stops?
-        _, fa = march_step(
-            field, bases[wa], row_stride, width, height, starts[wa, 0], starts[wa, 1],
-            dx[a], dy[a], xa, ya, ta, t_max,
-        )  # fmt: skip
-    if not fb:
-        _, fb = march_step(
-            field, bases[wb], row_stride, width, height, starts[wb, 0], starts[wb, 1],
-            dx[b], dy[b], xb, yb, tb, t_max,
-        )  # fmt: skip
-    converged[a] = fa
-    converged[b] = fb
-    return min(ta, t_max), min(tb, t_max)
+    for j in range(m):
+        t[j] = min(t[j], t_max)
+    return t
 
 
 def _contacts(
@@ -103,8 +112,8 @@ def _contacts(
         out[b, 3] = f_margin
 
 
-# Two builds of the same loop: threads pay off from a few thousand rays; below that the serial
-# one avoids waking the thread pool (tens of microseconds, more than a one-world scan).
+# Two builds of each loop: threads pay off from a few thousand rays; below that the serial one
+# avoids waking the thread pool (tens of microseconds, more than a one-world scan).
 cast_parallel = njit(parallel=True, cache=True, nogil=True, boundscheck=False)(_cast)
 cast_serial = njit(cache=True, nogil=True, boundscheck=False)(_cast)
 contacts_parallel = njit(parallel=True, cache=True, nogil=True, boundscheck=False)(_contacts)
