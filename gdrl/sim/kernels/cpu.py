@@ -4,8 +4,9 @@ A ray's march is one chain of dependent operations (position, cell, gather, step
 cycles an iteration), so a core that marches one ray to its end waits on that chain. The march
 here goes the other way round, as the tensor reference does: each sweep moves every live ray of
 a chunk one step and drops the finished ones. Consecutive rays of a sweep are independent, so the
-core overlaps them: 3.5x faster than one ray at a time, 1.9x faster than two rays side by side
-(``docs/performance.md``). A chunk's state (512 rays) stays in the first-level cache.
+core overlaps them: 1.9x faster than two rays marched side by side, themselves 1.5x faster than
+one ray at a time (``docs/performance.md``). A chunk's state (512 rays) stays in the first-level
+cache.
 """
 
 from __future__ import annotations
