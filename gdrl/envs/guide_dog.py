@@ -134,15 +134,8 @@ class GuideDogEnv(EnvBase):
         if cfg.pedestrians.count:
             routes = cfg.pedestrians.routes
             along = routes == "path" or (routes == "auto" and cfg.scenario == "corridor")
-            self.crowd = Crowd(
-                cfg.pedestrians,
-                self.pool,
-                cfg.worlds,
-                self.device,
-                cfg.robot,
-                along_path=along,
-                backend=cfg.backend,
-            )
+            people = (cfg.pedestrians, self.pool, cfg.worlds, self.device, cfg.robot)
+            self.crowd = Crowd(*people, along_path=along, backend=cfg.backend)
         self._collision_keys = ("robot", "follower", "jackknife") + ("pedestrian",) * (
             self.crowd is not None
         )
