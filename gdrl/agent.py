@@ -100,9 +100,7 @@ class Agent:
             "loss": self.loss.state_dict(),  # the Q-network and its target
             "optimizer": self.optimizer.state_dict(),
             "egreedy": self.egreedy.state_dict(),
-            "buffer": {p: getattr(self.buffer, p).state_dict() for p in _BUFFER_PARTS}
-            if buffer
-            else None,
+            "buffer": self._buffer_state() if buffer else None,
         }
 
     def load_state_dict(self, payload: Mapping[str, Any], *, what: str) -> None:
@@ -113,7 +111,22 @@ class Agent:
         self.optimizer.load_state_dict(payload["optimizer"])
         self.egreedy.load_state_dict(payload["egreedy"])
         for part, part_state in (payload.get("buffer") or {}).items():
-            getattr(self.buffer, part).load_state_dict(part_state)
+            if part == "filled":  # the storage's filled part, written back in place
+                self.buffer.storage.set(torch.arange(len(part_state)), part_state)
+            else:
+                getattr(self.buffer, part).load_state_dict(part_state)
+
+    def _buffer_state(self) -> dict[str, Any]:
+        """The replay buffer's sampler, writer and storage. A storage not yet full is saved as
+        its filled part alone (TorchRL's ``state_dict`` holds the whole preallocated capacity:
+        124 MB for the default run), which loading writes back at the same indices."""
+        storage = self.buffer.storage
+        state = {part: getattr(self.buffer, part).state_dict() for part in _BUFFER_PARTS}
+        filled = len(storage)
+        if 0 < filled < storage.max_size:
+            del state["storage"]
+            state["filled"] = storage[:filled].clone()
+        return state
 
 
 def build_agent(cfg, env: EnvBase, device, *, fused: bool | None = None) -> Agent:

@@ -208,7 +208,8 @@ def test_resume_continues_the_counters(tmp_path):
         after["state"]["history"]["frames"][: len(before["history"]["frames"])]
         == before["history"]["frames"]
     )
-    assert after["buffer"]["storage"]["_len"] > 0  # the buffer came along
+    stored = after["buffer"]  # the buffer came along: a storage not full is saved as its part
+    assert (stored["filled"].batch_size[0] if "filled" in stored else stored["storage"]["_len"]) > 0
 
 
 @pytest.mark.parametrize(

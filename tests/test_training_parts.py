@@ -70,6 +70,32 @@ def test_train_state_round_trip_restores_networks_counters_and_curves():
         assert torch.equal(a, b)
 
 
+@pytest.mark.parametrize("filled", [300, 1024])  # a third of the buffer, and all of it
+def test_the_replay_buffer_is_saved_as_its_filled_part_and_restored_in_place(filled):
+    cfg = composed(*TINY, "algo.buffer_size=1024")
+    env = gdrl.make_env(cfg)
+    agent = build_agent(cfg, env, "cpu")
+    rollout = env.rollout(200, break_when_any_done=False)  # 8 worlds x 200 steps
+    agent.buffer.extend(agent.to_store(rollout).reshape(-1)[:filled])
+    payload = agent.state_dict()
+    stored = payload["buffer"]
+    assert ("filled" in stored) == (filled < 1024)  # a full storage is saved whole
+    torch.manual_seed(1)
+    other = build_agent(cfg, env, "cpu")
+    other.load_state_dict(payload, what="test")
+    assert len(other.buffer) == filled
+    assert (other.buffer.storage[:filled] == agent.buffer.storage[:filled]).all()
+    assert other.buffer.writer.state_dict() == agent.buffer.writer.state_dict()
+    more = agent.to_store(rollout).reshape(-1)[:10]
+    agent.buffer.extend(more)
+    other.buffer.extend(more)  # the writer goes on from the same place
+    assert (
+        other.buffer.storage[: len(agent.buffer)] == agent.buffer.storage[: len(agent.buffer)]
+    ).all()
+    if filled < 1024:  # the saved part is the filled one
+        assert stored["filled"].batch_size[0] == filled
+
+
 def test_the_summary_table_make_train_prints():
     from gdrl.training import summary_table
 
