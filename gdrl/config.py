@@ -94,7 +94,7 @@ def validate_train_config(cfg: DictConfig) -> None:
         raise ConfigError(
             f"model={cfg.model.name} reads env.observation={wanted}, but env.observation={have}"
         )
-    _number(cfg.eval, "eval.episodes", minimum=0, integer=True)
+    _validate_schedules(cfg)
     _validate_demonstrations(cfg)
     metric = cfg.get("optimized_metric", "success_rate")
     if metric not in SUMMARY_METRICS:
@@ -104,6 +104,22 @@ def validate_train_config(cfg: DictConfig) -> None:
         )
     if str(cfg.device) not in ("cpu", "cuda", "auto") and not str(cfg.device).startswith("cuda:"):
         raise ConfigError(f"device must be cpu, cuda or auto, got {cfg.device!r}")
+
+
+def _validate_schedules(cfg: DictConfig) -> None:
+    """The exploration, evaluation and checkpoint schedules and the seed."""
+    exploration = cfg.algo.exploration
+    if "annealing_frames" in exploration:
+        _number(
+            exploration, "algo.exploration.annealing_frames", minimum=0, strict=False, integer=True
+        )
+    _number(cfg.eval, "eval.episodes", minimum=0, integer=True)
+    for key in ("every_frames", "max_steps", "plot_episodes"):
+        if cfg.eval.get(key) is not None:
+            _number(cfg.eval, f"eval.{key}", minimum=0, strict=key == "max_steps", integer=True)
+    if cfg.get("checkpoint") and cfg.checkpoint.get("every_frames") is not None:
+        _number(cfg.checkpoint, "checkpoint.every_frames", minimum=0, strict=False, integer=True)
+    _number(cfg, "seed", minimum=0, strict=False, integer=True)
 
 
 def _validate_demonstrations(cfg: DictConfig) -> None:

@@ -223,6 +223,11 @@ def test_resume_continues_the_counters(tmp_path):
         ("env.frame_stack=0", ValueError, "env.frame_stack"),
         ("model=d3qn", ConfigError, "env.observation"),
         ("optimized_metric=speed", ConfigError, "optimized_metric"),
+        ("algo.exploration.annealing_frames=-5", ConfigError, "annealing_frames"),
+        ("eval.every_frames=-1", ConfigError, "eval.every_frames"),
+        ("eval.max_steps=0", ConfigError, "eval.max_steps"),
+        ("checkpoint.every_frames=abc", ConfigError, "checkpoint.every_frames"),
+        ("seed=1.5", ConfigError, "seed"),
         ("resume=/nowhere/checkpoint.pt", CheckpointError, "does not exist"),
     ],
 )
