@@ -226,3 +226,26 @@ def test_the_backend_switch_and_its_errors(monkeypatch):
     ranges = cast_rays(grids, torch.zeros(1, dtype=torch.long), torch.tensor([[2.0, 2.0]]),
                        torch.zeros(1, 1), 10.0)  # fmt: skip
     assert ranges.item() == pytest.approx(1.8, abs=1e-3)  # the wall at x = 3.8 m
+
+
+def test_the_one_ray_march_of_the_cuda_kernel_agrees_on_the_cpu():
+    """``rays.march_ray``, what each CUDA thread runs, compiled here for the CPU."""
+    from numba import njit
+
+    from gdrl.sim.kernels.rays import march_ray
+
+    grids = stack(*random_maps(2, 60, 9))
+    map_index, origins, angles = random_rays(grids, 20, 8, 9)
+    reference = cast_rays(grids, map_index, origins, angles, 10.0, backend="torch")
+    field = grids.march_field.reshape(-1).numpy()
+    h, w = grids.shape
+    starts = grids.cell_coordinates(origins).numpy()
+    t_max = np.float32(10.0 / grids.resolution)
+    one = njit(lambda base, sx, sy, dx, dy: march_ray(field, base, w + 2, w, h, sx, sy, dx, dy, t_max, 40))  # fmt: skip
+    for b in range(20):
+        base = int(map_index[b]) * (h + 2) * (w + 2) + (w + 2) + 1
+        for r in range(8):
+            dx, dy = np.float32(torch.cos(angles[b, r])), np.float32(torch.sin(angles[b, r]))
+            t, finished = one(base, np.float32(starts[b, 0]), np.float32(starts[b, 1]), dx, dy)
+            assert finished
+            assert abs(t * grids.resolution - float(reference[b, r])) <= 1e-5
