@@ -17,7 +17,7 @@ import hydra
 from omegaconf import DictConfig
 
 from gdrl.baselines import PursuitPolicy
-from gdrl.cli import user_errors
+from gdrl.cli import one_line_composition_errors, user_errors
 from gdrl.envs.factory import make_env
 from gdrl.evaluation import eval_payload, plot_results, run_episodes, summarize
 
@@ -54,6 +54,9 @@ def run_demo(cfg: DictConfig, out_dir: Path) -> dict:
             r.episode_return,
         )
     return {"picture": str(picture), "summary": summary, "episodes": payload["episodes"]}
+
+
+one_line_composition_errors()  # an override Hydra cannot compose: one line, exit 2
 
 
 @hydra.main(version_base="1.3", config_path="../conf", config_name="demo")

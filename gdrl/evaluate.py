@@ -20,7 +20,7 @@ from omegaconf import DictConfig, OmegaConf
 
 from gdrl.agent import build_agent
 from gdrl.checkpoint import load_checkpoint, load_loss_state
-from gdrl.cli import user_errors
+from gdrl.cli import one_line_composition_errors, user_errors
 from gdrl.envs.config import GuideDogConfig
 from gdrl.envs.factory import env_kind, guide_dog_env, make_env, scenario_label
 from gdrl.envs.rewards import RewardConfig
@@ -184,6 +184,9 @@ def format_table(summary: dict[str, Any]) -> str:
         text = "-" if value is None else f"{value:.4g}" if isinstance(value, float) else str(value)
         lines.append(f"{key:<{width}}  {text}")
     return "\n".join(lines)
+
+
+one_line_composition_errors()  # an override Hydra cannot compose: one line, exit 2
 
 
 @hydra.main(version_base="1.3", config_path="../conf", config_name="evaluate")

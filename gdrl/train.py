@@ -27,7 +27,7 @@ from tqdm import tqdm
 
 from gdrl.agent import Agent, build_agent
 from gdrl.checkpoint import load_checkpoint, save_checkpoint
-from gdrl.cli import user_errors
+from gdrl.cli import one_line_composition_errors, user_errors
 from gdrl.config import validate_train_config
 from gdrl.envs.factory import env_kind, make_env
 from gdrl.evaluation import run_episodes, summarize
@@ -339,6 +339,9 @@ def _run_facts(cfg: DictConfig, state: TrainState, timer: PhaseTimer) -> dict[st
         "reward": str(cfg.reward.get("name", "")) if guide_dog else "env",
         "scenario": str(cfg.env.get("scenario", cfg.env.get("id", ""))),
     }
+
+
+one_line_composition_errors()  # an override Hydra cannot compose: one line, exit 2
 
 
 @hydra.main(version_base="1.3", config_path="../conf", config_name="train")

@@ -38,6 +38,9 @@ def _run(*args, env=None, **kwargs):
         ("gdrl.train", "algo.lr=-1", "algo.lr"),
         ("gdrl.train", "env.batch_size=[0]", "env.batch_size"),
         ("gdrl.train", "env.scenario=forest", "env.scenario"),
+        ("gdrl.train", "algo.lrr=1", "algo.lrr"),  # Hydra's composition errors, made one line
+        ("gdrl.train", "env.lidar.beams=abc", "env.lidar.beams"),
+        ("gdrl.evaluate", "policy=teleport", "policy/teleport"),
         ("gdrl.evaluate", "checkpoint=/nowhere/checkpoint.pt", "/nowhere/checkpoint.pt"),
         ("gdrl.export", "checkpoint=/nowhere/checkpoint.pt", "/nowhere/checkpoint.pt"),
     ],

@@ -7,8 +7,10 @@ from pathlib import Path
 import hydra
 from omegaconf import DictConfig
 
-from gdrl.cli import user_errors
+from gdrl.cli import one_line_composition_errors, user_errors
 from gdrl.export.graph import FORMATS, export_policy
+
+one_line_composition_errors()  # an override Hydra cannot compose: one line, exit 2
 
 
 @hydra.main(version_base="1.3", config_path="../../conf", config_name="export")
