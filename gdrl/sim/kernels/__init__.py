@@ -132,15 +132,21 @@ def cast_rays(
 
 
 def _cast_cpu(n: int, args) -> None:
+    arrays = [a.numpy() if isinstance(a, Tensor) else a for a in args]  # views, no copies
+    _launch("cast", n, arrays)
+
+
+def _launch(kernel: str, work: int, args, threshold: int = PARALLEL_RAYS) -> None:
+    """Runs ``kernel``'s parallel build on torch's threads when ``work`` (rays, points or
+    pixels) reaches ``threshold``, its serial build below (no thread pool to wake)."""
     import numba
 
     cpu = _cpu()
-    arrays = [a.numpy() if isinstance(a, Tensor) else a for a in args]  # views, no copies
-    if n >= PARALLEL_RAYS:
+    if work >= threshold:
         numba.set_num_threads(min(torch.get_num_threads(), numba.config.NUMBA_NUM_THREADS))
-        cpu.cast_parallel(*arrays)
+        getattr(cpu, f"{kernel}_parallel")(*args)
     else:
-        cpu.cast_serial(*arrays)
+        getattr(cpu, f"{kernel}_serial")(*args)
 
 
 def on_cpu(backend: str, device) -> bool:
@@ -154,9 +160,6 @@ def body_contacts(grids, map_index: Tensor, bodies) -> dict[str, Tensor]:
     ``((robot_points, robot_pose), (follower_points, follower_pose), (cane_points, cane_pose))``,
     points ``(N, 2)`` in the body frame (the cane's may be empty) and poses ``(B, 3)``. Returns
     ``robot``, ``follower``, ``robot_in_margin``, ``follower_in_margin``, ``(B,)`` bool each."""
-    import numba
-
-    cpu = _cpu()
     h, w = grids.shape
     batch = map_index.shape[0]
     points, poses = [], []
@@ -173,11 +176,7 @@ def body_contacts(grids, map_index: Tensor, bodies) -> dict[str, Tensor]:
         bases, w, h, np.float32(grids.origin[0]), np.float32(grids.origin[1]),
         np.float32(grids.resolution), out.numpy(),
     )  # fmt: skip
-    if batch * points[0].shape[0] >= PARALLEL_RAYS:
-        numba.set_num_threads(min(torch.get_num_threads(), numba.config.NUMBA_NUM_THREADS))
-        cpu.contacts_parallel(*args)
-    else:
-        cpu.contacts_serial(*args)
+    _launch("contacts", batch * points[0].shape[0], args)
     names = ("robot", "follower", "robot_in_margin", "follower_in_margin")
     return {name: out[:, i] for i, name in enumerate(names)}
 
@@ -185,11 +184,8 @@ def body_contacts(grids, map_index: Tensor, bodies) -> dict[str, Tensor]:
 def render(raster, lidar_ranges: Tensor, follower: Tensor, target: Tensor, pedestrians) -> Tensor:
     """The kernel twin of :meth:`gdrl.sim.raster.EgocentricRaster.render`, from the pixels
     ``(B, 2)`` (``(B, M, 2)`` for ``pedestrians``, or None) the raster placed; ``(B, P)`` uint8."""
-    import numba
-
     from gdrl.sim import raster as r
 
-    cpu = _cpu()
     batch = lidar_ranges.shape[0]
     if pedestrians is None:
         pedestrians = follower.new_zeros(batch, 0, 2)
@@ -207,11 +203,7 @@ def render(raster, lidar_ranges: Tensor, follower: Tensor, target: Tensor, pedes
         image_np, ranges, distance, beam, np.float32(raster.pixel), np.float32(raster.max_range),
         follower, target, peds, fk, tk, pk, raster.size, values,
     )  # fmt: skip
-    if batch * distance.shape[0] >= PARALLEL_RAYS * 16:
-        numba.set_num_threads(min(torch.get_num_threads(), numba.config.NUMBA_NUM_THREADS))
-        cpu.render_parallel(*args)
-    else:
-        cpu.render_serial(*args)
+    _launch("render", batch * distance.shape[0], args, threshold=PARALLEL_RAYS * 16)
     return image
 
 
@@ -234,9 +226,6 @@ def crowd_parameters(cfg) -> np.ndarray:
 def walk(position, velocity, goal, speed, radius, map_index, others, dt, *, cfg, grids, normal):
     """The kernel twin of :func:`gdrl.envs.crowd._integrate` (same arguments): the new
     ``(position, velocity)`` ``(B, N, 2)`` after ``cfg.substeps`` social-force steps."""
-    import numba
-
-    cpu = _cpu()
     batch, n = speed.shape
     h, w = grids.shape
     position = position.to(torch.float32).contiguous().clone()
@@ -254,24 +243,13 @@ def walk(position, velocity, goal, speed, radius, map_index, others, dt, *, cfg,
         np.float32(dt), int(cfg.substeps), crowd_parameters(cfg),
         np.empty((batch, n, 2), dtype=np.float32),
     )  # fmt: skip
-    if batch * n >= 256:
-        numba.set_num_threads(min(torch.get_num_threads(), numba.config.NUMBA_NUM_THREADS))
-        cpu.walk_parallel(*args)
-    else:
-        cpu.walk_serial(*args)
+    _launch("walk", batch * n, args, threshold=256)
     return position, velocity
 
 
 def disc_clearance(points: Tensor, centres: Tensor, radii: Tensor) -> Tensor:
     """The kernel twin of :func:`gdrl.sim.crowd.disc_clearance`: ``(B,)`` [m]."""
-    import numba
-
-    cpu = _cpu()
     out = torch.empty(points.shape[0])
     arrays = [t.to(torch.float32).contiguous().numpy() for t in (points, centres, radii)]
-    if points.shape[0] * points.shape[1] * centres.shape[1] >= PARALLEL_RAYS:
-        numba.set_num_threads(min(torch.get_num_threads(), numba.config.NUMBA_NUM_THREADS))
-        cpu.gaps_parallel(*arrays, out.numpy())
-    else:
-        cpu.gaps_serial(*arrays, out.numpy())
+    _launch("gaps", points.shape[0] * points.shape[1] * centres.shape[1], (*arrays, out.numpy()))
     return out
