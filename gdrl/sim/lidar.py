@@ -18,10 +18,10 @@ with ``torch.compile`` (a few seconds of compilation once per process; the speed
 ``docs/performance.md``).
 
 This tensor code is the reference. Where numba's kernels are available (:mod:`gdrl.sim.kernels`,
-``backend="auto"``, the default), the march runs there instead: each ray to its end in registers,
-with the same steps in float32 (ranges within ``1e-5`` m of the reference's, checked by the tests).
-Pedestrians and other discs in the way (``discs``) are cut in by :func:`gdrl.sim.crowd.ray_disc_ranges`
-here, and inside the kernel there.
+``backend="auto"``, the default), the march runs there instead, with the same steps in float32
+(ranges within ``1e-5`` m of the reference's, checked by the tests) and without the tensor ops'
+memory traffic. Pedestrians and other discs in the way (``discs``) are cut in by
+:func:`gdrl.sim.crowd.ray_disc_ranges` here, and inside the kernel there.
 """
 
 from __future__ import annotations
@@ -220,7 +220,8 @@ def lidar_scan(
 ) -> Tensor:
     """A scan from sensors at ``poses`` ``(B, 3)`` = ``(x, y, yaw)``, beams ``(R,)`` in the sensor frame.
 
-    ``backend`` and ``discs`` are those of :func:`cast_rays`. Gaussian range noise of ``noise_std`` [m] is added, then ranges are clipped to ``[0, max_range]``.
+    ``backend`` and ``discs`` are those of :func:`cast_rays`. Gaussian range noise of
+    ``noise_std`` [m] is added, then ranges are clipped to ``[0, max_range]``.
     Returns ``(B, R)`` [m].
     """
     angles = poses[:, 2:3] + beams

@@ -115,15 +115,14 @@ class EgocentricRaster:
             image = kernels.render(self, lidar_ranges, follower, target, pedestrians)
             return image.view(batch, 1, self.size, self.size)
         per_pixel = lidar_ranges[:, self.nearest_beam]  # (B, P)
-        image = (self.distance < per_pixel).to(torch.uint8).mul_(FREE)
-        image = torch.nn.functional.pad(image, (0, 1))  # the column for pixels off the image
+        padded = (self.distance < per_pixel).to(torch.uint8).mul_(FREE)
+        padded = torch.nn.functional.pad(padded, (0, 1))  # the column for pixels off the image
+        image = padded[:, :-1]  # a view: what is drawn on either is drawn on both
         # a beam that saw nothing within range marks no obstacle pixel
         hit = ((per_pixel - self.distance).abs_() <= self.pixel) & (per_pixel < self.max_range)
-        self._stamp(image, follower, self.follower_kernel, FOLLOWER)
-        self._stamp(image, target, self.target_kernel, TARGET)
-        image = image[:, :-1].masked_fill_(hit, OBSTACLE)
+        self._stamp(padded, follower, self.follower_kernel, FOLLOWER)
+        self._stamp(padded, target, self.target_kernel, TARGET)
+        image.masked_fill_(hit, OBSTACLE)
         if pedestrians is not None:
-            image = torch.nn.functional.pad(image, (0, 1))
-            self._stamp(image, pedestrians, self.pedestrian_kernel, PEDESTRIAN)
-            image = image[:, :-1]
+            self._stamp(padded, pedestrians, self.pedestrian_kernel, PEDESTRIAN)
         return image.reshape(batch, 1, self.size, self.size)

@@ -145,14 +145,10 @@ class GuidePair:
 
     def body_points(self, state: Tensor) -> tuple[Tensor, Tensor]:
         """World sample points of the robot ``(B, N, 2)`` and of the follower (with the cane)."""
-        robot_world = transform_points(self.robot_points, state[:, :3])
-        follower_world = transform_points(self.follower_points, self.follower_pose(state))
+        robot, follower, cane = (transform_points(p, pose) for p, pose in self._poses(state))
         if self.collide_cane:
-            hitch = kinematics.hitch_position(state, hitch_offset=self.robot.hitch)
-            cane_pose = torch.cat((hitch, state[:, 3:4]), dim=-1)
-            cane_world = transform_points(self.cane_points, cane_pose)
-            follower_world = torch.cat((follower_world, cane_world), dim=1)
-        return robot_world, follower_world
+            follower = torch.cat((follower, cane), dim=1)
+        return robot, follower
 
     def contacts(
         self, grids: GridStack, map_index: Tensor, state: Tensor, *, backend: str = "auto"
@@ -174,8 +170,8 @@ class GuidePair:
         return out
 
     def _poses(self, state: Tensor):
-        """``(points, pose)`` of the robot, the follower and the cane (no points unless it
-        collides), as :meth:`body_points` places them."""
+        """``(body-frame points, pose)`` of the robot, the follower and the cane (no points
+        unless it collides): what :meth:`body_points` and the contacts kernel place."""
         cane_points, cane_pose = self.cane_points[:0], state[:, :3]
         if self.collide_cane:
             hitch = kinematics.hitch_position(state, hitch_offset=self.robot.hitch)

@@ -87,7 +87,8 @@ def summary_table(summary: dict, wall_seconds: float) -> str:
 def trim_scalar_logs(run_dir: Path, frames: int) -> int:
     """Drops the rows past ``frames`` from the CSV logger's files under ``run_dir``
     (``*/scalars/**/*.csv``, ``step,value`` rows): what a killed run logged after its last
-    checkpoint, which the resumed run logs again. Returns how many rows went."""
+    checkpoint, which the resumed run logs again (TorchRL's ``CSVLogger`` appends to its files and
+    knows nothing of a resume). Returns how many rows went."""
     dropped = 0
     for path in Path(run_dir).glob("*/scalars/**/*.csv"):
         rows = path.read_text().splitlines()
