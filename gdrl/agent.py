@@ -64,6 +64,7 @@ class Agent:
     max_grad_norm: float
     device: torch.device
     prioritized: bool = False
+    scheduler: torch.optim.lr_scheduler.LRScheduler | None = None  # algo.lr_schedule
     demos: ReplayBuffer | None = None  # expert transitions, kept for the whole run (DQfD)
     demo_margin: float = 0.8
     demo_weight: float = 1.0
@@ -89,6 +90,8 @@ class Agent:
         loss.backward()
         torch.nn.utils.clip_grad_norm_(self.loss.parameters(), self.max_grad_norm)
         self.optimizer.step()
+        if self.scheduler is not None:
+            self.scheduler.step()
         self.target_updater.step()
         if self.prioritized:
             self.buffer.update_tensordict_priority(batch)
@@ -100,6 +103,7 @@ class Agent:
             "loss": self.loss.state_dict(),  # the Q-network and its target
             "optimizer": self.optimizer.state_dict(),
             "egreedy": self.egreedy.state_dict(),
+            "scheduler": None if self.scheduler is None else self.scheduler.state_dict(),
             "buffer": self._buffer_state() if buffer else None,
         }
 
@@ -110,6 +114,8 @@ class Agent:
         load_loss_state(self.loss, payload, what=what)
         self.optimizer.load_state_dict(payload["optimizer"])
         self.egreedy.load_state_dict(payload["egreedy"])
+        if self.scheduler is not None and payload.get("scheduler") is not None:
+            self.scheduler.load_state_dict(payload["scheduler"])
         for part, part_state in (payload.get("buffer") or {}).items():
             if part == "filled":  # the storage's filled part, written back in place
                 self.buffer.storage.set(torch.arange(len(part_state)), part_state)
@@ -146,6 +152,7 @@ def build_agent(cfg, env: EnvBase, device, *, fused: bool | None = None) -> Agen
     if fused is None:
         fused = device.type in ("cpu", "cuda")
     optimizer = torch.optim.Adam(loss.parameters(), lr=algo.lr, fused=fused or None)
+    scheduler = make_lr_scheduler(optimizer, algo)
     buffer, to_store = make_replay_buffer(
         env,
         size=int(algo.buffer_size),
@@ -162,12 +169,33 @@ def build_agent(cfg, env: EnvBase, device, *, fused: bool | None = None) -> Agen
         loss=loss,
         target_updater=target_updater,
         optimizer=optimizer,
+        scheduler=scheduler,
         buffer=buffer,
         to_store=to_store,
         loss_fn=compile_or_eager(loss, what="compile=true") if cfg.get("compile") else loss,
         max_grad_norm=float(algo.max_grad_norm),
         device=device,
         prioritized=bool(algo.prioritized),
+    )
+
+
+def total_updates(algo) -> int:
+    """The gradient steps of a run: ``num_updates`` for each batch ``k`` (of ``ceil(total_frames
+    / frames_per_batch)``) that ends with ``k * frames_per_batch >= init_random_frames``."""
+    per_batch = int(algo.frames_per_batch)
+    batches = -(-int(algo.total_frames) // per_batch)
+    first = max(-(-int(algo.init_random_frames) // per_batch), 1)
+    return max(batches - first + 1, 0) * int(algo.num_updates)
+
+
+def make_lr_scheduler(optimizer, algo) -> torch.optim.lr_scheduler.LRScheduler | None:
+    """``algo.lr_schedule``: ``constant`` (none) or ``cosine``, torch's cosine annealing from
+    ``lr`` to ``lr_final * lr`` over the run's :func:`total_updates`."""
+    kind = algo.get("lr_schedule", "constant")
+    if kind == "constant":
+        return None
+    return torch.optim.lr_scheduler.CosineAnnealingLR(
+        optimizer, T_max=max(total_updates(algo), 1), eta_min=float(algo.lr_final) * algo.lr
     )
 
 

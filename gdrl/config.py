@@ -15,6 +15,7 @@ from hydra.core.config_store import ConfigStore
 from omegaconf import DictConfig
 
 from gdrl.envs.config import GuideDogConfig
+from gdrl.envs.observations import OBSERVATION_TYPES, VectorObservation
 from gdrl.envs.rewards import RewardConfig
 from gdrl.evaluation import SUMMARY_METRICS
 
@@ -74,6 +75,10 @@ def validate_train_config(cfg: DictConfig) -> None:
         value = _number(exploration, f"algo.exploration.{key}", minimum=0, strict=False)
         if value > 1:
             raise ConfigError(f"algo.exploration.{key} must be in [0, 1], got {value}")
+    if algo.get("lr_schedule", "constant") not in ("constant", "cosine"):
+        raise ConfigError(f"algo.lr_schedule must be constant or cosine, got {algo.lr_schedule!r}")
+    if "lr_final" in algo and not 0 <= _number(algo, "algo.lr_final", minimum=0, strict=False) <= 1:
+        raise ConfigError(f"algo.lr_final must be in [0, 1], got {algo.lr_final}")
     if algo.loss_function not in ("smooth_l1", "l2", "l1"):
         raise ConfigError(
             f"algo.loss_function must be smooth_l1, l2 or l1, got {algo.loss_function!r}"
@@ -90,7 +95,9 @@ def validate_train_config(cfg: DictConfig) -> None:
         _number(algo.target_update, "algo.target_update.interval", minimum=0, integer=True)
     wanted = cfg.model.get("observation")
     have = cfg.env.get("observation", "vector")
-    if wanted is not None and wanted != have:
+    # a vector network reads any kind that extends the vector (vector_clearance, ...)
+    extends = have in OBSERVATION_TYPES and issubclass(OBSERVATION_TYPES[have], VectorObservation)
+    if wanted is not None and wanted != have and not (wanted == "vector" and extends):
         raise ConfigError(
             f"model={cfg.model.name} reads env.observation={wanted}, but env.observation={have}"
         )

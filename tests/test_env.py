@@ -242,6 +242,7 @@ def wiggle_term(ctx):
         (dict(actions={"target_speeds": [0.2, 0.5]}), "target_speeds"),
         (dict(frame_stack=0), "frame_stack"),
         (dict(observed_targets=0), "env.observed_targets"),
+        (dict(start_clearance="loose"), "env.start_clearance"),
         (dict(dt=2.0), "tunnelling"),
         (dict(batch_size=[0]), "batch_size"),
         (dict(robot={"cane_length": 0.1, "hitch_offset": 0.0}), "cane_length"),
@@ -283,6 +284,27 @@ def test_the_vector_observation_can_hold_the_next_local_targets():
         assert torch.allclose(obs[:, at + 1], torch.sin(heading), atol=1e-5)
         scale = env.config.lidar.obs_range
         assert torch.allclose(obs[:, at + 2], (delta.norm(dim=-1) / scale).clamp(max=1), atol=1e-5)
+
+
+def test_vector_clearance_reads_the_followers_gap_off_the_scan():
+    """8 beams, all at 10 m but the one behind (beam 4) at 2.6 m: its return at (-2.6, 0) is
+    0.75 m from the follower straight behind at (-1.85, 0), a gap of 0.5 m past its 0.25 m
+    disc, to the follower's rear (direction (-1, 0))."""
+    from gdrl.envs.observations import Percept
+
+    env = gdrl.GuideDogEnv(
+        batch_size=[1], observation="vector_clearance", lidar={"beams": 8}, **SMALL
+    )
+    check_env_specs(env)
+    ranges = torch.full((1, 8), 10.0)
+    ranges[0, 4] = 2.6
+    follower = torch.tensor([[-1.85, 0.0]])
+    zero = torch.zeros(1)
+    percept = Percept(ranges, follower, torch.tensor([[3.0, 0.0]]), zero, zero)
+    obs = env.observation_type.observe(percept)["observation"][0]
+    assert obs.shape == (8 + 7 + 3,)
+    assert obs[-3].item() == pytest.approx(0.5 / env.config.lidar.obs_range, abs=1e-6)
+    assert obs[-2:].tolist() == pytest.approx([-1.0, 0.0], abs=1e-6)
 
 
 def test_missing_map_file_names_it():

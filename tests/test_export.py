@@ -126,10 +126,14 @@ def test_load_policy_is_the_greedy_actor(checkpoints):
     assert torch.equal(actor(td.clone())["action"], td["action"])  # no exploration in it
 
 
-@pytest.mark.parametrize("targets", [1, 2])
-def test_the_runtime_builds_the_env_observation(tmp_path, targets):
+@pytest.mark.parametrize("targets, kind", [(1, "vector"), (2, "vector"), (1, "vector_clearance")])
+def test_the_runtime_builds_the_env_observation(tmp_path, targets, kind):
     env = make_env(
-        batch_size=[64], pool_size=64, observed_targets=targets, cane_sensor={"noise_std": 0.0}
+        batch_size=[64],
+        pool_size=64,
+        observed_targets=targets,
+        observation=kind,
+        cane_sensor={"noise_std": 0.0},
     )
     builder = ObservationBuilder(env_card(env))  # the sidecar's own description of the env
     td = env.rollout(20, RandomPolicy(env.action_spec), break_when_any_done=False)[:, -1]

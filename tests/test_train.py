@@ -222,12 +222,15 @@ def test_resume_continues_the_counters(tmp_path):
         ("algo.target_update.kind=sometimes", ConfigError, "algo.target_update.kind"),
         ("env.frame_stack=0", ValueError, "env.frame_stack"),
         ("model=d3qn", ConfigError, "env.observation"),
+        ("env.observation=frames", ConfigError, "env.observation"),  # dueling_mlp reads vectors
         ("optimized_metric=speed", ConfigError, "optimized_metric"),
         ("algo.exploration.annealing_frames=-5", ConfigError, "annealing_frames"),
         ("eval.every_frames=-1", ConfigError, "eval.every_frames"),
         ("eval.max_steps=0", ConfigError, "eval.max_steps"),
         ("checkpoint.every_frames=abc", ConfigError, "checkpoint.every_frames"),
         ("seed=1.5", ConfigError, "seed"),
+        ("algo.lr_schedule=step", ConfigError, "algo.lr_schedule"),
+        ("algo.lr_final=2", ConfigError, "algo.lr_final"),
         ("resume=/nowhere/checkpoint.pt", CheckpointError, "does not exist"),
     ],
 )
@@ -235,6 +238,24 @@ def test_bad_config_stops_before_training(tmp_path, override, error, message):
     with pytest.raises(error, match=message):
         train(composed(*TINY, override), tmp_path)
     assert not (tmp_path / "checkpoint.pt").exists()
+
+
+def test_the_vector_network_reads_a_vector_kind_that_extends_it(tmp_path):
+    summary = train(composed(*TINY, "env.observation=vector_clearance"), tmp_path)
+    assert 0.0 <= summary["success_rate"] <= 1.0 and (tmp_path / "checkpoint.pt").exists()
+
+
+def test_the_cosine_schedule_ends_at_lr_final_and_is_checkpointed(tmp_path):
+    from gdrl.agent import total_updates
+
+    cfg = composed(*TINY, "algo.lr_schedule=cosine", "algo.lr_final=0.25")
+    train(cfg, tmp_path)
+    payload = load_checkpoint(tmp_path / "checkpoint.pt")
+    updates = payload["state"]["updates"]
+    assert updates == total_updates(cfg.algo) > 0  # the schedule's length is exact
+    assert payload["scheduler"]["last_epoch"] == updates
+    lr = payload["optimizer"]["param_groups"][0]["lr"]
+    assert lr == pytest.approx(0.25 * cfg.algo.lr, rel=1e-6)
 
 
 def test_checkpoint_of_another_model_is_refused(tmp_path):

@@ -6,11 +6,11 @@ import numpy as np
 import pytest
 import torch
 
-from gdrl.sim.grid import distance_to_obstacles
+from gdrl.sim.grid import GridStack, distance_to_obstacles
 from gdrl.sim.robot import GuidePair, RobotConfig
 from gdrl.world.planning import GridPlanner, NoPathError, local_targets
 from gdrl.world.ros_map import MapFileError, load_ros_map
-from gdrl.world.scenarios import ScenarioError, build_pool
+from gdrl.world.scenarios import ScenarioError, _MapEpisodes, build_pool, mixture_counts
 from tests.conftest import room_image as room
 from tests.conftest import write_ros_map
 
@@ -144,6 +144,61 @@ def test_pools_start_collision_free_and_goals_clear(scenario):
         assert not pool.grids.is_occupied(torch.tensor([m]), pts).any()
 
 
+def _walled_room(start_clearance):
+    """10 m x 10 m at 0.1 m: a wall along x in [5.0, 5.1), y < 6 m, and a thin one along
+    y in [7.0, 7.1), x < 4 m."""
+    occupied = np.zeros((100, 100), dtype=bool)
+    occupied[[0, -1], :] = occupied[:, [0, -1]] = True
+    occupied[:60, 50] = True
+    occupied[70, :40] = True
+    grids = GridStack.from_numpy(occupied, resolution=0.1, safety_margin=0.3)
+    return _MapEpisodes(occupied, grids, PAIR, start_clearance)
+
+
+def test_margin_starts_keep_robot_cane_and_follower_out_of_the_inflated_zone():
+    poses = np.array(
+        [
+            [7.5, 3.5, np.pi / 2],  # 2.15 m from the long wall: clear under both rules
+            [5.5, 3.5, np.pi / 2],  # the robot's side 0.15 m from the long wall (margin 0.3 m)
+            [2.0, 7.8, np.pi / 2],  # robot and follower free, the cane across the thin wall
+        ]
+    )
+    assert _walled_room("contact").start_is_clear(poses).tolist() == [True, True, True]
+    assert _walled_room("margin").start_is_clear(poses).tolist() == [True, False, False]
+    assert _walled_room("margin").could_start_at(poses[2, :2])  # facing another way it is clear
+
+
+@pytest.mark.parametrize("scenario", ["random", "corridor"])
+def test_drawn_pools_start_outside_the_inflated_zone(scenario):
+    pool = build_pool(scenario, pair=PAIR, pool_size=12, seed=3)
+    cane = GuidePair(RobotConfig(), spacing=0.1, collide_cane=True)
+    state = cane.straight_state(pool.start)
+    robot, follower = cane.collisions(pool.grids, pool.map_index, state, inflated=True)
+    assert not robot.any() and not follower.any()
+
+
+def test_a_mixed_pool_holds_each_scenario_in_its_share():
+    pool = build_pool(
+        "mixed", pair=PAIR, pool_size=10, seed=5, mixture={"random": 3.0, "corridor": 1.0}
+    )
+    assert pool.num_episodes == 10 and pool.grids.occupied.shape[0] == 10
+    assert pool.map_index.tolist() == list(range(10))
+    # a corridor map is mostly wall, a random map mostly free: 2 corridors first (sorted names)
+    solid = pool.grids.occupied.float().mean(dim=(1, 2))
+    assert (solid[:2] > 0.5).all() and (solid[2:] < 0.5).all()
+    assert mixture_counts(None, 256) == {"corridor": 128, "random": 128}
+    for bad, message in (({"maze": 1.0}, "mixes"), ({"random": 0.0}, "> 0"), ({}, "mixes")):
+        with pytest.raises(ScenarioError, match=message):
+            mixture_counts(bad, 8)
+    with pytest.raises(ScenarioError, match="too small"):
+        mixture_counts({"random": 1.0, "corridor": 1.0}, 1)
+
+
+def test_start_clearance_must_be_known():
+    with pytest.raises(ScenarioError, match="start_clearance"):
+        build_pool("random", pair=PAIR, pool_size=2, seed=0, start_clearance="loose")
+
+
 def test_same_seed_same_pool_other_seed_other_maps():
     a = build_pool("random", pair=PAIR, pool_size=4, seed=7)
     b = build_pool("random", pair=PAIR, pool_size=4, seed=7)
@@ -194,7 +249,7 @@ def test_map_with_no_free_start_is_refused(tmp_path):
     full = np.ones((40, 40), dtype=bool)
     full[18:22, 18:22] = False  # a 0.4 m hole: no room for robot and follower
     path = write_ros_map(tmp_path, full, resolution=0.1)
-    with pytest.raises(ScenarioError, match="no collision-free"):
+    with pytest.raises(ScenarioError, match="no start pose"):
         build_pool("map", pair=PAIR, pool_size=2, seed=0, map_file=path)
 
 

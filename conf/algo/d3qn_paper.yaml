@@ -14,6 +14,8 @@ num_updates: 8               # gradient steps per collected batch
 gamma: 0.99                  # (Table 3)
 n_steps: 1                   # one-step targets, eq. 5-6 (TorchRL's MultiStep when > 1)
 lr: 1.0e-4                   # (Table 3) Adam
+lr_schedule: constant        # constant | cosine (torch's CosineAnnealingLR over the run's updates)
+lr_final: 0.1                # cosine: the last updates' lr, as a fraction of lr
 max_grad_norm: 10.0
 loss_function: smooth_l1     # Huber
 double_dqn: true

@@ -9,7 +9,7 @@ import numpy as np
 
 __all__ = ["ObservationBuilder", "resample_scan"]
 
-VECTOR_KINDS = ("vector", "vector_pedestrians")
+VECTOR_KINDS = ("vector", "vector_clearance", "vector_pedestrians")
 
 
 def resample_scan(
@@ -53,7 +53,8 @@ def resample_scan(
 
 
 class ObservationBuilder:
-    """Builds a ``vector`` (or ``vector_pedestrians``) observation from a sidecar ``card``.
+    """Builds a ``vector`` (``vector_clearance``, ``vector_pedestrians``) observation from a
+    sidecar ``card``.
 
     Readings may have leading batch dimensions; :meth:`build` returns ``(..., D)`` float32.
     """
@@ -73,6 +74,7 @@ class ObservationBuilder:
         self.obs_range = float(card["lidar"]["observation_range_m"])
         self.cane = float(card["pair"]["cane_length_m"])
         self.hitch = float(card["pair"]["hitch_offset_m"])
+        self.follower_radius = float(card["pair"].get("follower_radius_m", 0.0))
         self.targets = sum(name.startswith("target_") for name in self.layout)
         self.pedestrians = sum(name.startswith("pedestrian_") for name in self.layout)
 
@@ -100,6 +102,8 @@ class ObservationBuilder:
             / self.layout["turn_rate"]["scale"],
             self._targets(targets, batch),
         ]
+        if self.kind == "vector_clearance":
+            parts.append(self._clearance(ranges, follower))
         if self.kind == "vector_pedestrians":
             parts.append(self._pedestrians(pedestrians, batch))
         return np.concatenate(parts, axis=-1).astype(np.float32)
@@ -117,6 +121,20 @@ class ObservationBuilder:
         distance = np.maximum(np.linalg.norm(targets, axis=-1, keepdims=True), 1e-6)
         where = np.concatenate((targets / distance, np.minimum(distance / self.obs_range, 1)), -1)
         return where.reshape(*batch, 3 * self.targets)
+
+    def _clearance(self, ranges, follower) -> np.ndarray:
+        """The follower's gap to the nearest return / observation range, and the direction to
+        that return, as ``VectorClearanceObservation``."""
+        angles = self.beam_angles.astype(np.float32)
+        returns = ranges[..., None] * np.stack((np.cos(angles), np.sin(angles)), -1)
+        offset = returns - follower[..., None, :]
+        distance = np.linalg.norm(offset, axis=-1)
+        beam = distance.argmin(-1)[..., None]
+        nearest = np.take_along_axis(distance, beam, axis=-1)
+        direction = np.take_along_axis(offset, beam[..., None], axis=-2)[..., 0, :]
+        direction = direction / np.maximum(nearest, 1e-6)
+        gap = np.clip((nearest - self.follower_radius) / self.obs_range, -1.0, 1.0)
+        return np.concatenate((gap, direction), axis=-1).astype(np.float32)
 
     def _pedestrians(self, people, batch) -> np.ndarray:
         k = self.pedestrians

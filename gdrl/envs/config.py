@@ -20,7 +20,7 @@ from gdrl.envs.observations import OBSERVATION_TYPES
 from gdrl.sim.crowd import PedestrianConfig
 from gdrl.sim.kernels import BACKENDS
 from gdrl.sim.robot import RobotConfig
-from gdrl.world.scenarios import SCENARIOS, CorridorConfig, RandomConfig
+from gdrl.world.scenarios import SCENARIOS, START_CLEARANCES, CorridorConfig, RandomConfig
 
 __all__ = ["CaneSensorConfig", "GuideDogConfig", "LidarConfig", "from_mapping"]
 
@@ -82,14 +82,19 @@ class GuideDogConfig:
     batch_size: list[int] = field(default_factory=lambda: [64])  # [worlds] stepped together
     device: str = "cpu"  # cpu | cuda | cuda:N
     seed: int = 0  # the env's torch.Generator: episode draws and sensor noise
-    scenario: str = "random"  # random | corridor | map
+    scenario: str = "random"  # random | corridor | map | mixed
     scenario_seed: int | None = None  # seed of the set of maps; None: seed
     pool_size: int = 256  # [episodes] built once (maps, for random/corridor); worlds draw from them
     map_size: list[int] = field(default_factory=lambda: [100, 100])  # [cells] rows, cols
     resolution: float = 0.2  # [m/cell]: the paper's 20 m x 20 m map
     safety_margin: float = 0.3  # [m] obstacle inflation (the paper's dotted zones), for planning
+    # drawn starts: "margin" puts robot, cane and follower outside the inflated zone; "contact"
+    # asks only that robot and follower be collision-free (gdrl.world.scenarios)
+    start_clearance: str = "margin"
     random: RandomConfig = field(default_factory=RandomConfig)
     corridor: CorridorConfig = field(default_factory=CorridorConfig)
+    # scenario=mixed: the share of each generated scenario in the pool (weights, normalised)
+    mixture: dict[str, float] = field(default_factory=lambda: {"random": 1.0, "corridor": 1.0})
     map_file: str | None = None  # scenario=map: a ROS map_server YAML (PGM/PNG image)
     start: list[float] | None = None  # scenario=map: [x, y, yaw] [m, m, rad]
     goal: list[float] | None = None  # scenario=map: [x, y] [m]
@@ -140,6 +145,11 @@ class GuideDogConfig:
             raise ValueError(f"{prefix}.observed_targets must be >= 1, got {self.observed_targets}")
         if self.frame_stack < 1:
             raise ValueError(f"{prefix}.frame_stack must be >= 1, got {self.frame_stack}")
+        if self.start_clearance not in START_CLEARANCES:
+            raise ValueError(
+                f"{prefix}.start_clearance must be one of {START_CLEARANCES}, "
+                f"got {self.start_clearance!r}"
+            )
         if self.backend not in BACKENDS:
             raise ValueError(f"{prefix}.backend must be one of {BACKENDS}, got {self.backend!r}")
         for name in ("dt", "target_radius", "max_steps", "substeps", "pool_size", "resolution"):

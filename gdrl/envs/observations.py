@@ -13,6 +13,11 @@ Built-in kinds:
   direction in the robot frame (cos, sin) and its distance / ``lidar.observation_range``
   clipped to 1; with ``env.observed_targets=K``, the same three for each of the next ``K - 1``
   local targets (``(B, R + 7 + 3 (K - 1))``).
+* ``vector_clearance``: ``vector``, then how close the follower stands to what the scan sees:
+  the gap from the follower's disc to the nearest LiDAR return / ``lidar.observation_range``
+  (clipped to [-1, 1]), and the direction (cos, sin) from the follower to that return, in the
+  robot frame (``(B, R + 10)``). Both come from the scan and the sensed hitch angle, so a robot
+  can compute them too.
 * ``frames``: ``"pixels"`` ``(B, 1, S, S)`` uint8, the paper's egocentric situation-assessment
   image (:mod:`gdrl.sim.raster`); :func:`gdrl.make_env` stacks ``frame_stack`` of them.
 """
@@ -26,6 +31,7 @@ import torch
 from torch import Tensor
 from torchrl.data import Bounded, TensorSpec
 
+from gdrl.sim.lidar import beam_angles
 from gdrl.sim.raster import EgocentricRaster
 
 if TYPE_CHECKING:
@@ -36,6 +42,7 @@ __all__ = [
     "FramesObservation",
     "ObservationType",
     "Percept",
+    "VectorClearanceObservation",
     "VectorObservation",
     "VectorPedestriansObservation",
     "register_observation",
@@ -134,6 +141,35 @@ class VectorObservation(ObservationType):
             dim=-1,
         )
         return {"observation": vector}
+
+
+@register_observation("vector_clearance")
+class VectorClearanceObservation(VectorObservation):
+    """``vector``, then the follower's gap to the nearest LiDAR return and the direction to it
+    (module docstring): the geometry a corner's cut-in depends on, read off the scan once
+    rather than left for the network to find among the beams."""
+
+    def __init__(self, config, **kwargs) -> None:
+        super().__init__(config, **kwargs)
+        angles = beam_angles(config.lidar.beams, device=self.device)
+        self.beam_directions = torch.stack((torch.cos(angles), torch.sin(angles)), dim=-1)
+
+    def specs(self, batch_size):
+        spec = super().specs(batch_size)["observation"]
+        size = spec.shape[-1] + 3
+        return {"observation": Bounded(-1.0, 1.0, (*batch_size, size), device=self.device)}
+
+    def observe(self, percept):
+        cfg = self.config
+        vector = super().observe(percept)["observation"]
+        returns = percept.lidar_ranges.unsqueeze(-1) * self.beam_directions  # (B, R, 2)
+        offset = returns - percept.follower.unsqueeze(1)
+        distance = offset.norm(dim=-1)
+        nearest, beam = distance.min(dim=-1)
+        direction = offset.gather(1, beam[:, None, None].expand(-1, 1, 2)).squeeze(1)
+        direction = direction / nearest.clamp_min(1e-6).unsqueeze(-1)
+        gap = (nearest - cfg.robot.follower_radius) / cfg.lidar.obs_range
+        return {"observation": torch.cat((vector, gap.clamp(-1.0, 1.0)[:, None], direction), -1)}
 
 
 @register_observation("frames")

@@ -53,7 +53,11 @@ def env_card(env) -> dict[str, Any]:
             "max_range_m": cfg.lidar.max_range,
             "observation_range_m": cfg.lidar.obs_range,
         },
-        "pair": {"cane_length_m": env.robot.cane_length, "hitch_offset_m": env.robot.hitch},
+        "pair": {
+            "cane_length_m": env.robot.cane_length,
+            "hitch_offset_m": env.robot.hitch,
+            "follower_radius_m": env.robot.follower_radius,
+        },
         "actions": action_card(env),
     }
 
@@ -71,6 +75,10 @@ def vector_layout(env) -> list[dict[str, Any]]:
     ]
     for k in range(cfg.observed_targets):
         layout.append({"name": f"target_{k}", "size": 3, "scale": obs_range, "clip": [0, 1]})
+    if cfg.observation == "vector_clearance":  # the follower's gap (B, 1) and its direction (B, 2)
+        layout.append(
+            {"name": "follower_clearance", "size": 3, "scale": obs_range, "clip": [-1, 1]}
+        )
     if cfg.observation == "vector_pedestrians":
         speed = cfg.pedestrians.speed[1]
         for k in range(cfg.observed_pedestrians):

@@ -7,10 +7,15 @@ The pool's seed fixes the set of maps: a training pool and a held-out pool diffe
 
 * ``random``   -- axis-aligned rectangles on the map (the paper's 100 x 100 training map);
 * ``corridor`` -- a narrow corridor of straight segments with 90 degree turns (paper Fig. 5);
-* ``map``      -- a ROS map_server map (:mod:`gdrl.world.ros_map`), random or fixed start and goal.
+* ``map``      -- a ROS map_server map (:mod:`gdrl.world.ros_map`), random or fixed start and goal;
+* ``mixed``    -- ``random`` and ``corridor`` episodes in one pool, in the shares of ``mixture``.
 
-Every start pose is collision-free for the robot and for the follower standing straight behind it
-on the cane, and every goal is outside the inflated zone (or, if fixed, at least outside obstacles).
+A drawn start puts the robot, the cane and the follower standing straight behind it outside the
+inflated zone (``start_clearance="margin"``, the default): no body starts within
+``safety_margin`` of an obstacle, so no episode begins with the cane across a wall or the person
+pressed against one. ``start_clearance="contact"`` asks only that the robot and the follower be
+collision-free. A fixed ``start`` (``scenario=map``) must be collision-free. Every goal is
+outside the inflated zone (or, if fixed, at least outside obstacles).
 """
 
 from __future__ import annotations
@@ -31,14 +36,18 @@ from gdrl.world.ros_map import load_ros_map
 
 __all__ = [
     "SCENARIOS",
+    "START_CLEARANCES",
     "CorridorConfig",
     "RandomConfig",
     "ScenarioError",
     "ScenarioPool",
     "build_pool",
+    "mixture_counts",
 ]
 
-SCENARIOS = ("random", "corridor", "map")
+SCENARIOS = ("random", "corridor", "map", "mixed")
+GENERATED = ("random", "corridor")  # what a ``mixed`` pool mixes
+START_CLEARANCES = ("margin", "contact")
 
 
 class ScenarioError(ValueError):
@@ -193,11 +202,16 @@ def corridor_map(
 class _MapEpisodes:
     """Draws valid episodes on one map."""
 
-    def __init__(self, occupied, grids: GridStack, pair: GuidePair):
+    def __init__(
+        self, occupied, grids: GridStack, pair: GuidePair, start_clearance: str = "margin"
+    ):
         self.occupied = occupied
         self.grids = grids
         self.map_id = 0  # index into `grids`, which holds this one map
         self.pair = pair
+        self.start_clearance = start_clearance
+        # the start check's own pair: the cane always counts, whatever the env collides
+        self.start_pair = GuidePair(pair.robot, spacing=grids.resolution / 2, collide_cane=True)
         self.inflated = grids.inflated[0].numpy()
         self.planner = GridPlanner(
             occupied,
@@ -214,6 +228,23 @@ class _MapEpisodes:
         robot, follower = self.pair.collisions(self.grids, index, state)
         return (~robot & ~follower).numpy()
 
+    def start_is_clear(self, poses: np.ndarray) -> np.ndarray:
+        """Which drawn start poses ``(N, 3)`` pass ``start_clearance``: with ``"margin"``, the
+        robot, the cane and the follower straight behind all outside the inflated zone."""
+        if self.start_clearance == "contact":
+            return self.pose_is_free(poses)
+        state = self.start_pair.straight_state(torch.as_tensor(poses, dtype=torch.float32))
+        index = torch.full((len(poses),), self.map_id, dtype=torch.long)
+        robot, follower = self.start_pair.collisions(self.grids, index, state, inflated=True)
+        return (~robot & ~follower).numpy()
+
+    def could_start_at(self, xy, headings: int = 16) -> bool:
+        """Whether some heading of ``headings`` evenly spaced ones passes :meth:`start_is_clear`
+        at ``xy``: a necessary test for any start there, far cheaper than a path search."""
+        yaw = np.arange(headings) * (2 * math.pi / headings)
+        poses = np.column_stack((np.full(headings, xy[0]), np.full(headings, xy[1]), yaw))
+        return bool(self.start_is_clear(poses).any())
+
     def heading_along(self, path: np.ndarray, lookahead: float = 1.0) -> float:
         arc = np.concatenate(([0.0], np.cumsum(np.linalg.norm(np.diff(path, axis=0), axis=1))))
         i = int(np.searchsorted(arc, min(lookahead, arc[-1])))
@@ -223,23 +254,32 @@ class _MapEpisodes:
     def free_cells(self) -> np.ndarray:
         return np.argwhere(~self.inflated)
 
-    def episode(self, start_xy, goal_xy, yaw: float | None = None) -> _Episode | None:
-        """The episode from ``start_xy`` to ``goal_xy``; ``None`` if the start pose collides."""
+    def episode(
+        self, start_xy, goal_xy, yaw: float | None = None, *, drawn: bool = True
+    ) -> _Episode | None:
+        """The episode from ``start_xy`` to ``goal_xy``; ``None`` if the start pose fails its
+        check (:meth:`start_is_clear` for a ``drawn`` start, else :meth:`pose_is_free`)."""
         path = self.planner.path(start_xy, goal_xy)
         if yaw is None:
             yaw = self.heading_along(path)
         start = np.array([start_xy[0], start_xy[1], yaw])
-        if not self.pose_is_free(start[None])[0]:
+        check = self.start_is_clear if drawn else self.pose_is_free
+        if not check(start[None])[0]:
             return None
         return _Episode(self.map_id, start, np.asarray(goal_xy[:2], dtype=np.float64), path)
 
-    def random_episode(self, rng, min_goal_distance: float, tries: int = 50, goal=None):
+    def random_episode(self, rng, min_goal_distance: float, tries: int | None = None, goal=None):
         cells = self.free_cells()
         if len(cells) == 0:
             return None
+        if tries is None:  # most margin rejections cost no path search
+            tries = 200 if self.start_clearance == "margin" else 50
         for _ in range(tries):
             start_cell = tuple(cells[rng.integers(len(cells))])
             start_xy = self.planner.centre_of(np.array(start_cell))
+            # cheap, before the shortest-path search ("contact" draws as it always has)
+            if self.start_clearance == "margin" and not self.could_start_at(start_xy):
+                continue
             if goal is None:
                 dist, _ = self.planner.distances_from(start_cell)
                 far = np.argwhere(np.isfinite(dist) & (dist >= min_goal_distance) & ~self.inflated)
@@ -288,9 +328,11 @@ def build_pool(
     map_size: Sequence[int] = (100, 100),
     resolution: float = 0.2,
     safety_margin: float = 0.3,
+    start_clearance: str = "margin",
     target_spacing: float = 2.0,
     random: RandomConfig | None = None,
     corridor: CorridorConfig | None = None,
+    mixture: dict[str, float] | None = None,
     map_file: str | None = None,
     start: Sequence[float] | None = None,
     goal: Sequence[float] | None = None,
@@ -298,6 +340,10 @@ def build_pool(
 ) -> ScenarioPool:
     """Builds the episode pool of ``scenario`` (see the module docstring)."""
     _check_request(scenario, pool_size, map_size, map_file, start, goal)
+    if start_clearance not in START_CLEARANCES:
+        raise ScenarioError(
+            f"env.start_clearance must be one of {START_CLEARANCES}, got {start_clearance!r}"
+        )
     random = random or RandomConfig()
     corridor = corridor or CorridorConfig()
     rng = np.random.default_rng(seed)
@@ -306,7 +352,7 @@ def build_pool(
         grids = GridStack.from_numpy(
             occupied, resolution=res, origin=origin, safety_margin=safety_margin
         )
-        return _MapEpisodes(occupied, grids, pair)
+        return _MapEpisodes(occupied, grids, pair, start_clearance)
 
     if scenario == "map":
         ros = load_ros_map(map_file)
@@ -315,15 +361,44 @@ def build_pool(
         maps, res, origin = [ros.occupied], ros.resolution, ros.origin
     else:
         shape = (int(map_size[0]), int(map_size[1]))
-        scenery = random if scenario == "random" else corridor
-        maps, episodes = _generated_episodes(
-            scenario, rng, shape, resolution, scenery, pool_size, map_episodes, pair
-        )
+        counts = {scenario: pool_size}
+        if scenario == "mixed":
+            counts = mixture_counts(mixture, pool_size)
+        maps, episodes = [], []
+        for name, count in counts.items():
+            scenery = random if name == "random" else corridor
+            more_maps, more = _generated_episodes(
+                name, rng, shape, resolution, scenery, count, map_episodes, pair
+            )
+            for episode in more:
+                episode.map_id += len(maps)
+            maps, episodes = maps + more_maps, episodes + more
         res, origin = resolution, (0.0, 0.0)
     grids = GridStack.from_numpy(
         np.stack(maps), resolution=res, origin=origin, safety_margin=safety_margin, device=device
     )
     return _as_pool(grids, episodes, target_spacing, device)
+
+
+def mixture_counts(mixture: dict[str, float] | None, pool_size: int) -> dict[str, int]:
+    """Episodes of each generated scenario in a ``mixed`` pool of ``pool_size``: the shares of
+    ``mixture`` (weights, normalised; default half ``random``, half ``corridor``), rounded so
+    they add up, each at least one."""
+    mixture = {"random": 1.0, "corridor": 1.0} if mixture is None else dict(mixture)
+    unknown = sorted(set(mixture) - set(GENERATED))
+    if unknown or not mixture:
+        raise ScenarioError(f"env.mixture: mixes {GENERATED} only, got {sorted(mixture)}")
+    if any(not float(w) > 0 for w in mixture.values()):
+        raise ScenarioError(f"env.mixture: every weight must be > 0, got {mixture}")
+    if pool_size < len(mixture):
+        raise ScenarioError(f"env.pool_size={pool_size}: too small to mix {sorted(mixture)}")
+    total = sum(float(w) for w in mixture.values())
+    names = sorted(mixture)  # a fixed order: the same pool for the same seed
+    counts = {n: max(1, round(pool_size * float(mixture[n]) / total)) for n in names[:-1]}
+    counts[names[-1]] = pool_size - sum(counts.values())
+    if counts[names[-1]] < 1:
+        raise ScenarioError(f"env.pool_size={pool_size}: too small to mix {mixture}")
+    return counts
 
 
 def _check_request(scenario, pool_size, map_size, map_file, start, goal) -> None:
@@ -351,7 +426,7 @@ def _map_file_episodes(on_map: _MapEpisodes, rng, pool_size, map_file, start, go
     _validate_fixed(on_map, start, goal)
     if start is not None and goal is not None:
         try:
-            return [on_map.episode(start[:2], goal, yaw=float(start[2]))]
+            return [on_map.episode(start[:2], goal, yaw=float(start[2]), drawn=False)]
         except NoPathError as err:
             raise ScenarioError(f"env.start -> env.goal on {map_file}: {err}") from err
     min_goal = 0.0 if goal is not None else random.min_goal_distance
@@ -365,7 +440,8 @@ def _map_file_episodes(on_map: _MapEpisodes, rng, pool_size, map_file, start, go
             robot = on_map.pair.robot
             what = "start pose" if start is None else "goal"
             raise ScenarioError(
-                f"env.map_file={map_file}: no collision-free {what} with a path found "
+                f"env.map_file={map_file}: no {what} with a path found that passes "
+                f"env.start_clearance={on_map.start_clearance!r} "
                 f"(robot {robot.length} x {robot.width} m, cane {robot.cane_length} m, "
                 f"safety_margin {on_map.grids.safety_margin} m)"
             )
