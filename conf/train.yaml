@@ -17,6 +17,7 @@ compile: true            # torch.compile the loss (a failed compile warns and ru
 resume: null             # PATH of a checkpoint.pt: continue that run, counters and buffer included
 progress_bar: true       # tqdm; silent anyway when stderr is not a terminal
 optimized_metric: success_rate  # the eval.json summary key that main returns to sweepers
+variant: null            # the agent's name in gdrl.report's tables; null: "D3QN REWARD (SCENARIO-trained)"
 
 eval:
   episodes: 64           # [episodes] of the held-out set (pool episodes 0..N-1)
@@ -24,6 +25,9 @@ eval:
   every_frames: 250000   # [frames] between evaluations during training (0: only at the end)
   max_steps: ${oc.select:env.max_steps,300}  # [steps] per evaluation episode
   plot_episodes: 4       # trajectories drawn in trajectories.png
+  select: last           # last | best: end with the snapshot that scored best on validation maps
+  select_every_frames: 100000  # [frames] between validations (select=best)
+  validation_seed: 200000  # validation maps: neither the training pools nor the held-out set
 
 checkpoint:
   every_frames: 250000   # [frames] between checkpoints (0: only at the end)

@@ -124,6 +124,17 @@ def _validate_schedules(cfg: DictConfig) -> None:
     for key in ("every_frames", "max_steps", "plot_episodes"):
         if cfg.eval.get(key) is not None:
             _number(cfg.eval, f"eval.{key}", minimum=0, strict=key == "max_steps", integer=True)
+    select = cfg.eval.get("select", "last")
+    if select not in ("last", "best"):
+        raise ConfigError(f"eval.select must be last or best, got {select!r}")
+    if select == "best":
+        _number(cfg.eval, "eval.select_every_frames", minimum=0, integer=True)
+        _number(cfg.eval, "eval.validation_seed", minimum=0, strict=False, integer=True)
+        if cfg.eval.validation_seed == cfg.eval.scenario_seed:
+            raise ConfigError(
+                "eval.validation_seed must differ from eval.scenario_seed: the held-out maps "
+                "would take part in choosing the snapshot they then measure"
+            )
     if cfg.get("checkpoint") and cfg.checkpoint.get("every_frames") is not None:
         _number(cfg.checkpoint, "checkpoint.every_frames", minimum=0, strict=False, integer=True)
     _number(cfg, "seed", minimum=0, strict=False, integer=True)

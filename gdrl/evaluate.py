@@ -70,11 +70,17 @@ class EvalOptions:
 
 
 def evaluate_checkpoint(
-    checkpoint: str | Path, out_dir: str | Path, *, env_overrides: list[str] = (), **options
+    checkpoint: str | Path,
+    out_dir: str | Path,
+    *,
+    env_overrides: list[str] = (),
+    variant: str | None = None,
+    **options,
 ) -> dict[str, Any]:
     """Greedy evaluation of ``checkpoint`` on held-out episodes; returns the summary.
 
-    ``env_overrides`` are dot-list strings such as ``"env.scenario=corridor"``; ``options`` are
+    ``env_overrides`` are dot-list strings such as ``"env.scenario=corridor"``; ``variant``
+    names the agent in reports (default: :func:`agent_variant`); ``options`` are
     :class:`EvalOptions` keys (``episodes``, ``animate``, ...).
     """
     opts = EvalOptions(**options)
@@ -92,7 +98,7 @@ def evaluate_checkpoint(
         "env_overrides": list(env_overrides),
         "scenario_seed": opts.scenario_seed,
         "reward": str(cfg.reward.get("name", "")),
-        "variant": agent_variant(payload["config"]),
+        "variant": variant or agent_variant(payload["config"]),
     }
     title = f"{Path(checkpoint).parent.name}: greedy, {opts.episodes} episodes"
     return _evaluate(env, agent.actor, cfg, Path(out_dir), opts, facts, title)
@@ -114,7 +120,10 @@ def evaluate_policy(cfg: DictConfig, out_dir: str | Path, **options) -> dict[str
 
 def agent_variant(config: dict) -> str:
     """How a report names the agent a run config trained: its algorithm's network, reward and
-    training scenario, e.g. ``D3QN paper (random-trained)``."""
+    training scenario, e.g. ``D3QN paper (random-trained)``; the run's own ``variant`` if it
+    set one (``variant=NAME`` at training, as ``experiment=corridor`` does)."""
+    if config.get("variant"):
+        return str(config["variant"])
     env, reward = config.get("env", {}), config.get("reward", {})
     trained = scenario_label(env) if "scenario" in env else "?"
     return f"D3QN {reward.get('name', '?')} ({trained}-trained)"
@@ -225,7 +234,11 @@ def _main(cfg: DictConfig) -> float:
             )
         env_overrides = [o.lstrip("+") for o in task if o.lstrip("+").startswith("env.")]
         summary = evaluate_checkpoint(
-            cfg.checkpoint, out_dir, env_overrides=env_overrides, **common
+            cfg.checkpoint,
+            out_dir,
+            env_overrides=env_overrides,
+            variant=cfg.get("variant"),
+            **common,
         )
     print(format_table(summary))  # the CLI's output; the library functions only log
     log.info("wrote %s", out_dir / "eval.json")

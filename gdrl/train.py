@@ -42,6 +42,7 @@ from gdrl.training import (
 )
 from gdrl.training.demonstrations import add_demonstrations, pretrain
 from gdrl.training.metrics import env_seconds
+from gdrl.training.selection import make_selection
 
 __all__ = ["TrainingInterrupted", "build_envs", "fit", "main", "resolve_device", "train"]
 
@@ -136,7 +137,8 @@ def train(cfg: DictConfig, run_dir: str | Path) -> dict[str, Any]:
     torch.manual_seed(int(cfg.seed))
     device = resolve_device(str(cfg.device))
     env, eval_env = build_envs(cfg, device)
-    state = TrainState(build_agent(cfg, env, device))
+    agent = build_agent(cfg, env, device)
+    state = TrainState(agent, selection=make_selection(cfg, agent.actor, device))
     if resume is not None:
         state.load_state_dict(resume, what=_mismatch(cfg, env))
         log.info(
@@ -162,9 +164,15 @@ def train(cfg: DictConfig, run_dir: str | Path) -> dict[str, Any]:
         if stopped is not None:
             raise TrainingInterrupted(stopped, state.frames, _checkpoint(cfg, state, run_dir))
 
+    if state.selection is not None:  # the last weights are a candidate too
+        with timer("other"):
+            state.selection.consider(state.frames)
+            state.selection.restore()
     results, summary = evaluate(state.agent.actor, eval_env, cfg)
     _checkpoint(cfg, state, run_dir)
     summary.update(_run_facts(cfg, state, timer))
+    if state.selection is not None:
+        summary.update(state.selection.facts())
     write_artifacts(
         run_dir,
         summary=summary,
@@ -189,6 +197,8 @@ def fit(cfg: DictConfig, env, eval_env, state: TrainState, *, timer, logger, run
     total = int(algo.total_frames)
     next_eval = state.frames + int(cfg.eval.every_frames or total + 1)
     next_ckpt = state.frames + int(cfg.checkpoint.every_frames or total + 1)
+    select_every = int(cfg.eval.get("select_every_frames") or total + 1)
+    next_select = state.frames + select_every
     collector = _make_collector(cfg, env, state)
     interactive = cfg.progress_bar and sys.stderr.isatty()
     bar = tqdm(total=total, initial=state.frames, unit="frames", disable=not interactive)
@@ -210,6 +220,9 @@ def fit(cfg: DictConfig, env, eval_env, state: TrainState, *, timer, logger, run
                     _, summary = evaluate(agent.actor, eval_env, cfg)
                     metrics.update({f"eval/{k}": v for k, v in summary.items()})
                     next_eval += int(cfg.eval.every_frames)
+                if state.selection is not None and state.frames >= next_select:
+                    metrics["eval/validation"] = state.selection.consider(state.frames)
+                    next_select += select_every
                 _log(logger, metrics, state.frames)
                 bar.update(data.numel())
                 bar.set_postfix(_postfix(metrics))

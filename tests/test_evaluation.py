@@ -114,6 +114,7 @@ def test_evaluate_cli_on_another_scenario(tmp_path, checkpoint):
             f"checkpoint={checkpoint}",
             "eval.episodes=3",
             "env.scenario=corridor",
+            "variant=my agent",
             f"hydra.run.dir={out}",
         ],
         capture_output=True,
@@ -125,6 +126,7 @@ def test_evaluate_cli_on_another_scenario(tmp_path, checkpoint):
     written = json.loads((out / "eval.json").read_text())
     assert written["summary"]["episodes"] == 3 and len(written["episodes"]) == 3
     assert written["summary"]["env_overrides"] == ["env.scenario=corridor"]
+    assert written["summary"]["variant"] == "my agent"  # the label gdrl.report shows
     assert (out / "trajectories.png").is_file()
 
 
@@ -205,6 +207,15 @@ def test_checkpoints_of_earlier_versions_keep_their_meaning(tmp_path, checkpoint
         env_overrides=["env.actions.turn_model=rate"],
     )
     assert rate["episodes"] == 2
+
+
+def test_an_agent_is_named_by_its_variant_or_by_what_it_trained_on():
+    from gdrl.evaluate import agent_variant
+
+    trained = {"env": {"scenario": "corridor"}, "reward": {"name": "paper"}}
+    assert agent_variant(trained) == "D3QN paper (corridor-trained)"
+    assert agent_variant({**trained, "variant": None}) == "D3QN paper (corridor-trained)"
+    assert agent_variant({**trained, "variant": "corridor reference"}) == "corridor reference"
 
 
 def test_a_baseline_is_evaluated_like_an_agent(tmp_path):

@@ -85,9 +85,10 @@ def test_tiny_run_writes_checkpoint_eval_and_plots(tmp_path):
 def test_tiny_run_at_seed_0_gives_its_pinned_summary(tmp_path):
     """``debug=tiny`` at seed 0 on the pinned torch, with the fixed-radius arcs: the held-out
     summary is a pure function of the config, and these are the numbers gdrl gave before it
-    turned by rate (``env/actions=arc`` reproduces earlier results). Pinned so that a change to
-    the maths, or to which random numbers are drawn in which order, shows up here."""
-    summary = train(composed(*TINY, "env/actions=arc"), tmp_path)
+    turned by rate and drew starts outside the inflated zone (``env/actions=arc`` and
+    ``env.start_clearance=contact`` reproduce those results). Pinned so that a change to the
+    maths, or to which random numbers are drawn in which order, shows up here."""
+    summary = train(composed(*TINY, "env/actions=arc", "env.start_clearance=contact"), tmp_path)
     assert (summary["frames"], summary["updates"], summary["episodes"]) == (1024, 8, 4)
     assert summary["success_rate"] == 0.0
     assert summary["robot_collision_rate"] == 0.75
@@ -119,11 +120,31 @@ PINNED_RATE = {
 
 
 def test_tiny_run_with_rate_turns_gives_its_pinned_summary(tmp_path):
-    """``debug=tiny`` at seed 0 on the default turn model, pinned the same way (a regression pin:
-    these are the numbers of the rate turns as first built)."""
-    summary = train(composed(*TINY), tmp_path)
+    """``debug=tiny`` at seed 0 on the default turn model with ``contact`` starts, pinned the
+    same way (a regression pin: these are the numbers of the rate turns as first built)."""
+    summary = train(composed(*TINY, "env.start_clearance=contact"), tmp_path)
     pinned = {k: summary[k] for k in PINNED_RATE}
     assert pinned == pytest.approx(PINNED_RATE, rel=1e-5), pinned
+
+
+PINNED_DEFAULT = {
+    "success_rate": 0.0,
+    "robot_collision_rate": 0.0,
+    "follower_collision_rate": 0.0,
+    "mean_return": 5.4814746379852295,
+    "mean_steps": 40.0,
+    "mean_path_length_m": 7.140000224113464,
+    "min_robot_clearance_m": 1.4088480770587921,
+    "min_follower_clearance_m": 1.0742640644311905,
+}
+
+
+def test_tiny_run_on_the_defaults_gives_its_pinned_summary(tmp_path):
+    """``debug=tiny`` at seed 0 on the defaults (rate turns, ``margin`` starts): a regression
+    pin of the default config. Its 4 episodes all run to the 40-step limit, clear of walls."""
+    summary = train(composed(*TINY), tmp_path)
+    pinned = {k: summary[k] for k in PINNED_DEFAULT}
+    assert pinned == pytest.approx(PINNED_DEFAULT, rel=1e-5), pinned
 
 
 def test_n_step_targets_run(tmp_path):
@@ -230,13 +251,15 @@ def test_resume_continues_the_counters(tmp_path):
         ("checkpoint.every_frames=abc", ConfigError, "checkpoint.every_frames"),
         ("seed=1.5", ConfigError, "seed"),
         ("algo.lr_schedule=step", ConfigError, "algo.lr_schedule"),
+        ("eval.select=worst", ConfigError, "eval.select"),
+        ("eval.select=best eval.validation_seed=100000", ConfigError, "eval.validation_seed"),
         ("algo.lr_final=2", ConfigError, "algo.lr_final"),
         ("resume=/nowhere/checkpoint.pt", CheckpointError, "does not exist"),
     ],
 )
 def test_bad_config_stops_before_training(tmp_path, override, error, message):
     with pytest.raises(error, match=message):
-        train(composed(*TINY, override), tmp_path)
+        train(composed(*TINY, *override.split()), tmp_path)
     assert not (tmp_path / "checkpoint.pt").exists()
 
 
@@ -256,6 +279,17 @@ def test_the_cosine_schedule_ends_at_lr_final_and_is_checkpointed(tmp_path):
     assert payload["scheduler"]["last_epoch"] == updates
     lr = payload["optimizer"]["param_groups"][0]["lr"]
     assert lr == pytest.approx(0.25 * cfg.algo.lr, rel=1e-6)
+
+
+def test_select_best_ends_with_the_validated_snapshot_and_checkpoints_it(tmp_path):
+    cfg = composed(*TINY, "eval.select=best", "eval.select_every_frames=256")
+    summary = train(cfg, tmp_path)
+    curve = summary["validation_curve"]
+    assert [frames for frames, _ in curve] == [256, 512, 768, 1024]
+    assert summary["selected_validation_score"] == max(score for _, score in curve)
+    assert summary["selected_frames"] == next(f for f, v in curve if v == max(v for _, v in curve))
+    selection = load_checkpoint(tmp_path / "checkpoint.pt")["selection"]
+    assert selection["frames"] == summary["selected_frames"] and selection["weights"]
 
 
 def test_checkpoint_of_another_model_is_refused(tmp_path):

@@ -118,4 +118,30 @@ def test_the_summary_table_make_train_prints():
     assert lines["success"] == "87.5%" and lines["follower collisions"] == "10.9%"
     assert lines["robot collisions"] == "1.6%" and lines["SPL"] == "0.875"
     assert lines["time to goal"] == "-"
-    assert lines["wall clock"] == "3:04 (training loop 173 s)"
+    assert lines["wall clock"] == "3:04 (training loop 173 s)" and "snapshot" not in lines
+    selected = {**summary, "selected_frames": 500736, "selected_validation_score": 0.96875}
+    lines = {
+        line[2:22].strip(): line[22:].strip()
+        for line in summary_table(selected, 1.0).splitlines()[1:]
+    }
+    assert lines["snapshot"] == "500736 frames (validation 0.969)"
+
+
+def test_the_best_snapshot_keeps_the_best_scored_weights_and_restores_them():
+    from gdrl.training.selection import BestSnapshot
+
+    actor = torch.nn.Linear(2, 1)
+    scores = iter([0.5, 0.8, 0.3, 0.8])
+    snapshot = BestSnapshot(actor, lambda: next(scores))
+    for frames, value in ((100, 1.0), (200, 2.0), (300, 3.0), (400, 4.0)):
+        torch.nn.init.constant_(actor.weight, value)
+        snapshot.consider(frames)
+    assert snapshot.consider(400) == 0.8  # the same frames are scored once
+    assert (snapshot.frames, snapshot.score) == (200, 0.8)  # a tie keeps the earlier
+    snapshot.restore()
+    assert torch.equal(actor.weight, torch.full((1, 2), 2.0))
+    again = BestSnapshot(torch.nn.Linear(2, 1), lambda: 0.0)
+    again.load_state_dict(snapshot.state_dict())
+    again.restore()
+    assert torch.equal(again.actor.weight, actor.weight) and again.history == snapshot.history
+    assert snapshot.facts()["validation_curve"] == [[100, 0.5], [200, 0.8], [300, 0.3], [400, 0.8]]

@@ -76,6 +76,9 @@ def summary_table(summary: dict, wall_seconds: float) -> str:
             f"{minutes}:{seconds:02d} (training loop {summary.get('train_seconds', 0):.0f} s)",
         ),
     ]
+    if summary.get("selected_frames") is not None:  # eval.select=best
+        score = summary.get("selected_validation_score")
+        rows.append(("snapshot", f"{summary['selected_frames']} frames (validation {score:.3f})"))
     title = (
         f"held-out evaluation: {summary.get('episodes', '?')} episodes, "
         f"scenario={summary.get('scenario', '?')}, reward={summary.get('reward', '?')}"

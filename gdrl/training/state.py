@@ -7,6 +7,7 @@ from dataclasses import asdict, dataclass, field
 from typing import Any
 
 from gdrl.agent import Agent
+from gdrl.training.selection import BestSnapshot
 
 __all__ = ["LearningCurves", "TrainState"]
 
@@ -42,6 +43,7 @@ class TrainState:
     frames: int = 0
     updates: int = 0
     curves: LearningCurves = field(default_factory=LearningCurves)
+    selection: BestSnapshot | None = None  # eval.select=best: the best validated snapshot
 
     def state_dict(self, *, buffer: bool = True) -> dict[str, Any]:
         """Everything a resumed run needs (with ``buffer``, the replay buffer too)."""
@@ -49,6 +51,7 @@ class TrainState:
         return {
             **self.agent.state_dict(buffer=buffer),
             "state": {**counters, "history": self.curves.as_dict()},
+            "selection": None if self.selection is None else self.selection.state_dict(),
         }
 
     def load_state_dict(self, payload: dict[str, Any], *, what: str) -> None:
@@ -57,3 +60,5 @@ class TrainState:
         counters = payload["state"]
         self.frames, self.updates = int(counters["frames"]), int(counters["updates"])
         self.curves = LearningCurves(**counters["history"])
+        if self.selection is not None:
+            self.selection.load_state_dict(payload.get("selection"))
