@@ -8,9 +8,10 @@ import torch
 
 from gdrl.sim.grid import GridStack, distance_to_obstacles
 from gdrl.sim.robot import GuidePair, RobotConfig
+from gdrl.world.episodes import MapEpisodes
 from gdrl.world.planning import GridPlanner, NoPathError, local_targets
 from gdrl.world.ros_map import MapFileError, load_ros_map
-from gdrl.world.scenarios import ScenarioError, _MapEpisodes, build_pool, mixture_counts
+from gdrl.world.scenarios import ScenarioError, build_pool, mixture_counts
 from tests.conftest import room_image as room
 from tests.conftest import write_ros_map
 
@@ -152,7 +153,7 @@ def _walled_room(start_clearance):
     occupied[:60, 50] = True
     occupied[70, :40] = True
     grids = GridStack.from_numpy(occupied, resolution=0.1, safety_margin=0.3)
-    return _MapEpisodes(occupied, grids, PAIR, start_clearance)
+    return MapEpisodes(occupied, grids, PAIR, start_clearance)
 
 
 def test_margin_starts_keep_robot_cane_and_follower_out_of_the_inflated_zone():
