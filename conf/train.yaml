@@ -25,7 +25,7 @@ eval:
   every_frames: 250000   # [frames] between evaluations during training (0: only at the end)
   max_steps: ${oc.select:env.max_steps,300}  # [steps] per evaluation episode
   plot_episodes: 4       # trajectories drawn in trajectories.png
-  select: last           # last | best: end with the snapshot that scored best on validation maps
+  select: best           # best: end with the snapshot that scored best on validation maps; last
   select_every_frames: 100000  # [frames] between validations (select=best)
   validation_seed: 200000  # validation maps: neither the training pools nor the held-out set
 

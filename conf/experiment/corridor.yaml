@@ -1,9 +1,9 @@
 # @package _global_
 # The corridor reference agent: the paper's robot+follower reward, trained and evaluated on
 # held-out corridors (1.8-2.6 m wide, 90 degree turns). Over the plain default it reads the
-# follower's clearance (env.observation=vector_clearance), anneals the learning rate and ends
-# with the snapshot that scored best on validation corridors (eval.select=best), which the
-# held-out corridors then measure.
+# follower's clearance (env.observation=vector_clearance), anneals the learning rate and trains
+# longer; like every run (eval.select=best) it ends with the snapshot that scored best on
+# validation corridors, which the held-out corridors then measure.
 #   python -m gdrl.train experiment=corridor
 #   python -m gdrl.train -m experiment=corridor seed=0,1,2
 # README "Results" has its numbers against the baselines; docs/tuning.md how it was chosen.
@@ -15,6 +15,3 @@ env:
 algo:
   total_frames: 800000       # [frames]
   lr_schedule: cosine
-eval:
-  select: best
-  select_every_frames: 100000
