@@ -143,7 +143,9 @@ def test_robot_only_records_follower_collisions_without_ending_paper_ends_them()
             cfg["weights"]["follower_collision"] = 0.0
             cfg["weights"]["follower_in_margin"] = 0.0
             cfg["terminate_on_follower_collision"] = False
-        env = gdrl.GuideDogEnv(batch_size=[32], pool_size=32, scenario="corridor", seed=1, reward=cfg)
+        env = gdrl.GuideDogEnv(
+            batch_size=[32], pool_size=32, scenario="corridor", seed=1, reward=cfg
+        )
         td = env.rollout(200, PursuitPolicy(env.action_set), break_when_any_done=False)["next"]
         results[reward] = td
     paper, robot_only = results["paper"], results["robot_only"]
