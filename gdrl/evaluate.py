@@ -22,7 +22,7 @@ from gdrl.agent import build_agent
 from gdrl.checkpoint import load_checkpoint, load_loss_state
 from gdrl.cli import one_line_composition_errors, user_errors
 from gdrl.envs.config import GuideDogConfig
-from gdrl.envs.factory import env_kind, guide_dog_env, make_env, scenario_label
+from gdrl.envs.factory import env_kind, guide_dog_env, make_episode_set_env, scenario_label
 from gdrl.envs.rewards import RewardConfig
 from gdrl.evaluation import TimedPolicy, eval_payload, plot_results, run_episodes, summarize
 from gdrl.loading import run_config
@@ -130,10 +130,13 @@ def agent_variant(config: dict) -> str:
 
 
 def _held_out_env(cfg: DictConfig, opts: EvalOptions):
-    extra = {"pool_size": opts.episodes, "scenario_seed": opts.scenario_seed}
-    extra = extra if env_kind(cfg) == "guide_dog" else {}
-    device = resolve_device(opts.device)
-    return make_env(cfg, batch_size=[opts.episodes], seed=opts.seed, device=device, **extra)
+    return make_episode_set_env(
+        cfg,
+        episodes=opts.episodes,
+        scenario_seed=opts.scenario_seed,
+        seed=opts.seed,
+        device=resolve_device(opts.device),
+    )
 
 
 def _evaluate(env, policy, cfg, out_dir: Path, opts: EvalOptions, facts, title) -> dict[str, Any]:

@@ -29,7 +29,7 @@ from gdrl.agent import Agent, build_agent
 from gdrl.checkpoint import load_checkpoint, save_checkpoint
 from gdrl.cli import one_line_composition_errors, user_errors
 from gdrl.config import validate_train_config
-from gdrl.envs.factory import env_kind, make_env
+from gdrl.envs.factory import env_kind, make_env, make_episode_set_env
 from gdrl.evaluation import run_episodes, summarize
 from gdrl.training import (
     PhaseTimer,
@@ -70,14 +70,14 @@ def build_envs(cfg: DictConfig, device: torch.device):
     # TorchRL's Timer, innermost, times the simulator's own steps and resets (see env_seconds)
     env.insert_transform(0, Timer())
     env.append_transform(RewardSum())
-    episodes = int(cfg.eval.episodes)
-    held_out = {"batch_size": [episodes], "seed": int(cfg.seed) + 1, "device": device}
-    if env_kind(cfg) == "guide_dog":
-        held_out.update(
-            pool_size=episodes,  # the held-out set is pool episodes 0..episodes-1
-            scenario_seed=int(cfg.eval.scenario_seed),
-        )
-    return env, make_env(cfg, **held_out)
+    held_out = make_episode_set_env(
+        cfg,
+        episodes=int(cfg.eval.episodes),
+        scenario_seed=int(cfg.eval.scenario_seed),
+        seed=int(cfg.seed) + 1,
+        device=device,
+    )
+    return env, held_out
 
 
 class TrainingInterrupted(Exception):

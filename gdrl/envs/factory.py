@@ -17,6 +17,7 @@ __all__ = [
     "frame_stacker",
     "guide_dog_env",
     "make_env",
+    "make_episode_set_env",
     "scenario_label",
     "stack_frames",
 ]
@@ -116,6 +117,16 @@ def make_env(cfg: Mapping[str, Any] | None = None, **overrides: Any) -> EnvBase:
         kwargs = env_kwargs_from_config(cfg)
     kwargs.update(overrides)
     return stack_frames(GuideDogEnv(**kwargs))
+
+
+def make_episode_set_env(cfg, *, episodes: int, scenario_seed: int, seed: int, device) -> EnvBase:
+    """One world per episode of a fixed set: pool episodes ``0..episodes-1`` of the maps of
+    ``scenario_seed`` (a held-out or a validation set), the env generator at ``seed``. Another
+    env kind (highway) gets the batch alone."""
+    extra = {}
+    if env_kind(cfg) == "guide_dog":
+        extra = {"pool_size": episodes, "scenario_seed": scenario_seed}
+    return make_env(cfg, batch_size=[episodes], seed=seed, device=device, **extra)
 
 
 def scenario_label(env) -> str:

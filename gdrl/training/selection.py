@@ -17,7 +17,7 @@ import logging
 from collections.abc import Callable
 from typing import Any
 
-from gdrl.envs.factory import env_kind, make_env
+from gdrl.envs.factory import make_episode_set_env
 from gdrl.evaluation import run_episodes, summarize
 
 __all__ = ["SELECTIONS", "BestSnapshot", "make_selection"]
@@ -32,11 +32,13 @@ def make_selection(cfg, actor, device) -> BestSnapshot | None:
     validation episodes of ``eval.validation_seed``, scored by ``optimized_metric``."""
     if cfg.eval.get("select", "last") != "best":
         return None
-    episodes = int(cfg.eval.episodes)
-    validation = {"batch_size": [episodes], "seed": int(cfg.seed) + 2, "device": device}
-    if env_kind(cfg) == "guide_dog":
-        validation.update(pool_size=episodes, scenario_seed=int(cfg.eval.validation_seed))
-    env = make_env(cfg, **validation)
+    env = make_episode_set_env(
+        cfg,
+        episodes=int(cfg.eval.episodes),
+        scenario_seed=int(cfg.eval.validation_seed),
+        seed=int(cfg.seed) + 2,
+        device=device,
+    )
     metric, max_steps = str(cfg.get("optimized_metric", "success_rate")), int(cfg.eval.max_steps)
 
     def score() -> float:
