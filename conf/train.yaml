@@ -16,6 +16,8 @@ device: cpu              # cpu | cuda | auto
 compile: true            # torch.compile the loss (a failed compile warns and runs eagerly)
 resume: null             # PATH of a checkpoint.pt: continue that run, counters and buffer included
 progress_bar: true       # tqdm; silent anyway when stderr is not a terminal
+time_limit_min: null     # [min] of the training loop: then stop collecting and end as at
+                         # algo.total_frames (select, evaluate); null: no limit
 optimized_metric: success_rate  # the eval.json summary key that main returns to sweepers
 variant: null            # the agent's name in gdrl.report's tables; null: "D3QN REWARD (SCENARIO-trained)"
 
@@ -28,6 +30,7 @@ eval:
   select: best           # best: end with the snapshot that scored best on validation maps; last
   select_every_frames: 100000  # [frames] between validations (select=best)
   validation_seed: 200000  # validation maps: neither the training pools nor the held-out set
+  validation_episodes: ${.episodes}  # [episodes] of the validation set (select=best)
 
 checkpoint:
   every_frames: 250000   # [frames] between checkpoints (0: only at the end)

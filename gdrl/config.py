@@ -130,6 +130,8 @@ def _validate_schedules(cfg: DictConfig) -> None:
     if select == "best":
         _number(cfg.eval, "eval.select_every_frames", minimum=0, integer=True)
         _number(cfg.eval, "eval.validation_seed", minimum=0, strict=False, integer=True)
+        if cfg.eval.get("validation_episodes") is not None:
+            _number(cfg.eval, "eval.validation_episodes", minimum=0, integer=True)
         if cfg.eval.validation_seed == cfg.eval.scenario_seed:
             raise ConfigError(
                 "eval.validation_seed must differ from eval.scenario_seed: the held-out maps "
@@ -138,6 +140,8 @@ def _validate_schedules(cfg: DictConfig) -> None:
     if cfg.get("checkpoint") and cfg.checkpoint.get("every_frames") is not None:
         _number(cfg.checkpoint, "checkpoint.every_frames", minimum=0, strict=False, integer=True)
     _number(cfg, "seed", minimum=0, strict=False, integer=True)
+    if cfg.get("time_limit_min") is not None:
+        _number(cfg, "time_limit_min", minimum=0)
 
 
 def _validate_demonstrations(cfg: DictConfig) -> None:

@@ -191,8 +191,9 @@ def train(cfg: DictConfig, run_dir: str | Path) -> dict[str, Any]:
 
 
 def fit(cfg: DictConfig, env, eval_env, state: TrainState, *, timer, logger, run_dir):
-    """Collects and learns until ``algo.total_frames``; evaluates and checkpoints on the way.
-    Returns ``None``, or the signal (SIGINT, SIGTERM) that stopped it after a batch."""
+    """Collects and learns until ``algo.total_frames`` (or ``time_limit_min`` minutes of this
+    loop, if sooner); evaluates and checkpoints on the way. Returns ``None``, or the signal
+    (SIGINT, SIGTERM) that stopped it after a batch."""
     algo, agent = cfg.algo, state.agent
     total = int(algo.total_frames)
     next_eval = state.frames + int(cfg.eval.every_frames or total + 1)
@@ -203,6 +204,8 @@ def fit(cfg: DictConfig, env, eval_env, state: TrainState, *, timer, logger, run
     interactive = cfg.progress_bar and sys.stderr.isatty()
     bar = tqdm(total=total, initial=state.frames, unit="frames", disable=not interactive)
     started = time.perf_counter()
+    limit = cfg.get("time_limit_min")
+    deadline = started + 60.0 * float(limit) if limit is not None else float("inf")
     with _StopRequests() as stop:
         for data in timed(collector, timer, "policy"):
             timer.move(env_seconds(data), "policy", "env")
@@ -230,6 +233,9 @@ def fit(cfg: DictConfig, env, eval_env, state: TrainState, *, timer, logger, run
                     _checkpoint(cfg, state, run_dir)
                     next_ckpt += int(cfg.checkpoint.every_frames)
             if stop.signum is not None:
+                break
+            if time.perf_counter() >= deadline:
+                log.info("time_limit_min=%s: stopping at %d frames", limit, state.frames)
                 break
     collector.shutdown()
     bar.close()
@@ -343,7 +349,9 @@ def _mismatch(cfg: DictConfig, env) -> str:
 def _run_facts(cfg: DictConfig, state: TrainState, timer: PhaseTimer) -> dict[str, Any]:
     """What the summary says of the run itself: its size, its time and what it trained."""
     guide_dog = env_kind(cfg) == "guide_dog"
+    limited = cfg.get("time_limit_min") is not None
     return {
+        **({"time_limit_reached": state.frames < int(cfg.algo.total_frames)} if limited else {}),
         "frames": state.frames,
         "updates": state.updates,
         "train_seconds": timer.total,

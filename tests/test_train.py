@@ -254,6 +254,8 @@ def test_resume_continues_the_counters(tmp_path):
         ("eval.select=worst", ConfigError, "eval.select"),
         ("eval.select=best eval.validation_seed=100000", ConfigError, "eval.validation_seed"),
         ("algo.lr_final=2", ConfigError, "algo.lr_final"),
+        ("time_limit_min=-1", ConfigError, "time_limit_min"),
+        ("eval.select=best eval.validation_episodes=0", ConfigError, "validation_episodes"),
         ("resume=/nowhere/checkpoint.pt", CheckpointError, "does not exist"),
     ],
 )
@@ -290,6 +292,32 @@ def test_select_best_ends_with_the_validated_snapshot_and_checkpoints_it(tmp_pat
     assert summary["selected_frames"] == next(f for f, v in curve if v == max(v for _, v in curve))
     selection = load_checkpoint(tmp_path / "checkpoint.pt")["selection"]
     assert selection["frames"] == summary["selected_frames"] and selection["weights"]
+
+
+def test_the_validation_set_has_its_own_size(tmp_path, monkeypatch):
+    import gdrl.training.selection as selection
+
+    asked = []
+
+    def recording(cfg, *, episodes, **kwargs):
+        asked.append(episodes)
+        return make_episode_set_env(cfg, episodes=episodes, **kwargs)
+
+    make_episode_set_env = selection.make_episode_set_env
+    monkeypatch.setattr(selection, "make_episode_set_env", recording)
+    cfg = composed(*TINY, "eval.select=best", "eval.validation_episodes=3")
+    summary = train(cfg, tmp_path)
+    assert asked == [3] and summary["episodes"] == cfg.eval.episodes != 3
+    assert all(round(score * 3) == score * 3 for _, score in summary["validation_curve"])
+
+
+def test_a_time_limit_ends_the_run_as_a_finished_one(tmp_path):
+    cfg = composed(*TINY, "time_limit_min=1e-6")  # reached after the first batch
+    summary = train(cfg, tmp_path)
+    assert summary["frames"] == cfg.algo.frames_per_batch < cfg.algo.total_frames
+    assert summary["time_limit_reached"] is True
+    assert (tmp_path / "eval.json").is_file()  # evaluated as at the end of its frames
+    assert load_checkpoint(tmp_path / "checkpoint.pt")["state"]["frames"] == summary["frames"]
 
 
 def test_checkpoint_of_another_model_is_refused(tmp_path):

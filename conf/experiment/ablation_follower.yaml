@@ -1,12 +1,17 @@
 # @package _global_
 # The paper's comparison: robot-only vs robot+follower agents, same everything else, over seeds,
-# trained and evaluated in the corridor scenario (where the paper saw the difference).
+# trained and evaluated in the corridor scenario (where the paper saw the difference). Both
+# variants train as the corridor reference agent does (experiment=corridor: the follower's
+# clearance observed, the cosine lr schedule, 800k frames, the validated snapshot); only the
+# reward differs.
 #   python -m gdrl.train -m experiment=ablation_follower
 #   python -m gdrl.train -m experiment=ablation_follower hydra/launcher=joblib   # parallel here
 # Fewer seeds (the inner quotes keep Hydra from sweeping its own config):
 #   python -m gdrl.train -m experiment=ablation_follower "hydra.sweeper.params.seed='range(3)'"
-env:
-  scenario: corridor
+defaults:
+  - corridor
+  - _self_
+variant: null                # the report names each variant by its reward
 hydra:
   sweeper:
     params:

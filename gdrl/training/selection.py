@@ -28,13 +28,14 @@ SELECTIONS = ("last", "best")
 
 
 def make_selection(cfg, actor, device) -> BestSnapshot | None:
-    """The run's :class:`BestSnapshot` with ``eval.select=best``, else ``None``: ``eval.episodes``
-    validation episodes of ``eval.validation_seed``, scored by ``optimized_metric``."""
+    """The run's :class:`BestSnapshot` with ``eval.select=best``, else ``None``:
+    ``eval.validation_episodes`` (default ``eval.episodes``) validation episodes of
+    ``eval.validation_seed``, scored by ``optimized_metric``."""
     if cfg.eval.get("select", "last") != "best":
         return None
     env = make_episode_set_env(
         cfg,
-        episodes=int(cfg.eval.episodes),
+        episodes=int(cfg.eval.get("validation_episodes") or cfg.eval.episodes),
         scenario_seed=int(cfg.eval.validation_seed),
         seed=int(cfg.seed) + 2,
         device=device,
