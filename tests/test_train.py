@@ -13,6 +13,7 @@ from hydra.utils import instantiate
 from gdrl.checkpoint import CheckpointError, load_checkpoint
 from gdrl.config import ConfigError
 from gdrl.train import train
+from gdrl.training import summary_table
 from tests.conftest import TINY, composed
 
 
@@ -316,6 +317,7 @@ def test_a_time_limit_ends_the_run_as_a_finished_one(tmp_path):
     summary = train(cfg, tmp_path)
     assert summary["frames"] == cfg.algo.frames_per_batch < cfg.algo.total_frames
     assert summary["time_limit_reached"] is True
+    assert f"{summary['frames']} (time_limit_min reached)" in summary_table(summary, 1.0)
     assert (tmp_path / "eval.json").is_file()  # evaluated as at the end of its frames
     assert load_checkpoint(tmp_path / "checkpoint.pt")["state"]["frames"] == summary["frames"]
 

@@ -76,6 +76,8 @@ def summary_table(summary: dict, wall_seconds: float) -> str:
             f"{minutes}:{seconds:02d} (training loop {summary.get('train_seconds', 0):.0f} s)",
         ),
     ]
+    if summary.get("time_limit_reached"):
+        rows.append(("frames", f"{summary.get('frames')} (time_limit_min reached)"))
     if summary.get("selected_frames") is not None:  # eval.select=best
         score = summary.get("selected_validation_score")
         rows.append(("snapshot", f"{summary['selected_frames']} frames (validation {score:.3f})"))
