@@ -17,7 +17,8 @@ compile: true            # torch.compile the loss (a failed compile warns and ru
 resume: null             # PATH of a checkpoint.pt: continue that run, counters and buffer included
 progress_bar: true       # tqdm; silent anyway when stderr is not a terminal
 time_limit_min: null     # [min] of the training loop: then stop collecting and end as at
-                         # algo.total_frames (select, evaluate); null: no limit
+                         # algo.total_frames (select, evaluate), the lr and epsilon schedules
+                         # where they are; resume trains on; null: no limit
 optimized_metric: success_rate  # the eval.json summary key that main returns to sweepers
 variant: null            # the agent's name in gdrl.report's tables; null: "D3QN REWARD (SCENARIO-trained)"
 

@@ -194,11 +194,15 @@ def _plot_bands(groups: dict[str, list], path: Path, *, xlabel: str, ylabel: str
 
 
 def _held_out_setup(run: Run) -> dict:
-    """What decides a run's held-out episodes: its env (reward aside) and eval settings."""
+    """What decides a run's held-out episodes: its env (reward aside) and the held-out set's
+    size, seed and episode length (not how the run chose its snapshot)."""
     from omegaconf import OmegaConf
 
     cfg = OmegaConf.to_container(run.config, resolve=True)
-    return {"env": cfg.get("env"), "eval": cfg.get("eval")}
+    held_out = {
+        k: (cfg.get("eval") or {}).get(k) for k in ("episodes", "scenario_seed", "max_steps")
+    }
+    return {"env": cfg.get("env"), "eval": held_out}
 
 
 def _plot_side_by_side(variants: dict[str, list[Run]], path: Path, episodes: int = 3) -> str | None:

@@ -196,3 +196,19 @@ def test_with_pedestrians_the_comparison_adds_their_collisions(tmp_path):
     assert [c.strip() for c in pursuit.split("|")][-3].startswith("0.250 [")
     agent_row = next(line for line in table.splitlines() if line.startswith("| D3QN"))
     assert [c.strip() for c in agent_row.split("|")][-3].startswith("0.600 [")
+
+
+def test_how_a_run_chose_its_snapshot_does_not_change_its_held_out_set(tmp_path):
+    from gdrl.report import _held_out_setup
+
+    held_out = {"episodes": 4, "scenario_seed": 1, "max_steps": 40}
+    evals = {
+        "a": {**held_out, "select": "last"},
+        "b": {**held_out, "select": "best", "validation_episodes": 256},
+        "c": {**held_out, "scenario_seed": 2},
+    }
+    for name, ev in evals.items():
+        extra = {"env": {"scenario": "corridor"}, "eval": ev}
+        make_run(tmp_path, name, "paper", 0, {"success_rate": 1.0}, extra=extra)
+    setups = {run.path.name: _held_out_setup(run) for run in find_runs(tmp_path)}
+    assert setups["a"] == setups["b"] != setups["c"]

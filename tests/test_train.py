@@ -318,8 +318,24 @@ def test_a_time_limit_ends_the_run_as_a_finished_one(tmp_path):
     assert summary["frames"] == cfg.algo.frames_per_batch < cfg.algo.total_frames
     assert summary["time_limit_reached"] is True
     assert f"{summary['frames']} (time_limit_min reached)" in summary_table(summary, 1.0)
+    assert summary["selected_frames"] == summary["frames"]  # the stop's weights were validated
     assert (tmp_path / "eval.json").is_file()  # evaluated as at the end of its frames
-    assert load_checkpoint(tmp_path / "checkpoint.pt")["state"]["frames"] == summary["frames"]
+    checkpoint = tmp_path / "checkpoint.pt"
+    assert load_checkpoint(checkpoint)["state"]["frames"] == summary["frames"]
+    # resumed, it trains on to algo.total_frames; a limit it does not reach is recorded too
+    resumed = train(composed(*TINY, "time_limit_min=60", f"resume={checkpoint}"), tmp_path / "b")
+    assert resumed["frames"] == cfg.algo.total_frames and resumed["time_limit_reached"] is False
+    assert resumed["updates"] > summary["updates"]
+
+
+def test_the_ablation_trains_both_rewards_as_the_corridor_reference():
+    corridor = composed("experiment=corridor")
+    for reward in ("robot_only", "paper"):
+        cfg = composed("experiment=ablation_follower", f"reward={reward}")
+        assert cfg.reward.name == reward and cfg.variant is None
+        assert cfg.env == corridor.env and cfg.algo == corridor.algo
+        assert cfg.optimized_metric == corridor.optimized_metric == "safe_success_rate"
+    assert composed("eval.episodes=32").eval.validation_episodes == 32  # the default follows
 
 
 def test_checkpoint_of_another_model_is_refused(tmp_path):

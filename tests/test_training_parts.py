@@ -144,4 +144,7 @@ def test_the_best_snapshot_keeps_the_best_scored_weights_and_restores_them():
     again.load_state_dict(snapshot.state_dict())
     again.restore()
     assert torch.equal(again.actor.weight, actor.weight) and again.history == snapshot.history
+    again.load_state_dict(snapshot.state_dict())
+    again.resume_last()  # training goes on from the weights the snapshot replaced
+    assert torch.equal(again.actor.weight, torch.full((1, 2), 4.0)) and again.last is None
     assert snapshot.facts()["validation_curve"] == [[100, 0.5], [200, 0.8], [300, 0.3], [400, 0.8]]

@@ -11,7 +11,7 @@
 defaults:
   - corridor
   - _self_
-variant: null                # the report names each variant by its reward
+variant: null                # not the corridor reference's name: gdrl.evaluate names each by its reward
 hydra:
   sweeper:
     params:

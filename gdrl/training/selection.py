@@ -54,7 +54,9 @@ class BestSnapshot:
 
     :meth:`consider` scores the actor now and keeps a copy of its weights if they beat the best
     (ties keep the earlier); :meth:`restore` writes the best back into the actor, whose
-    parameters are the ones the loss trains and the checkpoint saves.
+    parameters are the ones the loss trains and the checkpoint saves, and keeps the weights it
+    replaced: a run that stopped before ``algo.total_frames`` (``time_limit_min``) and is
+    resumed trains on from them (:meth:`resume_last`), not from the snapshot.
     """
 
     def __init__(self, actor, score: Callable[[], float]) -> None:
@@ -63,6 +65,7 @@ class BestSnapshot:
         self.score: float | None = None
         self.frames: int | None = None
         self.weights: dict[str, Any] | None = None
+        self.last: dict[str, Any] | None = None  # the weights restore() replaced
         self.history: list[tuple[int, float]] = []  # (frames, score) of every validation
 
     def consider(self, frames: int) -> float:
@@ -80,7 +83,14 @@ class BestSnapshot:
     def restore(self) -> None:
         """The best snapshot back into the actor (nothing if none was scored)."""
         if self.weights is not None:
+            self.last = copy.deepcopy(self.actor.state_dict())
             self.actor.load_state_dict(self.weights)
+
+    def resume_last(self) -> None:
+        """The weights that :meth:`restore` replaced back into the actor, to train on."""
+        if self.last is not None:
+            self.actor.load_state_dict(self.last)
+            self.last = None
 
     def facts(self) -> dict[str, Any]:
         """What the summary records of the selection."""
@@ -96,6 +106,7 @@ class BestSnapshot:
             "frames": self.frames,
             "weights": self.weights,
             "history": self.history,
+            "last": self.last,
         }
 
     def load_state_dict(self, state: dict[str, Any] | None) -> None:
@@ -104,3 +115,4 @@ class BestSnapshot:
         self.score, self.frames = state["score"], state["frames"]
         self.weights = state["weights"]
         self.history = [tuple(point) for point in state.get("history", [])]
+        self.last = state.get("last")

@@ -62,3 +62,4 @@ class TrainState:
         self.curves = LearningCurves(**counters["history"])
         if self.selection is not None:
             self.selection.load_state_dict(payload.get("selection"))
+            self.selection.resume_last()  # a run that ended on its snapshot trains on from its end
