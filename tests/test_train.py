@@ -334,6 +334,7 @@ def test_the_ablation_trains_both_rewards_as_the_corridor_reference():
         cfg = composed("experiment=ablation_follower", f"reward={reward}")
         assert cfg.reward.name == reward and cfg.variant is None
         assert cfg.env == corridor.env and cfg.algo == corridor.algo
+        assert cfg.eval.validation_episodes == corridor.eval.validation_episodes == 256
         assert cfg.optimized_metric == corridor.optimized_metric == "safe_success_rate"
     assert composed("eval.episodes=32").eval.validation_episodes == 32  # the default follows
 

@@ -3,7 +3,7 @@
 # held-out corridors (1.8-2.6 m wide, 90 degree turns). Over the plain default it reads the
 # follower's clearance (env.observation=vector_clearance), anneals the learning rate and trains
 # longer; like every run (eval.select=best) it ends with the snapshot that scored best on
-# validation corridors, which the held-out corridors then measure.
+# validation corridors, here 256 of them, which the held-out corridors then measure.
 #   python -m gdrl.train experiment=corridor
 #   python -m gdrl.train -m experiment=corridor seed=0,1,2
 # README "Results" has its numbers against the baselines; docs/tuning.md how it was chosen.
@@ -15,3 +15,5 @@ env:
 algo:
   total_frames: 800000       # [frames]
   lr_schedule: cosine
+eval:
+  validation_episodes: 256  # [episodes] its policies swing: 64 maps chose worse snapshots
