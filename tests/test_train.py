@@ -298,17 +298,19 @@ def test_select_best_ends_with_the_validated_snapshot_and_checkpoints_it(tmp_pat
 def test_the_validation_set_has_its_own_size(tmp_path, monkeypatch):
     import gdrl.training.selection as selection
 
-    asked = []
+    asked, built = [], []
 
     def recording(cfg, *, episodes, **kwargs):
         asked.append(episodes)
-        return make_episode_set_env(cfg, episodes=episodes, **kwargs)
+        built.append(make_episode_set_env(cfg, episodes=episodes, **kwargs))
+        return built[-1]
 
     make_episode_set_env = selection.make_episode_set_env
     monkeypatch.setattr(selection, "make_episode_set_env", recording)
     cfg = composed(*TINY, "eval.select=best", "eval.validation_episodes=3")
     summary = train(cfg, tmp_path)
     assert asked == [3] and summary["episodes"] == cfg.eval.episodes != 3
+    assert [tuple(env.batch_size) for env in built] == [(3,)]  # 3 worlds, one an episode
     assert all(round(score * 3) == score * 3 for _, score in summary["validation_curve"])
 
 
