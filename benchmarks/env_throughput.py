@@ -8,10 +8,11 @@
 Each record is ``{"observation", "batch_size", "world_steps_per_s", ...}``; the rate is the median
 over ``--repeats`` timed blocks of ``--steps`` steps (``step_and_maybe_reset``, so finished worlds
 reset as in training). Frames are timed with the ``CatFrames`` stack of ``make_env``. With
-``--pedestrians 0 8`` each batch size is measured static and with 8 pedestrians per world, one
-after the other, and the table gives the ratio to the static world. With ``--backends auto
-torch`` each setting is measured with the fused kernels (``env.backend=auto``) and with the
-tensor reference, one after the other, and the table gives the kernels' speed-up.
+``--pedestrians 0 8`` each batch size is measured static and with 8 pedestrians per world, and
+the table gives the ratio to the static world. With ``--backends auto torch`` each setting is
+measured with the fused kernels (``env.backend=auto``) and with the tensor reference, and the
+table gives the kernels' speed-up. The settings of a batch size take their timed blocks in turn,
+so each repeat meets the machine in the same state; a ratio is the median of the repeats' ratios.
 """
 
 from __future__ import annotations
@@ -27,6 +28,58 @@ from _records import write_records  # benchmarks/ is on sys.path when run as a s
 import gdrl
 
 
+class Stepper:
+    """``batch`` worlds of ``observation`` stepped with random actions; :meth:`block` times
+    ``steps`` of them (``env_kwargs``: further ``GuideDogEnv`` keywords)."""
+
+    def __init__(self, observation, batch, *, device, compile, beams, **env_kwargs):
+        env_kwargs.setdefault("pool_size", 64)
+        self.env = gdrl.make_env(
+            batch_size=[batch],
+            observation=observation,
+            device=device,
+            lidar={"beams": beams, "compile": compile},
+            **env_kwargs,
+        )
+        self.base = self.env.base_env if hasattr(self.env, "base_env") else self.env
+        self.td = self.env.reset()
+        self.generator = torch.Generator(device=device).manual_seed(0)
+        self.batch, self.device = batch, device
+        self.record = {
+            "observation": observation,
+            "batch_size": batch,
+            "beams": beams,
+            "compile": compile,
+            "device": device,
+            "pedestrians": int(env_kwargs.get("pedestrians", {}).get("count", 0)),
+            "backend": env_kwargs.get("backend", "auto"),
+        }
+
+    def run(self, n: int) -> None:
+        for _ in range(n):
+            self.td["action"] = torch.randint(
+                self.base.n_actions, (self.batch,), generator=self.generator, device=self.device
+            )
+            _, self.td = self.env.step_and_maybe_reset(self.td)
+        if self.device.startswith("cuda"):
+            torch.cuda.synchronize()
+
+    def block(self, steps: int) -> float:
+        """World-steps/s over ``steps`` steps."""
+        start = time.perf_counter()
+        self.run(steps)
+        return steps * self.batch / (time.perf_counter() - start)
+
+
+def _summary(stepper: Stepper, rates: list[float]) -> dict:
+    return {
+        **stepper.record,
+        "world_steps_per_s": statistics.median(rates),
+        "min": min(rates),
+        "max": max(rates),
+    }
+
+
 def measure(
     observation: str,
     batch: int,
@@ -39,46 +92,27 @@ def measure(
     **env_kwargs,
 ) -> dict:
     """World-steps/s of ``batch`` worlds (``env_kwargs``: further ``GuideDogEnv`` keywords)."""
-    env_kwargs.setdefault("pool_size", 64)
-    env = gdrl.make_env(
-        batch_size=[batch],
-        observation=observation,
-        device=device,
-        lidar={"beams": beams, "compile": compile},
-        **env_kwargs,
-    )
-    base = env.base_env if hasattr(env, "base_env") else env
-    td = env.reset()
-    generator = torch.Generator(device=device).manual_seed(0)
+    stepper = Stepper(observation, batch, device=device, compile=compile, beams=beams, **env_kwargs)
+    stepper.run(max(3, steps // 4))  # warm-up (and compilation)
+    return _summary(stepper, [stepper.block(steps) for _ in range(repeats)])
 
-    def run(n):
-        nonlocal td
-        for _ in range(n):
-            td["action"] = torch.randint(
-                base.n_actions, (batch,), generator=generator, device=device
-            )
-            _, td = env.step_and_maybe_reset(td)
-        if device.startswith("cuda"):
-            torch.cuda.synchronize()
 
-    run(max(3, steps // 4))  # warm-up (and compilation)
-    rates = []
+def measure_side_by_side(observation: str, batch: int, settings: list[dict], **kw) -> list[dict]:
+    """:func:`measure` for each of ``settings`` (``GuideDogEnv`` keywords), their timed blocks
+    interleaved, so that every repeat meets the machine in the same state. Each record's
+    ``ratios`` are its rate over the first setting's, repeat by repeat."""
+    steps, repeats = kw.pop("steps"), kw.pop("repeats")
+    steppers = [Stepper(observation, batch, **kw, **setting) for setting in settings]
+    for stepper in steppers:
+        stepper.run(max(3, steps // 4))  # warm-up (and compilation)
+    rates = [[] for _ in steppers]
     for _ in range(repeats):
-        start = time.perf_counter()
-        run(steps)
-        rates.append(steps * batch / (time.perf_counter() - start))
-    return {
-        "observation": observation,
-        "batch_size": batch,
-        "world_steps_per_s": statistics.median(rates),
-        "min": min(rates),
-        "max": max(rates),
-        "beams": beams,
-        "compile": compile,
-        "device": device,
-        "pedestrians": int(env_kwargs.get("pedestrians", {}).get("count", 0)),
-        "backend": env_kwargs.get("backend", "auto"),
-    }
+        for stepper, kept in zip(steppers, rates, strict=True):
+            kept.append(stepper.block(steps))
+    records = [_summary(stepper, kept) for stepper, kept in zip(steppers, rates, strict=True)]
+    for rec, kept in zip(records, rates, strict=True):
+        rec["ratios"] = [a / b for a, b in zip(kept, rates[0], strict=True)]
+    return records
 
 
 def main(argv=None) -> list[dict]:
@@ -128,41 +162,53 @@ def main(argv=None) -> list[dict]:
             [1, 16, 64, 256, 1024] if kind == "vector" else [1, 16, 64, 256]
         )
         for batch in sizes:
-            static = None
-            for count in args.pedestrians:  # side by side, so the ratio shares the machine's state
-                recs = [
-                    measure(
-                        kind,
-                        batch,
-                        steps=args.steps,
-                        repeats=args.repeats,
-                        device=args.device,
-                        compile=args.compile,
-                        beams=args.beams,
-                        pedestrians={"count": count},
-                        backend=backend,
-                    )
-                    for backend in args.backends
-                ]
-                rec = recs[0]
-                for other in recs[1:]:
-                    rec[f"vs_{other['backend']}"] = (
-                        rec["world_steps_per_s"] / other["world_steps_per_s"]
-                    )
-                static = rec["world_steps_per_s"] if count == 0 else static
-                if static is not None:
-                    rec["vs_static"] = rec["world_steps_per_s"] / static
-                records.extend(recs)
-                _print(kind, batch, count, recs, static)
+            settings = [
+                {"pedestrians": {"count": count}, "backend": backend}
+                for count in args.pedestrians
+                for backend in args.backends
+            ]
+            recs = measure_side_by_side(
+                kind,
+                batch,
+                settings,
+                steps=args.steps,
+                repeats=args.repeats,
+                device=args.device,
+                compile=args.compile,
+                beams=args.beams,
+            )
+            _compare(recs, args.backends)
+            records.extend(recs)
+            for k, count in enumerate(args.pedestrians):
+                group = recs[k * len(args.backends) : (k + 1) * len(args.backends)]
+                _print(kind, batch, count, group)
     if args.json:
         write_records(args.json, records)
     return records
 
 
-def _print(kind: str, batch: int, count: int, recs: list[dict], static) -> None:
+def _compare(recs: list[dict], backends: list[str]) -> None:
+    """Adds each record's ``vs_static`` (against the same backend without pedestrians, when
+    measured) and ``vs_<backend>`` (the first backend against the others at its count): medians
+    of the repeat-by-repeat ratios."""
+
+    def ratio(a: dict, b: dict) -> float:
+        return statistics.median(x / y for x, y in zip(a["ratios"], b["ratios"], strict=True))
+
+    width = len(backends)
+    for i, rec in enumerate(recs):
+        static = recs[i % width]
+        if static["pedestrians"] == 0 and rec is not static:
+            rec["vs_static"] = ratio(rec, static)
+        if i % width == 0:
+            for other in recs[i + 1 : i + width]:
+                rec[f"vs_{other['backend']}"] = ratio(rec, other)
+
+
+def _print(kind: str, batch: int, count: int, recs: list[dict]) -> None:
     for i, rec in enumerate(recs):
         notes = f"  {count} pedestrians" if count else ""
-        if i == 0 and count and static:
+        if i == 0 and "vs_static" in rec:
             notes += f"  x{rec['vs_static']:.2f} of static"
         if i == 0 and len(recs) > 1:
             for other in recs[1:]:

@@ -12,7 +12,7 @@ import torch
 import gdrl
 from gdrl.envs.crowd import _integrate
 from gdrl.sim import kernels
-from gdrl.sim.crowd import disc_clearance, ray_disc_ranges
+from gdrl.sim.crowd import box_clearance, disc_clearance, ray_disc_ranges
 from gdrl.sim.grid import GridStack
 from gdrl.sim.lidar import cast_rays
 from gdrl.sim.raster import EgocentricRaster
@@ -186,12 +186,16 @@ def test_a_crowd_step_is_as_close_to_float64_as_the_reference():
     assert torch.isfinite(velocity).all()
 
 
-def test_disc_clearance_matches():
+def test_pair_clearance_matches():
     g = torch.Generator().manual_seed(8)
-    points, centres = torch.randn(100, 30, 2, generator=g), torch.randn(100, 5, 2, generator=g)
+    poses = torch.randn(100, 3, generator=g)
+    follower, centres = torch.randn(100, 2, generator=g), torch.randn(100, 5, 2, generator=g)
     radii = torch.rand(100, 5, generator=g) * 0.3
-    expected = disc_clearance(points, centres, radii)
-    assert torch.allclose(kernels.disc_clearance(points, centres, radii), expected, atol=1e-5)
+    robot, to_centre = kernels.pair_clearance(poses, (0.3, 0.2), follower, centres, radii)
+    assert torch.allclose(robot, box_clearance(poses, 0.3, 0.2, centres, radii), atol=1e-5)
+    expected = disc_clearance(follower.unsqueeze(1), centres, radii)
+    assert torch.allclose(to_centre, expected, atol=1e-5)
+    assert (robot < 0).any() and (robot > 0).any()  # contacts and gaps both checked
 
 
 def test_the_env_observes_the_same_world_with_either_backend():

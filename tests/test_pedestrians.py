@@ -5,11 +5,19 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
 import pytest
 import torch
 
 import gdrl
-from gdrl.sim.crowd import PedestrianConfig, disc_clearance, ray_disc_ranges, social_forces
+from gdrl.sim import kernels
+from gdrl.sim.crowd import (
+    PedestrianConfig,
+    box_clearance,
+    disc_clearance,
+    ray_disc_ranges,
+    social_forces,
+)
 from tests.conftest import write_ros_map
 
 CFG = PedestrianConfig(count=2)
@@ -30,10 +38,11 @@ def test_a_lone_pedestrian_accelerates_towards_its_goal_at_v0_over_tau():
     assert torch.allclose(accel, torch.tensor([[[0.0, 1.2 / 0.5]]]), atol=1e-6)
 
 
-def test_a_standing_neighbour_repels_with_v0_over_sigma_exp_minus_distance():
+@pytest.mark.parametrize("d", [0.8, 3.5, 3.7])
+def test_a_standing_neighbour_repels_with_v0_over_sigma_exp_minus_distance(d):
     """b = |r| for a source at rest, so f = V0 / sigma exp(-|r| / sigma) along r; a pedestrian
-    ahead (in view) counts fully, one behind by c = 0.5."""
-    d = 0.8
+    ahead (in view) counts fully, one behind by c = 0.5. Past the cutoff of 12 sigma (3.6 m)
+    the force is 0, in the tensor code and in the kernel."""
     position = torch.tensor([[[0.0, 0.0], [d, 0.0]]])
     goals = torch.tensor([[[-5.0, 0.0], [5.0, 0.0]]])  # both walk away from each other
     accel = social_forces(
@@ -45,10 +54,19 @@ def test_a_standing_neighbour_repels_with_v0_over_sigma_exp_minus_distance():
         wall_distance=torch.full((1, 2), 100.0),
         wall_normal=torch.zeros(1, 2, 2),
     )
-    magnitude = 2.1 / 0.3 * math.exp(-d / 0.3)
+    magnitude = 2.1 / 0.3 * math.exp(-d / 0.3) if d < 3.6 else 0.0
     # each has the other behind it: weight c = 0.5, pushed apart along x
-    assert torch.allclose(accel[0, 0], torch.tensor([-0.5 * magnitude, 0.0]), atol=1e-5)
-    assert torch.allclose(accel[0, 1], torch.tensor([0.5 * magnitude, 0.0]), atol=1e-5)
+    expected = torch.tensor([[-0.5 * magnitude, 0.0], [0.5 * magnitude, 0.0]])
+    assert torch.allclose(accel[0], expected, atol=1e-5, rtol=1e-4)
+    # the kernel's functions, run as Python (numba compiles the same code)
+    from gdrl.sim.kernels.crowd import accelerate, load_sources
+
+    sources = np.zeros((2, 8), dtype=np.float32)
+    arrays = [t.numpy() for t in (position, torch.zeros(1, 2, 2), goals, torch.zeros(1, 2))]
+    p = kernels.crowd_parameters(CFG)
+    load_sources(0, arrays[0], arrays[1], np.zeros((1, 0, 4), np.float32), p, sources)
+    got = [accelerate(0, a, *arrays, sources, (np.float32(100.0), 0.0, 0.0), p) for a in (0, 1)]
+    assert np.allclose(got, expected.numpy(), atol=1e-5, rtol=1e-4)
 
 
 def test_walls_push_along_their_normal_with_u0_over_r():
@@ -90,6 +108,28 @@ def test_ray_disc_known_answers():
     assert inside.tolist() == [[0.0, 0.0, 0.0]]
     gap = disc_clearance(torch.tensor([[[0.0, 0.0], [1.0, 0.0]]]), centres, torch.tensor([[0.5]]))
     assert gap.tolist() == [1.5]
+
+
+def test_box_clearance_known_answers_and_sampled_rectangle():
+    """A 1 m x 0.5 m robot heading along +y: a disc 1 m to its left (world -x) is 0.75 m from its
+    side, less 0.25 m of radius; one ahead at 2 m is 1.5 m from its front; one on its centre is
+    inside by half its width plus the radius. Random discs agree with a dense sampling."""
+    pose = torch.tensor([[0.0, 0.0, math.pi / 2]])
+    radius = torch.tensor([[0.25]])
+    for centre, gap in (([-1.0, 0.0], 0.5), ([0.0, 2.0], 1.25), ([0.0, 0.0], -0.5)):
+        got = box_clearance(pose, 0.5, 0.25, torch.tensor([[centre]]), radius)
+        assert got.item() == pytest.approx(gap, abs=1e-6)
+    from gdrl.sim.collision import rectangle_points, transform_points
+
+    g = torch.Generator().manual_seed(3)
+    poses, centres = torch.randn(64, 3, generator=g), 2 * torch.randn(64, 4, 2, generator=g)
+    radii = torch.rand(64, 4, generator=g) * 0.3
+    points = transform_points(rectangle_points(1.0, 0.5, 0.002), poses)
+    sampled = disc_clearance(points, centres, radii)
+    outside = sampled > 0
+    exact = box_clearance(poses, 0.5, 0.25, centres, radii)
+    assert torch.allclose(exact[outside], sampled[outside], atol=1e-3)
+    assert (exact[~outside] <= 0).all()
 
 
 def room_env(tmp_path, count=4, env_kwargs=None, **extra):

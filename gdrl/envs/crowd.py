@@ -11,7 +11,13 @@ import torch
 from torch import Tensor
 
 from gdrl.sim import kernels
-from gdrl.sim.crowd import PedestrianConfig, disc_clearance, ray_disc_ranges, social_forces
+from gdrl.sim.crowd import (
+    PedestrianConfig,
+    box_clearance,
+    disc_clearance,
+    ray_disc_ranges,
+    social_forces,
+)
 from gdrl.world.scenarios import ScenarioPool
 
 __all__ = ["Crowd"]
@@ -73,8 +79,12 @@ class Crowd:
         # tensor code below is its reference, and runs eagerly: torch.compile made it 2.3x slower
         # on the CPU (42 ms against 18 ms for 1024 worlds of 8), the gathers not fusing.
         self._kernel = kernels.on_cpu(backend, device)
-        walk = kernels.walk if self._kernel else _integrate
-        self._integrate = functools.partial(walk, cfg=cfg, grids=grids, normal=self.normal)
+        self._integrate = functools.partial(_integrate, cfg=cfg, grids=grids, normal=self.normal)
+        if self._kernel:
+            fields = kernels.walk_fields(grids, self.normal)
+            self._integrate = functools.partial(
+                kernels.walk, cfg=cfg, grids=grids, normal=self.normal, fields=fields
+            )
         b, n = worlds, cfg.count
         zeros = torch.zeros(b, n, 2, device=device)
         self.position, self.velocity, self.goal = zeros, zeros.clone(), zeros.clone()
@@ -86,16 +96,15 @@ class Crowd:
             self.route, self.route_length = _routes(pool, device)
             self.leg = torch.zeros(b, n, dtype=torch.long, device=device)  # the goal's point
             self.direction = torch.ones(b, n, dtype=torch.long, device=device)  # +1 or -1
-        self._gap = None  # (B,) the last contacts' clearance, while the crowd has not moved
+        # (B,) the last contacts' clearance and (B, N, 3) the poses, while the crowd has not moved
+        self._gap = self._pose = None
 
     # -------------------------------------------------------------------------------- state
     def reset(self, mask: Tensor, map_index: Tensor, pair, state: Tensor, rng) -> Tensor:
         """New pedestrians in the worlds of ``mask`` ``(B,)``, clear of discs over the robot and
-        the follower of ``pair`` in states ``(B, 4)``. Returns
-        the worlds it drew for: on the CPU only those of ``mask`` (reading which they are is
-        free there, as the LiDAR's compaction is), elsewhere all of them, masked."""
-        rows = mask.nonzero()[:, 0] if mask.device.type == "cpu" else torch.arange(len(mask))
-        rows = rows.to(mask.device)
+        the follower of ``pair`` in states ``(B, 4)``. Returns the worlds it drew for (see
+        :func:`_rows`)."""
+        rows = _rows(mask)
         keep = mask[rows].view(-1, 1)
         n = self.speed.shape[1]
 
@@ -117,7 +126,12 @@ class Crowd:
         self.velocity[rows] = torch.where(where, 0.0, self.velocity[rows])
         self.goal[rows] = torch.where(where, goal, self.goal[rows])
         self.walked[rows] = torch.where(keep, 0.0, self.walked[rows])
-        self._gap = None
+        # the other worlds' pair and pedestrians have not moved
+        if self._gap is not None:
+            self._gap = self._gap.index_put((rows,), self._pair_gap(pair, at, rows))
+        if self._pose is not None:
+            fresh = _pose(self.position[rows], self.velocity[rows], self.goal[rows])
+            self._pose = self._pose.index_put((rows,), fresh)
         return rows
 
     def _draw_points(self, map_index: Tensor, rng, away_from=None, radius=None) -> Tensor:
@@ -146,16 +160,19 @@ class Crowd:
         self.position, self.velocity = self._integrate(
             self.position, self.velocity, self.goal, self.speed, self.radius, map_index, others, dt
         )
-        self._gap = None  # they moved: the last contacts are stale
+        self._gap = self._pose = None  # they moved: the last contacts and poses are stale
         self.walked = self.walked + dt
         arrived = (self.goal - self.position).norm(dim=-1) < cfg.goal_radius
-        renew = (arrived | (self.walked > _GOAL_TIMEOUT)).unsqueeze(-1)
-        if self.route is None:
-            goal = self._draw_points(map_index, rng)
+        renew = arrived | (self.walked > _GOAL_TIMEOUT)
+        if self.route is None:  # new free points, drawn for the worlds that need one
+            rows = _rows(renew.any(dim=-1))
+            fresh = self._draw_points(map_index[rows], rng)
+            goal = torch.where(renew[rows].unsqueeze(-1), fresh, self.goal[rows])
+            self.goal = self.goal.index_put((rows,), goal)
         else:
-            goal = self._advance_route(renew[..., 0], map_index)
-        self.goal = torch.where(renew, goal, self.goal)
-        self.walked = torch.where(renew[..., 0], 0.0, self.walked)
+            goal = self._advance_route(renew, map_index)
+            self.goal = torch.where(renew.unsqueeze(-1), goal, self.goal)
+        self.walked = torch.where(renew, 0.0, self.walked)
 
     # ------------------------------------------------------------------------------ routes
     def _start_route(self, rows, keep, map_index, start, rng) -> Tensor:
@@ -190,7 +207,7 @@ class Crowd:
     def walk(self, dt: float, pair, before: Tensor, after: Tensor, map_index: Tensor, rng) -> None:
         """The pedestrians' step while the pair moved from states ``before`` to ``after``
         ``(B, 4)``: the robot and follower repel them as agents moving at their mean velocity."""
-        old, new = pair.follower_pose(before), pair.follower_pose(after)
+        old, new = pair.follower_pose(torch.stack((before, after))).unbind(0)
         positions = torch.stack((after[:, :2], new[:, :2]), dim=1)
         moved = torch.stack((after[:, :2] - before[:, :2], (new - old)[:, :2]), dim=1)
         self.step(dt, map_index, (positions, moved / dt), rng)
@@ -207,22 +224,34 @@ class Crowd:
         hits = ray_disc_ranges(poses[:, :2], angles, position, radius, max_range)
         return torch.minimum(ranges, hits)
 
-    def clearance(self, robot_points: Tensor, follower_xy: Tensor, follower_radius: float):
-        """``(robot, follower)`` ``(B,)`` [m]: the gap from the robot's body and from the
-        follower's disc to the nearest pedestrian (negative: touching)."""
-        gaps = kernels.disc_clearance if self._kernel else disc_clearance
-        robot = gaps(robot_points, self.position, self.radius)
-        follower = gaps(follower_xy.unsqueeze(1), self.position, self.radius)
-        return robot, follower - follower_radius
+    def clearance(self, poses: Tensor, follower_xy: Tensor, robot, rows: Tensor | None = None):
+        """``(robot, follower)`` ``(B,)`` [m]: the exact gap from the robot's rectangle at
+        ``poses`` ``(B, 3)`` and from the follower's disc at ``follower_xy`` ``(B, 2)`` (sizes of
+        ``robot``, a :class:`~gdrl.sim.robot.RobotConfig`) to the nearest pedestrian (negative:
+        touching); with ``rows``, for those worlds only (the poses are theirs)."""
+        position, radius = self.position, self.radius
+        if rows is not None:
+            position, radius = position[rows], radius[rows]
+        half = (robot.length / 2, robot.width / 2)
+        if self._kernel:
+            to_robot, to_centre = kernels.pair_clearance(poses, half, follower_xy, position, radius)
+        else:
+            to_robot = box_clearance(poses, *half, position, radius)
+            to_centre = disc_clearance(follower_xy.unsqueeze(1), position, radius)
+        return to_robot, to_centre - robot.follower_radius
 
     def contacts(self, pair, state: Tensor) -> dict[str, Tensor]:
         """``pedestrian`` (bool, the robot or follower touches one) and ``pedestrian_clearance``
         [m] (the smallest gap from either body), ``(B,)`` each, for pair states ``(B, 4)``."""
-        robot_points, _ = pair.body_points(state)
-        follower_xy = pair.follower_pose(state)[:, :2]
-        robot, follower = self.clearance(robot_points, follower_xy, pair.robot.follower_radius)
-        gap = self._gap = torch.minimum(robot, follower)
+        gap = self._gap = self._pair_gap(pair, state)
         return {"pedestrian": gap < 0, "pedestrian_clearance": gap}
+
+    def _pair_gap(self, pair, state: Tensor, rows: Tensor | None = None) -> Tensor:
+        """The smallest gap from either body of ``pair`` in ``state`` to a pedestrian; with
+        ``rows``, of those worlds only (``state`` is theirs)."""
+        follower_xy = pair.follower_pose(state)[:, :2]
+        robot, follower = self.clearance(state[:, :3], follower_xy, pair.robot, rows)
+        return torch.minimum(robot, follower)
 
     def truth(self, pair, state: Tensor) -> dict[str, Tensor]:
         """The ground truth the env outputs: ``pedestrian_pose`` ``(B, N, 3)``,
@@ -256,10 +285,26 @@ class Crowd:
 
     def pose(self) -> Tensor:
         """``(B, N, 3)``: position and heading (of the velocity; along the goal when still)."""
-        moving = self.velocity.norm(dim=-1) > 1e-6
-        towards = torch.where(moving.unsqueeze(-1), self.velocity, self.goal - self.position)
-        heading = torch.atan2(towards[..., 1], towards[..., 0])
-        return torch.cat((self.position, heading.unsqueeze(-1)), dim=-1)
+        if self._pose is None:
+            self._pose = _pose(self.position, self.velocity, self.goal)
+        return self._pose
+
+
+def _pose(position: Tensor, velocity: Tensor, goal: Tensor) -> Tensor:
+    """``(..., 3)``: ``position`` and the heading of ``velocity``, or towards ``goal`` when still."""
+    moving = velocity.norm(dim=-1) > 1e-6
+    towards = torch.where(moving.unsqueeze(-1), velocity, goal - position)
+    heading = torch.atan2(towards[..., 1], towards[..., 0])
+    return torch.cat((position, heading.unsqueeze(-1)), dim=-1)
+
+
+def _rows(mask: Tensor) -> Tensor:
+    """The worlds to draw for when ``mask`` ``(B,)`` asks for some: on the CPU only those of
+    ``mask`` (reading which they are is free there, as the LiDAR's compaction is), elsewhere all
+    of them (the caller masks), without a host sync."""
+    if mask.device.type == "cpu":
+        return mask.nonzero()[:, 0]
+    return torch.arange(len(mask), device=mask.device)
 
 
 def _integrate(

@@ -275,7 +275,9 @@ class GuideDogEnv(EnvBase):
             (cos * delta[..., 0] + sin * delta[..., 1], -sin * delta[..., 0] + cos * delta[..., 1]),
             dim=-1,
         )
-        people = None if self.crowd is None else self.crowd.relative(state, self._speed)
+        people = None
+        if self.crowd is not None and self.observation_type.uses_pedestrians:
+            people = self.crowd.relative(state, self._speed)
         return Percept(
             self._lidar_ranges,
             follower,

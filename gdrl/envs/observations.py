@@ -71,8 +71,11 @@ class ObservationType:
     """An observation kind for worlds of ``config``.
 
     ``speed_scale`` [m/s] and ``turn_rate_scale`` [rad/s] are the largest speed and turn rate the
-    action set commands (to normalise by).
+    action set commands (to normalise by). A kind that reads :attr:`Percept.pedestrians` sets
+    ``uses_pedestrians``; for the others the env does not compute them.
     """
+
+    uses_pedestrians: bool = False
 
     def __init__(
         self,
@@ -176,6 +179,8 @@ class VectorClearanceObservation(VectorObservation):
 class FramesObservation(ObservationType):
     """The paper's egocentric image of the LiDAR hits, the follower and the target."""
 
+    uses_pedestrians = True  # it draws them
+
     def __init__(self, config, **kwargs) -> None:
         super().__init__(config, **kwargs)
         self.raster = EgocentricRaster(
@@ -211,6 +216,8 @@ class VectorPedestriansObservation(VectorObservation):
     """``vector``, then the ``observed_pedestrians`` nearest pedestrians, nearest first: each one's
     position / ``lidar.observation_range`` and velocity / the fastest preferred speed, in the
     robot frame, each clipped to [-1, 1]; zeros where the world has fewer."""
+
+    uses_pedestrians = True
 
     def specs(self, batch_size):
         spec = super().specs(batch_size)["observation"]

@@ -27,6 +27,7 @@ from torch import Tensor
 
 __all__ = [
     "PedestrianConfig",
+    "box_clearance",
     "disc_clearance",
     "ray_disc_ranges",
     "social_forces",
@@ -34,6 +35,11 @@ __all__ = [
 
 
 ROUTES = ("auto", "free", "path")
+# The wall force's exponent is clamped at -DECAY_FLOOR: e^-50 is 2e-22, so a clamped force is
+# below 1e-20 m/s^2, and float32 stays out of subnormal numbers, which cost a CPU about a hundred
+# cycles an operation (far from walls they made the crowd kernel 2x slower). Pairs are cut off
+# sooner (PedestrianConfig.repulsion_cutoff).
+DECAY_FLOOR = 50.0
 
 
 @dataclass
@@ -54,6 +60,10 @@ class PedestrianConfig:
     field_of_view: float = 200.0  # [deg] 2 phi (ibid.)
     behind_weight: float = 0.5  # c: the weight of a force from outside the field of view (ibid.)
     max_speed_factor: float = 1.3  # speeds are capped at this times the preferred speed (ibid.)
+    # [sigma] a pair's repulsion is zero where b >= this times sigma: at 12 (3.6 m) it was below
+    # V0 / sigma e^-12, 4e-5 m/s^2, against a desired force of about 1 m/s^2. Most pairs of a
+    # world lie beyond it, and the crowd kernel skips them.
+    repulsion_cutoff: float = 12.0
     # [count] integration steps per env step: 0.25 s at dt = 0.5 s (pysocialforce steps 0.4 s)
     substeps: int = 2
     goal_radius: float = 0.5  # [m] a pedestrian draws a new goal within this of its goal
@@ -73,7 +83,7 @@ class PedestrianConfig:
                     f"{prefix}.{name} must be [low, high] with 0 < low <= high, got {[a, b]}"
                 )
         positive = ("relaxation_time", "repulsion_range", "step_time", "wall_range", "goal_radius")
-        for name in positive:
+        for name in (*positive, "repulsion_cutoff"):
             if not getattr(self, name) > 0:
                 raise ValueError(f"{prefix}.{name} must be > 0, got {getattr(self, name)}")
         if self.substeps < 1:
@@ -110,7 +120,8 @@ def social_forces(
         sources = torch.cat((position, others[0]), dim=1)
         source_velocity = torch.cat((velocity, others[1]), dim=1)
     repulsion = _pairwise_repulsion(position, direction, sources, source_velocity, cfg)
-    walls = cfg.wall_repulsion / cfg.wall_range * torch.exp(-wall_distance / cfg.wall_range)
+    decay = (wall_distance / cfg.wall_range).clamp_max(DECAY_FLOOR)
+    walls = cfg.wall_repulsion / cfg.wall_range * torch.exp(-decay)
     return desired + repulsion + walls.unsqueeze(-1) * wall_normal
 
 
@@ -129,9 +140,10 @@ def _pairwise_repulsion(position, direction, sources, source_velocity, cfg) -> T
     # grad_r b = (|r| + |q|) (r / |r| + q / |q|) / (4 b)
     unit_sum = r / r_norm.unsqueeze(-1).clamp_min(1e-6) + q / q_norm.unsqueeze(-1).clamp_min(1e-6)
     grad_b = total.unsqueeze(-1) * unit_sum / (4 * b.unsqueeze(-1).clamp_min(1e-6))
-    force = (cfg.repulsion / cfg.repulsion_range * torch.exp(-b / cfg.repulsion_range)).unsqueeze(
-        -1
-    ) * grad_b
+    decay = b / cfg.repulsion_range
+    magnitude = cfg.repulsion / cfg.repulsion_range * torch.exp(-decay)
+    magnitude = torch.where(decay < cfg.repulsion_cutoff, magnitude, 0.0)
+    force = magnitude.unsqueeze(-1) * grad_b
     # a force from behind (outside the field of view) counts less: e . (-f) < |f| cos(phi)
     seen = (direction.unsqueeze(2) * -force).sum(-1) >= force.norm(dim=-1) * math.cos(
         math.radians(cfg.field_of_view / 2)
@@ -161,6 +173,24 @@ def ray_disc_ranges(
     if distance.shape[-1] == 0:  # no discs: nothing in the way
         return torch.full(angles.shape, max_range, device=angles.device)
     return distance.amin(dim=-1).clamp(max=max_range)
+
+
+def box_clearance(
+    poses: Tensor, half_length: float, half_width: float, centres: Tensor, radii: Tensor
+) -> Tensor:
+    """``(B,)`` [m]: the exact gap from a ``2 half_length x 2 half_width`` rectangle centred at
+    ``poses`` ``(B, 3)`` (long side along the heading) to the rim of the nearest disc
+    ``centres`` ``(B, N, 2)``, ``radii`` ``(B, N)``: the rectangle's signed distance at the
+    centre minus the radius, negative in contact; ``inf`` with no discs."""
+    if centres.shape[1] == 0:
+        return torch.full(poses.shape[:1], math.inf, device=poses.device)
+    cos, sin = torch.cos(poses[:, 2:3]), torch.sin(poses[:, 2:3])
+    offset = centres - poses[:, None, :2]  # (B, N, 2)
+    ahead = (cos * offset[..., 0] + sin * offset[..., 1]).abs() - half_length
+    aside = (-sin * offset[..., 0] + cos * offset[..., 1]).abs() - half_width
+    outside = torch.hypot(ahead.clamp_min(0), aside.clamp_min(0))
+    inside = torch.maximum(ahead, aside).clamp_max(0)
+    return (outside + inside - radii).amin(dim=-1)
 
 
 def disc_clearance(points: Tensor, centres: Tensor, radii: Tensor) -> Tensor:

@@ -212,20 +212,34 @@ def crowd_parameters(cfg) -> np.ndarray:
     :mod:`gdrl.sim.kernels.crowd` reads them."""
     import math
 
+    from gdrl.sim.crowd import DECAY_FLOOR
+
     return np.array(
         [
             cfg.relaxation_time, cfg.repulsion / cfg.repulsion_range, cfg.step_time,
             cfg.repulsion, cfg.repulsion_range, math.cos(math.radians(cfg.field_of_view / 2)),
             cfg.behind_weight, cfg.wall_repulsion, cfg.wall_range, cfg.max_speed_factor,
-            1.0 / cfg.repulsion_range,
+            1.0 / cfg.repulsion_range, DECAY_FLOOR, cfg.repulsion_cutoff,
+            cfg.repulsion_cutoff * cfg.repulsion_range,
         ],
         dtype=np.float32,
     )  # fmt: skip
 
 
-def walk(position, velocity, goal, speed, radius, map_index, others, dt, *, cfg, grids, normal):
+def walk_fields(grids, normal: Tensor) -> Tensor:
+    """``(K H W, 4)`` float32: each cell's distance to the walls, wall normal ``(K, H, W, 2)``
+    and clearance side by side, as :func:`walk` reads them."""
+    parts = (grids.distance.unsqueeze(-1), normal, grids.clearance.unsqueeze(-1))
+    return torch.cat(parts, dim=-1).reshape(-1, 4).to(torch.float32).contiguous()
+
+
+def walk(
+    position, velocity, goal, speed, radius, map_index, others, dt, *, cfg, grids, normal,
+    fields=None,
+):  # fmt: skip
     """The kernel twin of :func:`gdrl.envs.crowd._integrate` (same arguments): the new
-    ``(position, velocity)`` ``(B, N, 2)`` after ``cfg.substeps`` social-force steps."""
+    ``(position, velocity)`` ``(B, N, 2)`` after ``cfg.substeps`` social-force steps.
+    ``fields``: :func:`walk_fields` of ``grids`` and ``normal``, when the caller keeps them."""
     batch, n = speed.shape
     h, w = grids.shape
     position = position.to(torch.float32).contiguous().clone()
@@ -234,22 +248,28 @@ def walk(position, velocity, goal, speed, radius, map_index, others, dt, *, cfg,
         packed = position.new_zeros(batch, 0, 4)
     else:
         packed = torch.cat(others, dim=-1).to(torch.float32).contiguous()
-    tensors = (position, velocity, goal, speed, radius, packed, grids.distance.reshape(-1),
-               normal.reshape(-1, 2), grids.clearance.reshape(-1))  # fmt: skip
+    fields = walk_fields(grids, normal) if fields is None else fields
+    tensors = (position, velocity, goal, speed, radius, packed, fields)
     arrays = [t.to(torch.float32).contiguous().numpy() for t in tensors]
     args = (
         *arrays, (map_index.to(torch.int64) * (h * w)).numpy(), w, h,
         np.float32(grids.origin[0]), np.float32(grids.origin[1]), np.float32(grids.resolution),
         np.float32(dt), int(cfg.substeps), crowd_parameters(cfg),
-        np.empty((batch, n, 2), dtype=np.float32),
+        np.empty((batch, n + packed.shape[1], 8), dtype=np.float32),
     )  # fmt: skip
     _launch("walk", batch * n, args, threshold=256)
     return position, velocity
 
 
-def disc_clearance(points: Tensor, centres: Tensor, radii: Tensor) -> Tensor:
-    """The kernel twin of :func:`gdrl.sim.crowd.disc_clearance`: ``(B,)`` [m]."""
-    out = torch.empty(points.shape[0])
-    arrays = [t.to(torch.float32).contiguous().numpy() for t in (points, centres, radii)]
-    _launch("gaps", points.shape[0] * points.shape[1] * centres.shape[1], (*arrays, out.numpy()))
-    return out
+def pair_clearance(pose: Tensor, half_size, follower: Tensor, centres: Tensor, radii: Tensor):
+    """The kernel twin of :func:`gdrl.sim.crowd.box_clearance` for the robot at ``pose``
+    ``(B, 3)`` (half its length and width ``half_size``) and of
+    :func:`gdrl.sim.crowd.disc_clearance` for the follower's centre ``(B, 2)``: both ``(B,)``."""
+    placed = torch.stack((pose[:, 0], pose[:, 1], torch.cos(pose[:, 2]), torch.sin(pose[:, 2])), 1)
+    out = torch.empty(pose.shape[0], 2)
+    tensors = (placed, follower, centres, radii)
+    robot, follower, centres, radii = (t.to(torch.float32).contiguous().numpy() for t in tensors)
+    half_length, half_width = (np.float32(h) for h in half_size)
+    args = (robot, half_length, half_width, follower, centres, radii, out.numpy())
+    _launch("gaps", pose.shape[0] * centres.shape[1], args)
+    return out[:, 0], out[:, 1]

@@ -16,7 +16,7 @@ from numba import njit, prange
 from numba.extending import register_jitable
 
 from gdrl.sim.kernels.bodies import body_contact
-from gdrl.sim.kernels.crowd import nearest_gap, walk_world
+from gdrl.sim.kernels.crowd import pair_gaps, walk_world
 from gdrl.sim.kernels.raster import render_world
 from gdrl.sim.kernels.rays import axis, disc_hit, march_step
 
@@ -137,13 +137,13 @@ render_serial = njit(cache=True, nogil=True, boundscheck=False)(_render)
 
 
 def _walk(
-    position, velocity, goal, speed, radius, others, distance, normal, clearance, bases, width,
-    height, origin_x, origin_y, resolution, dt, substeps, p, scratch,
+    position, velocity, goal, speed, radius, others, fields, bases, width, height, origin_x,
+    origin_y, resolution, dt, substeps, p, scratch,
 ):  # fmt: skip
     for b in prange(position.shape[0]):
         walk_world(
-            b, position, velocity, goal, speed, radius, others, distance, normal, clearance,
-            bases[b], width, height, origin_x, origin_y, resolution, dt, substeps, p, scratch,
+            b, position, velocity, goal, speed, radius, others, fields, bases[b], width, height,
+            origin_x, origin_y, resolution, dt, substeps, p, scratch,
         )  # fmt: skip
 
 
@@ -151,9 +151,11 @@ walk_parallel = njit(parallel=True, cache=True, nogil=True, boundscheck=False)(_
 walk_serial = njit(cache=True, nogil=True, boundscheck=False)(_walk)
 
 
-def _gaps(points, centres, radii, out):
-    for b in prange(points.shape[0]):
-        out[b] = nearest_gap(points, b, centres, radii)
+def _gaps(robot, half_length, half_width, follower, centres, radii, out):
+    for b in prange(robot.shape[0]):
+        out[b, 0], out[b, 1] = pair_gaps(
+            b, robot, half_length, half_width, follower, centres, radii
+        )
 
 
 gaps_parallel = njit(parallel=True, cache=True, nogil=True, boundscheck=False)(_gaps)
