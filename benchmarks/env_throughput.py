@@ -11,8 +11,9 @@ reset as in training). Frames are timed with the ``CatFrames`` stack of ``make_e
 ``--pedestrians 0 8`` each batch size is measured static and with 8 pedestrians per world, and
 the table gives the ratio to the static world. With ``--backends auto torch`` each setting is
 measured with the fused kernels (``env.backend=auto``) and with the tensor reference, and the
-table gives the kernels' speed-up. The settings of a batch size take their timed blocks in turn,
-so each repeat meets the machine in the same state; a ratio is the median of the repeats' ratios.
+table gives the kernels' speed-up. The settings of a batch size take their timed blocks in turn
+(in reverse order every other repeat), so each repeat meets the machine in about the same state;
+a ratio is the median of the repeats' ratios.
 """
 
 from __future__ import annotations
@@ -106,8 +107,11 @@ def measure_side_by_side(observation: str, batch: int, settings: list[dict], **k
     for stepper in steppers:
         stepper.run(max(3, steps // 4))  # warm-up (and compilation)
     rates = [[] for _ in steppers]
-    for _ in range(repeats):
-        for stepper, kept in zip(steppers, rates, strict=True):
+    for repeat in range(repeats):
+        pairs = list(zip(steppers, rates, strict=True))
+        for stepper, kept in (
+            pairs if repeat % 2 == 0 else reversed(pairs)
+        ):  # no setting always first
             kept.append(stepper.block(steps))
     records = [_summary(stepper, kept) for stepper, kept in zip(steppers, rates, strict=True)]
     for rec, kept in zip(records, rates, strict=True):
@@ -196,10 +200,11 @@ def _compare(recs: list[dict], backends: list[str]) -> None:
         return statistics.median(x / y for x, y in zip(a["ratios"], b["ratios"], strict=True))
 
     width = len(backends)
+    static = {r["backend"]: r for r in recs if r["pedestrians"] == 0}
     for i, rec in enumerate(recs):
-        static = recs[i % width]
-        if static["pedestrians"] == 0 and rec is not static:
-            rec["vs_static"] = ratio(rec, static)
+        base = static.get(rec["backend"])
+        if base is not None and rec is not base:
+            rec["vs_static"] = ratio(rec, base)
         if i % width == 0:
             for other in recs[i + 1 : i + width]:
                 rec[f"vs_{other['backend']}"] = ratio(rec, other)

@@ -69,6 +69,53 @@ def test_a_standing_neighbour_repels_with_v0_over_sigma_exp_minus_distance(d):
     assert np.allclose(got, expected.numpy(), atol=1e-5, rtol=1e-4)
 
 
+def test_a_source_walking_closer_repels_from_beyond_the_cutoff_distance():
+    """A source 4 m away (past 12 sigma = 3.6 m) walking at 1 m/s towards the pedestrian looks
+    2 m ahead: q = 2 m, so b = sqrt((4 + 2)^2 - 2^2) / 2 = 2.83 m, inside the cutoff. Its force
+    is not zero, and the kernel's pair skip (|r| > |s| + 3.6 m) must not drop it."""
+    position = torch.tensor([[[4.0, 0.0]]])
+    source = (torch.zeros(1, 1, 2), torch.tensor([[[1.0, 0.0]]]))
+    goal = torch.tensor([[[10.0, 0.0]]])
+    walls = dict(wall_distance=torch.full((1, 1), 100.0), wall_normal=torch.zeros(1, 1, 2))
+    accel = social_forces(position, torch.zeros(1, 1, 2), goal, torch.zeros(1, 1), CFG,
+                          others=source, **walls)  # fmt: skip
+    b = math.sqrt(6.0**2 - 2.0**2) / 2
+    grad = 6.0 * 2.0 / (4 * b)  # (|r| + |q|) |r/|r| + q/|q|| / (4 b), both unit vectors along x
+    magnitude = 2.1 / 0.3 * math.exp(-b / 0.3) * grad * 0.5  # from behind: weight c
+    assert accel[0, 0, 0].item() == pytest.approx(magnitude, rel=1e-4)
+    assert magnitude > 1e-4
+    from gdrl.sim.kernels.crowd import accelerate, load_sources
+
+    p = kernels.crowd_parameters(CFG)
+    sources = np.zeros((2, 8), dtype=np.float32)
+    arrays = [t.numpy() for t in (position, torch.zeros(1, 1, 2), goal, torch.zeros(1, 1))]
+    others = torch.cat(source, dim=-1).numpy()
+    load_sources(0, arrays[0], arrays[1], others, p, sources)
+    got = accelerate(0, 0, *arrays, sources, (np.float32(100.0), 0.0, 0.0), p)
+    assert got[0] == pytest.approx(magnitude, rel=1e-4)
+
+
+def test_the_cached_gaps_and_poses_match_a_fresh_computation_after_partial_resets(tmp_path):
+    """The crowd keeps the last contacts' gaps and the poses across resets of some worlds; they
+    must equal what a fresh computation gives, step after step."""
+    from gdrl.envs.crowd import _pose
+
+    env = room_env(tmp_path)
+    td = env.reset()
+    g = torch.Generator().manual_seed(0)
+    partial = 0
+    for _ in range(40):
+        td["action"] = torch.randint(env.n_actions, (6,), generator=g)
+        out, td = env.step_and_maybe_reset(td)
+        done = out["next", "done"]
+        partial += int(done.any() and not done.all())
+        crowd = env.crowd
+        gap = crowd._pair_gap(env.pair, env._state)
+        assert torch.allclose(td["pedestrian_clearance"][:, 0], gap)
+        assert torch.equal(td["pedestrian_pose"], _pose(crowd.position, crowd.velocity, crowd.goal))
+    assert partial >= 3  # the cache met resets of some worlds, not all
+
+
 def test_walls_push_along_their_normal_with_u0_over_r():
     accel = social_forces(
         torch.zeros(1, 1, 2),

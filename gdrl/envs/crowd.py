@@ -256,7 +256,7 @@ class Crowd:
     def truth(self, pair, state: Tensor) -> dict[str, Tensor]:
         """The ground truth the env outputs: ``pedestrian_pose`` ``(B, N, 3)``,
         ``pedestrian_velocity`` ``(B, N, 2)`` and ``pedestrian_clearance`` ``(B, 1)``."""
-        # the step's contacts hold it, unless the pedestrians moved or were reset since
+        # the step's contacts hold it (a reset updates its worlds' share), unless they moved since
         gap = (
             self._gap
             if self._gap is not None

@@ -36,9 +36,9 @@ __all__ = [
 
 ROUTES = ("auto", "free", "path")
 # The wall force's exponent is clamped at -DECAY_FLOOR: e^-50 is 2e-22, so a clamped force is
-# below 1e-20 m/s^2, and float32 stays out of subnormal numbers, which cost a CPU about a hundred
-# cycles an operation (far from walls they made the crowd kernel 2x slower). Pairs are cut off
-# sooner (PedestrianConfig.repulsion_cutoff).
+# below 1e-20 m/s^2, and float32 stays out of subnormal numbers (from 17 m off a wall), which cost
+# a CPU about a hundred cycles an operation: far pairs, before their cutoff
+# (PedestrianConfig.repulsion_cutoff), made the crowd kernel 2x slower.
 DECAY_FLOOR = 50.0
 
 
@@ -60,9 +60,9 @@ class PedestrianConfig:
     field_of_view: float = 200.0  # [deg] 2 phi (ibid.)
     behind_weight: float = 0.5  # c: the weight of a force from outside the field of view (ibid.)
     max_speed_factor: float = 1.3  # speeds are capped at this times the preferred speed (ibid.)
-    # [sigma] a pair's repulsion is zero where b >= this times sigma: at 12 (3.6 m) it was below
-    # V0 / sigma e^-12, 4e-5 m/s^2, against a desired force of about 1 m/s^2. Most pairs of a
-    # world lie beyond it, and the crowd kernel skips them.
+    # [sigma] a pair's repulsion is zero where b >= this times sigma: at 12 (3.6 m) it would be
+    # about V0 / sigma e^-12, 4e-5 to 5e-5 m/s^2, against a desired force of about 1 m/s^2. Most
+    # pairs of a world lie beyond it, and the crowd kernel skips them.
     repulsion_cutoff: float = 12.0
     # [count] integration steps per env step: 0.25 s at dt = 0.5 s (pysocialforce steps 0.4 s)
     substeps: int = 2

@@ -31,7 +31,7 @@ def lookup(base, width, height, x, y, origin_x, origin_y, resolution):
 
 @register_jitable
 def load_sources(b, position, velocity, others, p, sources):
-    """World ``b``'s repulsion sources into ``sources`` ``(S, 5)``: its pedestrians, then the
+    """World ``b``'s repulsion sources into ``sources`` ``(S, 6)``: its pedestrians, then the
     ``others`` (the robot and follower), each as its position, its look-ahead step
     ``step_time * v`` (the ellipse's axis), that step's squared length, and the squared distance
     beyond which the source's ``b`` passes the cutoff (``(|s| + cutoff sigma)^2``: ``|r|`` past
