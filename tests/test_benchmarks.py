@@ -24,6 +24,8 @@ BENCH = Path(__file__).resolve().parents[1] / "benchmarks"
         ("learner.py", ["--rounds", "0"], "--rounds and --updates must be >= 1"),
         ("baselines.py", ["--worlds", "0"], "--worlds and --rounds must be >= 1"),
         ("deploy.py", ["--repeats", "0"], "--rounds and --repeats must be >= 1"),
+        ("kinematics.py", ["--batch-sizes", "0"], "--batch-sizes must all be >= 1"),
+        ("kinematics.py", ["--calls", "0"], "--calls and --repeats must be >= 1"),
     ],
 )
 def test_nonsense_settings_are_refused(script, args, message):

@@ -198,6 +198,31 @@ def test_pair_clearance_matches():
     assert (robot < 0).any() and (robot > 0).any()  # contacts and gaps both checked
 
 
+def test_the_pair_step_matches_the_kinematics_to_the_last_bits():
+    """Random states, speeds and turn rates (some exactly 0, the straight line): the kernel and
+    :func:`gdrl.sim.kinematics.step` agree within 2e-6 (a float32 ulp or two of positions up to
+    10 m and of the headings before wrapping), nearly all of them exactly."""
+    from gdrl.sim import kinematics
+
+    g = torch.Generator().manual_seed(11)
+    state = torch.randn(4096, 4, generator=g) * 3
+    v, omega = torch.rand(4096, generator=g) * 0.5, torch.randn(4096, generator=g)
+    omega[:64] = 0.0
+    for substeps in (1, 4):
+        kw = dict(cane_length=1.5, hitch_offset=0.25, substeps=substeps)
+        reference = kinematics.step(state, v, omega, 0.5, **kw)
+        got = kernels.pair_step(state, v, omega, 0.5, **kw)
+        assert torch.allclose(got, reference, rtol=0.0, atol=2e-6)
+        assert (got == reference).float().mean() > 0.95
+    one = kernels.pair_step(state[:1], 0.3, 0.0, 0.5, cane_length=1.5, hitch_offset=0.0)
+    assert torch.allclose(one, kinematics.step(state[:1], 0.3, 0.0, 0.5, cane_length=1.5,
+                                               hitch_offset=0.0))  # fmt: skip
+    with pytest.raises(ValueError, match="cane_length"):
+        kernels.pair_step(state, v, omega, 0.5, cane_length=0.0, hitch_offset=0.0)
+    with pytest.raises(ValueError, match="substeps"):
+        kernels.pair_step(state, v, omega, 0.5, cane_length=1.5, hitch_offset=0.0, substeps=0)
+
+
 def test_the_env_observes_the_same_world_with_either_backend():
     make = lambda backend: gdrl.make_env(batch_size=[32], pool_size=8, backend=backend)  # noqa: E731
     kernel, reference = make("kernel"), make("torch")

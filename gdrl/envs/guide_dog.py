@@ -18,7 +18,7 @@ from gdrl.envs.observations import OBSERVATION_TYPES, Percept
 from gdrl.envs.rewards import PEDESTRIAN_TERMS, RewardConfig, RewardContext
 from gdrl.envs.specs import guide_dog_specs
 from gdrl.envs.targets import TargetProgress, advance_targets
-from gdrl.sim import kinematics
+from gdrl.sim import kernels, kinematics
 from gdrl.sim.lidar import beam_angles, lidar_scan
 from gdrl.sim.robot import GuidePair
 from gdrl.world.scenarios import build_pool
@@ -406,7 +406,10 @@ class GuideDogEnv(EnvBase):
     def _move(self) -> Tensor:
         """Moves the pair by one ``dt``; returns the robot's position before, ``(B, 2)``."""
         old_xy = self._state[:, :2]
-        self._state = kinematics.step(
+        small = self._state.shape[0] <= kernels.PAIR_STEP_WORLDS  # where the kernel is faster
+        on_cpu = small and kernels.on_cpu(self.config.backend, self.device)
+        move = kernels.pair_step if on_cpu else kinematics.step  # the kernel is its twin
+        self._state = move(
             self._state,
             self._speed,
             self._turn_rate,

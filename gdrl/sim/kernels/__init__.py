@@ -23,6 +23,11 @@ __all__ = ["BACKENDS", "available", "cast_rays", "uses_kernel"]
 BACKENDS = ("auto", "kernel", "torch")
 
 PARALLEL_RAYS = 4096  # from this many rays on, the CPU kernel runs on torch's threads
+# Up to this many worlds the pair's step runs in its kernel (pair_step), above it on the tensor
+# code: a world costs the kernel 0.7 us (its 35 scalar sines and cosines), a call of the tensor
+# code 1.1 to 1.4 ms up to 2,048 worlds (vectorised sin and cos). benchmarks/kinematics.py:
+# 27-31x at 1 world, 1.6-1.9x at 1,024, 0.9-1.0x at 2,048, 0.6x at 4,096.
+PAIR_STEP_WORLDS = 1024
 
 
 def _drop_stale_cache() -> None:
@@ -273,3 +278,27 @@ def pair_clearance(pose: Tensor, half_size, follower: Tensor, centres: Tensor, r
     args = (robot, half_length, half_width, follower, centres, radii, out.numpy())
     _launch("gaps", pose.shape[0] * centres.shape[1], args)
     return out[:, 0], out[:, 1]
+
+
+def pair_step(state: Tensor, v, omega, dt: float, *, cane_length: float, hitch_offset: float,
+              substeps: int = 4) -> Tensor:  # fmt: skip
+    """The kernel twin of :func:`gdrl.sim.kinematics.step` for float32 states ``(B, 4)`` and
+    speeds and turn rates ``(B,)`` (or scalars): the new state."""
+    if cane_length <= 0:
+        raise ValueError(f"cane_length must be > 0, got {cane_length}")
+    if substeps < 1:
+        raise ValueError(f"substeps must be >= 1, got {substeps}")
+    batch = state.shape[0]
+
+    def per_world(value) -> np.ndarray:
+        value = torch.as_tensor(value, dtype=torch.float32).expand(batch)
+        return value.contiguous().numpy()
+
+    h = dt / substeps
+    scalars = (dt, cane_length, hitch_offset, 0.5 * dt, 0.5 * h, h, h / 6.0)
+    constants = tuple(np.float32(c) for c in scalars)
+    out = torch.empty(batch, 4)
+    args = (state.to(torch.float32).contiguous().numpy(), per_world(v), per_world(omega),
+            constants, int(substeps), out.numpy())  # fmt: skip
+    _cpu().move(*args)
+    return out

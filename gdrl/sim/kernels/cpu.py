@@ -17,6 +17,7 @@ from numba.extending import register_jitable
 
 from gdrl.sim.kernels.bodies import body_contact
 from gdrl.sim.kernels.crowd import pair_gaps, walk_world
+from gdrl.sim.kernels.pair import pair_step
 from gdrl.sim.kernels.raster import render_world
 from gdrl.sim.kernels.rays import axis, disc_hit, march_step
 
@@ -160,3 +161,11 @@ def _gaps(robot, half_length, half_width, follower, centres, radii, out):
 
 gaps_parallel = njit(parallel=True, cache=True, nogil=True, boundscheck=False)(_gaps)
 gaps_serial = njit(cache=True, nogil=True, boundscheck=False)(_gaps)
+
+
+@njit(cache=True, nogil=True, boundscheck=False)
+def move(state, v, omega, constants, substeps, out):
+    # serial: gdrl.sim.kernels.pair_step serves only batches the tensor code is slower at, and
+    # there a second thread bought nothing (2.2 against 2.6 ms at 4,096 worlds)
+    for b in range(state.shape[0]):
+        pair_step(b, state, v, omega, constants, substeps, out)
