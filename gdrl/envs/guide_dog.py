@@ -18,7 +18,7 @@ from gdrl.envs.observations import OBSERVATION_TYPES, Percept
 from gdrl.envs.rewards import PEDESTRIAN_TERMS, RewardConfig, RewardContext
 from gdrl.envs.specs import guide_dog_specs
 from gdrl.envs.targets import TargetProgress, advance_targets
-from gdrl.sim import kernels, kinematics
+from gdrl.sim import kinematics
 from gdrl.sim.lidar import beam_angles, lidar_scan
 from gdrl.sim.robot import GuidePair
 from gdrl.world.scenarios import build_pool
@@ -275,18 +275,10 @@ class GuideDogEnv(EnvBase):
             (cos * delta[..., 0] + sin * delta[..., 1], -sin * delta[..., 0] + cos * delta[..., 1]),
             dim=-1,
         )
-        people = None
-        if self.crowd is not None and self.observation_type.uses_pedestrians:
-            people = self.crowd.relative(state, self._speed)
-        return Percept(
-            self._lidar_ranges,
-            follower,
-            targets[:, 0],
-            self._speed,
-            self._turn_rate,
-            targets,
-            people,
-        )
+        sees = self.crowd is not None and self.observation_type.uses_pedestrians
+        people = self.crowd.relative(state, self._speed) if sees else None
+        ranges, speed, turn = self._lidar_ranges, self._speed, self._turn_rate
+        return Percept(ranges, follower, targets[:, 0], speed, turn, targets, people)
 
     def _observe(self) -> dict[str, Any]:
         """The observation and ground truth of the current internal state."""
@@ -406,10 +398,7 @@ class GuideDogEnv(EnvBase):
     def _move(self) -> Tensor:
         """Moves the pair by one ``dt``; returns the robot's position before, ``(B, 2)``."""
         old_xy = self._state[:, :2]
-        small = self._state.shape[0] <= kernels.PAIR_STEP_WORLDS  # where the kernel is faster
-        on_cpu = small and kernels.on_cpu(self.config.backend, self.device)
-        move = kernels.pair_step if on_cpu else kinematics.step  # the kernel is its twin
-        self._state = move(
+        self._state = kinematics.step(
             self._state,
             self._speed,
             self._turn_rate,
@@ -417,6 +406,7 @@ class GuideDogEnv(EnvBase):
             cane_length=self.robot.cane_length,
             hitch_offset=self.robot.hitch,
             substeps=self.config.substeps,
+            backend=self.config.backend,
         )
         self._steps = self._steps + 1
         return old_xy

@@ -32,6 +32,8 @@ import math
 import torch
 from torch import Tensor
 
+from gdrl.sim import kernels
+
 __all__ = [
     "follower_position",
     "hitch_angle",
@@ -102,6 +104,7 @@ def step(
     cane_length: float,
     hitch_offset: float,
     substeps: int = 4,
+    backend: str = "torch",
 ) -> Tensor:
     """Advances the pair by ``dt`` seconds at constant speed ``v`` [m/s] and turn rate ``omega`` [rad/s].
 
@@ -115,6 +118,10 @@ def step(
         state: ``(..., 4)`` tensor ``(x1, y1, theta1, theta2)``.
         v, omega: speed and turn rate, broadcast against ``state[..., 0]``.
         dt: step length [s].
+        backend: as :func:`gdrl.sim.lidar.cast_rays`; with ``auto`` or ``kernel``, float32
+            states ``(B, 4)`` of up to ``kernels.PAIR_STEP_WORLDS`` worlds on the CPU step in
+            numba's twin of this code (:func:`gdrl.sim.kernels.pair_step`, faster there), the
+            rest here.
 
     Returns:
         The new state, ``(..., 4)``; both headings wrapped to ``(-pi, pi]``.
@@ -123,6 +130,11 @@ def step(
         raise ValueError(f"cane_length must be > 0, got {cane_length}")
     if substeps < 1:
         raise ValueError(f"substeps must be >= 1, got {substeps}")
+    if _in_kernel(state, backend):
+        return kernels.pair_step(
+            state, v, omega, dt, cane_length=cane_length, hitch_offset=hitch_offset,
+            substeps=substeps,
+        )  # fmt: skip
     x, y, theta1 = state[..., 0], state[..., 1], state[..., 2]
     v = torch.as_tensor(v, dtype=state.dtype, device=state.device).expand_as(x)
     omega = torch.as_tensor(omega, dtype=state.dtype, device=state.device).expand_as(x)
@@ -150,3 +162,10 @@ def step(
         phi = phi + (h / 6.0) * (k1 + 2 * k2 + 2 * k3 + k4)
     new_theta2 = new_theta1 - phi
     return torch.stack((new_x, new_y, wrap_angle(new_theta1), wrap_angle(new_theta2)), dim=-1)
+
+
+def _in_kernel(state: Tensor, backend: str) -> bool:
+    """Whether :func:`step` runs in :func:`gdrl.sim.kernels.pair_step` for ``state``."""
+    if backend == "torch" or state.dim() != 2 or state.dtype != torch.float32:
+        return False
+    return state.shape[0] <= kernels.PAIR_STEP_WORLDS and kernels.on_cpu(backend, state.device)
