@@ -6,10 +6,9 @@ against its numba twin (:func:`gdrl.sim.kernels.pair_step`), for several batch s
 
 Random states, speeds and turn rates, 4 RK4 substeps of 0.5 s steps. The two take their timed
 blocks in turn, ``--repeats`` blocks of ``--calls`` calls each, and the table gives each one's
-median block and the median of the blocks' ratios. The env runs the kernel up to
-``kernels.PAIR_STEP_WORLDS`` worlds and the tensor code above; with ``--env`` the default env's
-whole ``step_and_maybe_reset`` is timed the same way, with the kernel and with the tensor
-kinematics (``PAIR_STEP_WORLDS`` set to 0 for its blocks).
+median block and the median of the blocks' ratios. With ``--env`` the default env's whole
+``step_and_maybe_reset`` is timed the same way, with the kernel and with the tensor kinematics
+(the kernel switched off for its blocks).
 """
 
 from __future__ import annotations
@@ -73,14 +72,14 @@ def _measure(batch: int, calls: int, repeats: int) -> dict:
 def _measure_env(batch: int, calls: int, repeats: int) -> dict:
     import gdrl
 
-    limit = kernels.PAIR_STEP_WORLDS
+    dispatch = kinematics._in_kernel
     envs = {name: gdrl.make_env(batch_size=[batch], pool_size=64) for name in ("tensor", "kernel")}
     tds = {name: env.reset() for name, env in envs.items()}
     g = torch.Generator().manual_seed(0)
 
     def stepper(name):
         def step():
-            kernels.PAIR_STEP_WORLDS = limit if name == "kernel" else 0
+            kinematics._in_kernel = dispatch if name == "kernel" else (lambda *_: False)
             td = tds[name]
             td["action"] = torch.randint(envs[name].n_actions, (batch,), generator=g)
             _, tds[name] = envs[name].step_and_maybe_reset(td)
@@ -90,7 +89,7 @@ def _measure_env(batch: int, calls: int, repeats: int) -> dict:
     try:
         return _interleaved({name: stepper(name) for name in envs}, batch, calls, repeats)
     finally:
-        kernels.PAIR_STEP_WORLDS = limit
+        kinematics._in_kernel = dispatch
 
 
 def _interleaved(steps: dict, batch: int, calls: int, repeats: int) -> dict:

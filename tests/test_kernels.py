@@ -8,6 +8,7 @@ import math
 import numpy as np
 import pytest
 import torch
+from tensordict import TensorDict
 
 import gdrl
 from gdrl.envs.crowd import _integrate
@@ -199,28 +200,63 @@ def test_pair_clearance_matches():
 
 
 def test_the_pair_step_matches_the_kinematics_to_the_last_bits():
-    """Random states, speeds and turn rates (some exactly 0, the straight line): the kernel and
+    """Random states, speeds (negative too) and turn rates, with headings up to 1e3 rad, turn
+    rates exactly 0 and 1e-8, and headings of exactly +-pi: the kernel and
     :func:`gdrl.sim.kinematics.step` agree within 2e-6 (a float32 ulp or two of positions up to
     10 m and of the headings before wrapping), nearly all of them exactly."""
     from gdrl.sim import kinematics
 
     g = torch.Generator().manual_seed(11)
     state = torch.randn(4096, 4, generator=g) * 3
-    v, omega = torch.rand(4096, generator=g) * 0.5, torch.randn(4096, generator=g)
-    omega[:64] = 0.0
+    v, omega = torch.rand(4096, generator=g) - 0.3, torch.randn(4096, generator=g)
+    omega[:64], omega[64:128] = 0.0, 1e-8
+    state[128:192, 2:] = 1e3 * torch.randn(64, 2, generator=g)
+    state[192:256, 2], state[256:320, 3] = math.pi, -math.pi
     for substeps in (1, 4):
         kw = dict(cane_length=1.5, hitch_offset=0.25, substeps=substeps)
         reference = kinematics.step(state, v, omega, 0.5, **kw)
         got = kernels.pair_step(state, v, omega, 0.5, **kw)
+        assert got.dtype == torch.float32
         assert torch.allclose(got, reference, rtol=0.0, atol=2e-6)
         assert (got == reference).float().mean() > 0.95
-    one = kernels.pair_step(state[:1], 0.3, 0.0, 0.5, cane_length=1.5, hitch_offset=0.0)
-    assert torch.allclose(one, kinematics.step(state[:1], 0.3, 0.0, 0.5, cane_length=1.5,
-                                               hitch_offset=0.0))  # fmt: skip
+    assert (got[:, 2:] > -math.pi).all() and (got[:, 2:] <= math.pi).all()
+    for bad in (0, 2.5):
+        with pytest.raises(ValueError, match="substeps"):
+            kernels.pair_step(state, v, omega, 0.5, cane_length=1.5, hitch_offset=0.0, substeps=bad)
+        with pytest.raises(ValueError, match="substeps"):
+            kinematics.step(state, v, omega, 0.5, cane_length=1.5, hitch_offset=0.0, substeps=bad)
     with pytest.raises(ValueError, match="cane_length"):
         kernels.pair_step(state, v, omega, 0.5, cane_length=0.0, hitch_offset=0.0)
-    with pytest.raises(ValueError, match="substeps"):
-        kernels.pair_step(state, v, omega, 0.5, cane_length=1.5, hitch_offset=0.0, substeps=0)
+
+
+def test_kinematics_step_takes_the_kernel_only_where_it_can(monkeypatch):
+    """``backend="auto"`` runs float32 ``(B, 4)`` CPU states in the kernel, scalars for speed
+    and turn rate included; float64 states, other shapes, gradients and ``backend="torch"`` stay
+    on the tensor code; the env and the planners' model pass the env's backend."""
+    from gdrl.sim import kinematics
+
+    calls = []
+    pair_step = kernels.pair_step
+    monkeypatch.setattr(kernels, "pair_step", lambda *a, **k: calls.append(1) or pair_step(*a, **k))
+    kw = dict(cane_length=1.5, hitch_offset=0.25)
+    state = torch.randn(8, 4)
+    fast = kinematics.step(state, 0.3, 0.1, 0.5, backend="auto", **kw)
+    assert len(calls) == 1
+    assert torch.equal(fast, pair_step(state, 0.3, 0.1, 0.5, **kw))
+    for args in ((state.double(),), (state[0],), (state.requires_grad_(),)):
+        kinematics.step(*args, 0.3, 0.1, 0.5, backend="auto", **kw)
+    kinematics.step(state.detach(), 0.3, 0.1, 0.5, backend="torch", **kw)
+    assert len(calls) == 1
+    env = gdrl.make_env(batch_size=[4], pool_size=4)
+    env.rand_step(env.reset())
+    assert len(calls) == 2  # the env's own step
+    from gdrl.baselines.model import model_step
+
+    env.reset()
+    current = TensorDict({"state": env._state, "level": env._speed_level, "speed": env._speed,
+                          "turn_rate": env._turn_rate, "target": env._target_index}, [4])  # fmt: skip
+    model_step(env, current, torch.zeros(4, dtype=torch.long), env._episode)
+    assert len(calls) == 3  # and the planners' model of it
 
 
 def test_the_env_observes_the_same_world_with_either_backend():

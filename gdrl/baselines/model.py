@@ -53,6 +53,7 @@ def model_step(
         cane_length=env.robot.cane_length,
         hitch_offset=env.robot.hitch,
         substeps=env.config.substeps,
+        backend=env.config.backend,  # the env's own path, so that plans replay exactly
     )
     contact = env.contacts(state, env.pool.map_index[episode], margins=margins)
     progress = advance_targets(

@@ -119,18 +119,18 @@ def step(
         v, omega: speed and turn rate, broadcast against ``state[..., 0]``.
         dt: step length [s].
         backend: as :func:`gdrl.sim.lidar.cast_rays`; with ``auto`` or ``kernel``, float32
-            states ``(B, 4)`` of up to ``kernels.PAIR_STEP_WORLDS`` worlds on the CPU step in
-            numba's twin of this code (:func:`gdrl.sim.kernels.pair_step`, faster there), the
-            rest here.
+            states ``(B, 4)`` on the CPU step in numba's twin of this code
+            (:func:`gdrl.sim.kernels.pair_step`), unless a gradient is wanted; the rest here.
+            The env and its planners' model pass the env's backend, so both take the same path.
 
     Returns:
         The new state, ``(..., 4)``; both headings wrapped to ``(-pi, pi]``.
     """
     if cane_length <= 0:
         raise ValueError(f"cane_length must be > 0, got {cane_length}")
-    if substeps < 1:
-        raise ValueError(f"substeps must be >= 1, got {substeps}")
-    if _in_kernel(state, backend):
+    if substeps < 1 or int(substeps) != substeps:
+        raise ValueError(f"substeps must be an integer >= 1, got {substeps}")
+    if _in_kernel(state, v, omega, backend):
         return kernels.pair_step(
             state, v, omega, dt, cane_length=cane_length, hitch_offset=hitch_offset,
             substeps=substeps,
@@ -164,8 +164,9 @@ def step(
     return torch.stack((new_x, new_y, wrap_angle(new_theta1), wrap_angle(new_theta2)), dim=-1)
 
 
-def _in_kernel(state: Tensor, backend: str) -> bool:
+def _in_kernel(state: Tensor, v, omega, backend: str) -> bool:
     """Whether :func:`step` runs in :func:`gdrl.sim.kernels.pair_step` for ``state``."""
     if backend == "torch" or state.dim() != 2 or state.dtype != torch.float32:
         return False
-    return state.shape[0] <= kernels.PAIR_STEP_WORLDS and kernels.on_cpu(backend, state.device)
+    wanted = any(isinstance(t, Tensor) and t.requires_grad for t in (state, v, omega))
+    return not wanted and kernels.on_cpu(backend, state.device)

@@ -23,11 +23,6 @@ __all__ = ["BACKENDS", "available", "cast_rays", "uses_kernel"]
 BACKENDS = ("auto", "kernel", "torch")
 
 PARALLEL_RAYS = 4096  # from this many rays on, the CPU kernel runs on torch's threads
-# Up to this many worlds the pair's step runs in its kernel (pair_step), above it on the tensor
-# code: a world costs the kernel 0.7 us (its 35 scalar sines and cosines), a call of the tensor
-# code 1.1 to 1.4 ms up to 2,048 worlds (vectorised sin and cos). benchmarks/kinematics.py:
-# 27-31x at 1 world, 1.6-1.9x at 1,024, 0.9-1.0x at 2,048, 0.6x at 4,096.
-PAIR_STEP_WORLDS = 1024
 
 
 def _drop_stale_cache() -> None:
@@ -286,19 +281,19 @@ def pair_step(state: Tensor, v, omega, dt: float, *, cane_length: float, hitch_o
     speeds and turn rates ``(B,)`` (or scalars): the new state."""
     if cane_length <= 0:
         raise ValueError(f"cane_length must be > 0, got {cane_length}")
-    if substeps < 1:
-        raise ValueError(f"substeps must be >= 1, got {substeps}")
+    if substeps < 1 or int(substeps) != substeps:
+        raise ValueError(f"substeps must be an integer >= 1, got {substeps}")
     batch = state.shape[0]
 
     def per_world(value) -> np.ndarray:
-        value = torch.as_tensor(value, dtype=torch.float32).expand(batch)
+        value = torch.as_tensor(value, dtype=torch.float32, device="cpu").expand(batch)
         return value.contiguous().numpy()
 
     h = dt / substeps
     scalars = (dt, cane_length, hitch_offset, 0.5 * dt, 0.5 * h, h, h / 6.0)
     constants = tuple(np.float32(c) for c in scalars)
-    out = torch.empty(batch, 4)
+    out = torch.empty(batch, 4, dtype=torch.float32)
     args = (state.to(torch.float32).contiguous().numpy(), per_world(v), per_world(omega),
             constants, int(substeps), out.numpy())  # fmt: skip
-    _cpu().move(*args)
+    _launch("move", batch, args)
     return out

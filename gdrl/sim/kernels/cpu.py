@@ -163,9 +163,10 @@ gaps_parallel = njit(parallel=True, cache=True, nogil=True, boundscheck=False)(_
 gaps_serial = njit(cache=True, nogil=True, boundscheck=False)(_gaps)
 
 
-@njit(cache=True, nogil=True, boundscheck=False)
-def move(state, v, omega, constants, substeps, out):
-    # serial: gdrl.sim.kernels.pair_step serves only batches the tensor code is slower at, and
-    # there a second thread bought nothing (2.2 against 2.6 ms at 4,096 worlds)
-    for b in range(state.shape[0]):
+def _move(state, v, omega, constants, substeps, out):
+    for b in prange(state.shape[0]):
         pair_step(b, state, v, omega, constants, substeps, out)
+
+
+move_parallel = njit(parallel=True, cache=True, nogil=True, boundscheck=False)(_move)
+move_serial = njit(cache=True, nogil=True, boundscheck=False)(_move)
