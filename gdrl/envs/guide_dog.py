@@ -15,6 +15,7 @@ from gdrl.envs.actions import make_action_set
 from gdrl.envs.config import CaneSensorConfig, GuideDogConfig, LidarConfig, from_mapping
 from gdrl.envs.crowd import Crowd
 from gdrl.envs.observations import OBSERVATION_TYPES, Percept
+from gdrl.envs.resets import RowMergedResets, observe_rows, reset_rows
 from gdrl.envs.rewards import PEDESTRIAN_TERMS, RewardConfig, RewardContext
 from gdrl.envs.specs import guide_dog_specs
 from gdrl.envs.targets import TargetProgress, advance_targets
@@ -43,7 +44,7 @@ def resolve_config(config: GuideDogConfig | Mapping | None, overrides: Mapping) 
     return dataclasses.replace(config, **{k: getattr(given, k) for k in overrides})
 
 
-class GuideDogEnv(EnvBase):
+class GuideDogEnv(RowMergedResets, EnvBase):
     """A guide robot leading a person on a rigid cane through a 2D world, ``B`` worlds at once.
 
     Each world draws an episode (map, start, goal, local targets) from a pool built once by the
@@ -280,12 +281,13 @@ class GuideDogEnv(EnvBase):
         ranges, speed, turn = self._lidar_ranges, self._speed, self._turn_rate
         return Percept(ranges, follower, targets[:, 0], speed, turn, targets, people)
 
-    def _observe(self) -> dict[str, Any]:
-        """The observation and ground truth of the current internal state."""
+    def _observe(self, rows: Tensor | None = None) -> dict[str, Any]:
+        """The observation (of the worlds ``rows`` only, if given) and ground truth of the
+        current internal state."""
         state = self._state
         phi = kinematics.hitch_angle(state)
         target = self._current_target()
-        out = self.observation_type.observe(self._percept(phi))
+        out = observe_rows(self.observation_type.observe, self._percept(phi), rows)
         out.update(
             robot_pose=state[:, :3].clone(),
             follower_pose=self.pair.follower_pose(state),
@@ -338,7 +340,7 @@ class GuideDogEnv(EnvBase):
         self._lidar_ranges = torch.where(mask.unsqueeze(-1), scans, self._lidar_ranges)
 
         false = torch.zeros(n, 1, dtype=torch.bool, device=self.device)
-        out = self._observe()
+        out = self._observe(reset_rows(None if reset is None else mask))
         out.update(
             done=false,
             terminated=false.clone(),

@@ -18,7 +18,7 @@ from numba.extending import register_jitable
 from gdrl.sim.kernels.bodies import body_contact
 from gdrl.sim.kernels.crowd import pair_gaps, walk_world
 from gdrl.sim.kernels.pair import pair_step
-from gdrl.sim.kernels.raster import render_world
+from gdrl.sim.kernels.raster import draw_pixels, draw_stamps
 from gdrl.sim.kernels.rays import axis, disc_hit, march_step
 
 CHUNK = 512  # rays per sweep
@@ -126,10 +126,16 @@ def _render(
     image, ranges, distance, nearest_beam, pixel, max_range, follower, target, pedestrians,
     follower_kernel, target_kernel, pedestrian_kernel, size, values,
 ):  # fmt: skip
+    """Frames into ``image`` ``(B, P)``; ``follower`` ``(B, 2)``, ``target`` ``(B, 2)`` and
+    ``pedestrians`` ``(B, M, 2)`` are (row, col) pixels; ``values`` the raster's (free, follower,
+    target, pedestrian, obstacle)."""
     for b in prange(image.shape[0]):
-        render_world(
-            image, b, ranges, distance, nearest_beam, pixel, max_range, follower, target,
-            pedestrians, follower_kernel, target_kernel, pedestrian_kernel, size, values,
+        draw_pixels(
+            image, b, ranges, distance, nearest_beam, pixel, max_range, values[0], values[4]
+        )
+        draw_stamps(
+            image, b, follower, target, pedestrians, follower_kernel, target_kernel,
+            pedestrian_kernel, size, values,
         )  # fmt: skip
 
 

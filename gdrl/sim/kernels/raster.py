@@ -23,20 +23,28 @@ def stamp(image, b, row, col, kernel, value, size, under):
 
 
 @register_jitable
-def render_world(
-    image, b, ranges, distance, nearest_beam, pixel, max_range, follower, target, pedestrians,
-    follower_kernel, target_kernel, pedestrian_kernel, size, values,
-):  # fmt: skip
-    """World ``b``'s frame into ``image[b]`` ``(P,)``; ``follower`` ``(B, 2)``, ``target``
-    ``(B, 2)`` and ``pedestrians`` ``(B, M, 2)`` are (row, col) pixels; ``values`` the raster's
-    (free, follower, target, pedestrian, obstacle)."""
-    free, follower_value, target_value, pedestrian_value, obstacle = values
+def draw_pixels(image, b, ranges, distance, nearest_beam, pixel, max_range, free, obstacle):
+    """Every pixel of world ``b`` free, unseen (0) or an obstacle, before :func:`draw_stamps`.
+
+    The kernel's loop over worlds calls the two itself, with the values as scalars: with this
+    loop, the stamps and the tuple of values in one function, numba's build of this loop ran
+    2.6x to 4x slower (2.1 to 3.2 ms against 0.8 for 256 frames, measured in one run).
+    """
     for p in range(distance.shape[0]):
         seen = ranges[b, nearest_beam[p]]
         if abs(seen - distance[p]) <= pixel and seen < max_range:
             image[b, p] = obstacle
         else:
             image[b, p] = free if distance[p] < seen else 0
+
+
+@register_jitable
+def draw_stamps(
+    image, b, follower, target, pedestrians, follower_kernel, target_kernel, pedestrian_kernel,
+    size, values,
+):  # fmt: skip
+    """The follower, the target and the pedestrians of world ``b`` over its pixels."""
+    _, follower_value, target_value, pedestrian_value, obstacle = values
     # obstacles are drawn over the follower and the target: these skip the obstacle pixels
     stamp(image, b, follower[b, 0], follower[b, 1], follower_kernel, follower_value, size, obstacle)
     stamp(image, b, target[b, 0], target[b, 1], target_kernel, target_value, size, obstacle)
