@@ -63,7 +63,15 @@ def hit_cells(grids, map_index, origins, angles, ranges) -> torch.Tensor:
 def test_the_march_hits_the_same_cells_within_1e_5_m(beams, resolution, seed):
     grids = stack(*random_maps(4, 90, seed), resolution=resolution)
     map_index, origins, angles = random_rays(grids, 300, beams, seed)
-    for max_range, iterations in ((10.0, 40), (4.0, 40), (30.0, 5)):  # short budgets too
+    # short budgets too: below, at and past the kernel's sweeps over every ray (DENSE_SWEEPS)
+    for max_range, iterations in (
+        (10.0, 40),
+        (4.0, 40),
+        (30.0, 1),
+        (30.0, 5),
+        (30.0, 6),
+        (30.0, 7),
+    ):
         args = (grids, map_index, origins, angles, max_range)
         kernel, done = cast_rays(*args, max_iterations=iterations, return_converged=True)
         reference, ref_done = cast_rays(

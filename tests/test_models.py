@@ -33,6 +33,28 @@ def test_table2_trunk_shapes():
     assert trunk(torch.zeros(2, 4, 64, 64)).shape == (2, 64 * 4 * 4)  # 64 -> 32 -> 16 -> 8 -> 4
 
 
+def test_trunk_pools_before_relu_with_table2_values_and_gradients():
+    """Pool-then-ReLU is Table 2's ReLU-then-pool exactly, forward and backward."""
+    torch.manual_seed(0)
+    trunk = paper_conv_trunk(4)
+    layers = list(trunk)
+    assert [type(m) for m in layers[:3]] == [torch.nn.Conv2d, torch.nn.MaxPool2d, torch.nn.ReLU]
+    table2 = torch.nn.Sequential(
+        *[layers[i + j] for i in range(0, 12, 3) for j in (0, 2, 1)], layers[12]
+    )  # the same modules, ReLU before each pool
+    x = torch.randn(3, 4, 64, 64)
+    ours = trunk(x)
+    ours.square().sum().backward()
+    grads = [p.grad.clone() for p in trunk.parameters()]
+    trunk.zero_grad()
+    reference = table2(x)
+    reference.square().sum().backward()
+    assert torch.equal(ours, reference)
+    for ours_grad, p in zip(grads, table2.parameters(), strict=True):
+        assert torch.equal(ours_grad, p.grad)
+    assert (ours == 0).any() and (ours > 0).any()  # the ReLU acted
+
+
 def test_d3qn_takes_uint8_frames_and_any_batch_shape():
     net = D3QN(5, frame_stack=4, value_hidden=512, advantage_hidden=512)
     frames = torch.randint(0, 256, (3, 2, 4, 64, 64), dtype=torch.uint8)

@@ -25,14 +25,21 @@ def paper_conv_trunk(
     pool: int = 2,
 ) -> nn.Sequential:
     """Table 2's feature extractor: per layer a ``kernel_size`` conv (stride 1, same padding),
-    ReLU and a ``pool`` x ``pool`` max-pool (stride ``pool``); flattened at the end."""
+    ReLU and a ``pool`` x ``pool`` max-pool (stride ``pool``); flattened at the end.
+
+    The ReLU runs after the max-pool: the two commute exactly (a max of ReLUs is the ReLU of the
+    max, and so are their gradients), and on the pooled activations it touches a quarter of the
+    memory. A forward and backward of 256 stacks took 240 against 320 ms in float32
+    (``docs/performance.md``). The convolutions keep their places (0, 3, 6, ...), and with them
+    the parameters' names.
+    """
     layers: list[nn.Module] = []
     channels = in_channels
     for out in num_cells:
         layers += [
             nn.Conv2d(channels, out, kernel_size, stride=1, padding=kernel_size // 2),
-            nn.ReLU(),
             nn.MaxPool2d(pool, stride=pool),
+            nn.ReLU(),
         ]
         channels = out
     layers.append(nn.Flatten(start_dim=-3))

@@ -2,11 +2,14 @@
 
 A ray's march is one chain of dependent operations (position, cell, gather, step: about 75
 cycles an iteration), so a core that marches one ray to its end waits on that chain. The march
-here goes the other way round, as the tensor reference does: each sweep moves every live ray of
-a chunk one step and drops the finished ones. Consecutive rays of a sweep are independent, so the
-core overlaps them: 1.9x faster than two rays marched side by side, themselves 1.5x faster than
-one ray at a time (``docs/performance.md``). A chunk's state (512 rays) stays in the first-level
-cache.
+here goes the other way round, as the tensor reference does: each sweep moves every ray of a
+chunk one step, so consecutive rays of a sweep are independent and the core overlaps them (1.9x
+faster than two rays marched side by side, themselves 1.5x faster than one ray at a time,
+``docs/performance.md``). The first ``DENSE_SWEEPS`` sweeps visit every ray of the chunk (a
+finished ray stays where it is, so visiting it again changes nothing); after them the finished
+rays (about half) are dropped and the sweeps go on over a list of the live ones. The per-ray
+constants are laid out once per chunk, so a sweep reads no world index and divides nothing. A
+chunk's state (512 rays) stays in the first-level cache.
 """
 
 from __future__ import annotations
@@ -22,6 +25,7 @@ from gdrl.sim.kernels.raster import draw_pixels, draw_stamps
 from gdrl.sim.kernels.rays import axis, disc_hit, march_step
 
 CHUNK = 512  # rays per sweep
+DENSE_SWEEPS = 6  # sweeps over every ray of a chunk before the finished ones are dropped
 
 
 def _cast(
@@ -56,26 +60,25 @@ def _sweep(
     ``t_max``; their finished flags into ``converged``."""
     m = hi - lo
     t = np.zeros(m, dtype=np.float32)
-    live = np.arange(m)
-    per_ray = np.empty((4, m), dtype=np.float32)  # the axes' offsets and inverses
+    rays, base = _chunk_rays(bases, starts, dx, dy, per_world, lo, hi)
+    finished = np.zeros(m, dtype=np.bool_)
+    dense = min(DENSE_SWEEPS, max_iterations)
+    for _ in range(dense):
+        for j in range(m):
+            t[j], finished[j] = _step(field, row_stride, width, height, rays, base, j, t[j], t_max)
+    live = np.empty(m, dtype=np.int64)
+    count = 0
     for j in range(m):
-        _, per_ray[0, j], per_ray[1, j] = axis(dx[lo + j])
-        _, per_ray[2, j], per_ray[3, j] = axis(dy[lo + j])
-    count = m
-    for sweep in range(max_iterations + 1):
+        if not finished[j]:
+            live[count] = j
+            count += 1
+    for sweep in range(dense, max_iterations + 1):
         kept = 0
         for k in range(count):
             j = live[k]
-            ray = lo + j
-            world = ray // per_world
-            x_axis = (per_ray[0, j] > 0, per_ray[0, j], per_ray[1, j])
-            y_axis = (per_ray[2, j] > 0, per_ray[2, j], per_ray[3, j])
-            ahead, finished = march_step(
-                field, bases[world], row_stride, width, height, starts[world, 0],
-                starts[world, 1], dx[ray], dy[ray], x_axis, y_axis, t[j], t_max,
-            )  # fmt: skip
-            if finished or sweep == max_iterations:  # the last sweep only looks
-                converged[ray] = finished
+            ahead, done = _step(field, row_stride, width, height, rays, base, j, t[j], t_max)
+            if done or sweep == max_iterations:  # the last sweep only looks
+                finished[j] = done
                 continue
             t[j] = ahead
             live[kept] = j
@@ -84,8 +87,49 @@ def _sweep(
         if count == 0:
             break
     for j in range(m):
+        converged[lo + j] = finished[j]
         t[j] = min(t[j], t_max)
     return t
+
+
+@register_jitable
+def _chunk_rays(bases, starts, dx, dy, per_world, lo, hi):
+    """Per-ray constants of rays ``lo`` to ``hi``: ``(8, m)`` start x and y, direction x and y,
+    the axes' offsets and inverses; ``(m,)`` the map's base index. The sweeps read them with no
+    division by ``per_world`` (a 64-bit division is tens of cycles)."""
+    rays = np.empty((8, hi - lo), dtype=np.float32)
+    base = np.empty(hi - lo, dtype=np.int64)
+    for j in range(hi - lo):
+        ray = lo + j
+        world = ray // per_world
+        rays[0, j], rays[1, j] = starts[world, 0], starts[world, 1]
+        rays[2, j], rays[3, j] = dx[ray], dy[ray]
+        _, rays[4, j], rays[5, j] = axis(dx[ray])
+        _, rays[6, j], rays[7, j] = axis(dy[ray])
+        base[j] = bases[world]
+    return rays, base
+
+
+@register_jitable
+def _step(field, row_stride, width, height, rays, base, j, t, t_max):
+    """:func:`march_step` of ray ``j`` of a chunk's ``rays``: ``(next t, finished)``."""
+    x_axis = (rays[4, j] > 0, rays[4, j], rays[5, j])
+    y_axis = (rays[6, j] > 0, rays[6, j], rays[7, j])
+    return march_step(
+        field,
+        base[j],
+        row_stride,
+        width,
+        height,
+        rays[0, j],
+        rays[1, j],
+        rays[2, j],
+        rays[3, j],
+        x_axis,
+        y_axis,
+        t,
+        t_max,
+    )
 
 
 def _contacts(
