@@ -26,6 +26,8 @@ BENCH = Path(__file__).resolve().parents[1] / "benchmarks"
         ("deploy.py", ["--repeats", "0"], "--rounds and --repeats must be >= 1"),
         ("kinematics.py", ["--batch-sizes", "0"], "--batch-sizes must all be >= 1"),
         ("kinematics.py", ["--calls", "0"], "--calls and --repeats must be >= 1"),
+        ("march.py", ["--casts", "0"], "--rounds, --casts and --batch-sizes must be >= 1"),
+        ("march.py", ["--dense-sweeps", "-1"], "--dense-sweeps must be >= 0"),
     ],
 )
 def test_nonsense_settings_are_refused(script, args, message):

@@ -59,6 +59,18 @@ def hit_cells(grids, map_index, origins, angles, ranges) -> torch.Tensor:
     return torch.where(inside, index, -1)
 
 
+def test_the_kernels_sweeps_over_every_ray_change_no_range():
+    grids = stack(*random_maps(3, 90, 4), resolution=0.2)
+    map_index, origins, angles = random_rays(grids, 2000, 64, 4)  # past the parallel threshold
+    args = (grids, map_index, origins, angles, 10.0)
+    first = kernels.cast_rays(*args, max_iterations=40)
+    for dense in (0, 1, 6, 40, 100):
+        again = kernels.cast_rays(*args, max_iterations=40, dense_sweeps=dense)
+        assert torch.equal(again[0], first[0]) and torch.equal(again[1], first[1])
+    with pytest.raises(ValueError, match="dense_sweeps"):
+        kernels.cast_rays(*args, max_iterations=40, dense_sweeps=-1)
+
+
 @pytest.mark.parametrize("beams, resolution, seed", [(64, 0.2, 0), (37, 0.1, 1), (5, 0.25, 2)])
 def test_the_march_hits_the_same_cells_within_1e_5_m(beams, resolution, seed):
     grids = stack(*random_maps(4, 90, seed), resolution=resolution)

@@ -100,10 +100,12 @@ def uses_kernel(backend: str, device) -> bool:
 def cast_rays(
     grids, map_index: Tensor, origins: Tensor, angles: Tensor, max_range: float, *,
     max_iterations: int, discs: tuple[Tensor, Tensor] | None = None,
+    dense_sweeps: int | None = None,
 ) -> tuple[Tensor, Tensor]:  # fmt: skip
     """The kernel twin of :func:`gdrl.sim.lidar.cast_rays` (``angles`` ``(B, R)``), with the
     ray-disc hits of ``discs`` = ``(centres (B, N, 2), radii (B, N))`` [m] folded in. Returns
-    ``(ranges [m], converged)``, ``(B, R)`` each."""
+    ``(ranges [m], converged)``, ``(B, R)`` each. ``dense_sweeps``: the CPU kernel's sweeps over
+    every ray of a chunk (default ``cpu.DENSE_SWEEPS``; the ranges are the same for any)."""
     device = angles.device
     batch, per_world = angles.shape
     field = grids.march_field
@@ -127,13 +129,16 @@ def cast_rays(
     if device.type == "cuda":
         _cuda().cast(*args)
     else:
-        _cast_cpu(flat.numel(), args)
+        _cast_cpu(flat.numel(), args, dense_sweeps)
     return ranges.view(batch, per_world), converged.view(batch, per_world)
 
 
-def _cast_cpu(n: int, args) -> None:
+def _cast_cpu(n: int, args, dense_sweeps: int | None = None) -> None:
     arrays = [a.numpy() if isinstance(a, Tensor) else a for a in args]  # views, no copies
-    _launch("cast", n, arrays)
+    dense = _cpu().DENSE_SWEEPS if dense_sweeps is None else int(dense_sweeps)
+    if dense < 0:
+        raise ValueError(f"dense_sweeps must be >= 0, got {dense}")
+    _launch("cast", n, [*arrays, dense])
 
 
 def _launch(kernel: str, work: int, args, threshold: int = PARALLEL_RAYS) -> None:

@@ -25,19 +25,21 @@ from gdrl.sim.kernels.raster import draw_pixels, draw_stamps
 from gdrl.sim.kernels.rays import axis, disc_hit, march_step
 
 CHUNK = 512  # rays per sweep
-DENSE_SWEEPS = 6  # sweeps over every ray of a chunk before the finished ones are dropped
+# sweeps over every ray of a chunk before the finished ones are dropped (the fastest of 0, 2, 4,
+# 6 and 8 in benchmarks/march.py)
+DENSE_SWEEPS = 6
 
 
 def _cast(
     field, bases, row_stride, width, height, starts, dx, dy, per_world, t_max, max_iterations,
-    origins, resolution, centres, radii, max_range, ranges, converged,
+    origins, resolution, centres, radii, max_range, ranges, converged, dense_sweeps,
 ):  # fmt: skip
     n = dx.shape[0]
     for chunk in prange((n + CHUNK - 1) // CHUNK):
         lo, hi = chunk * CHUNK, min(chunk * CHUNK + CHUNK, n)
         t = _sweep(
             field, bases, row_stride, width, height, starts, dx, dy, per_world, t_max,
-            max_iterations, lo, hi, converged,
+            max_iterations, lo, hi, converged, dense_sweeps,
         )  # fmt: skip
         for ray in range(lo, hi):
             distance = t[ray - lo] * resolution
@@ -54,15 +56,15 @@ def _cast(
 @register_jitable
 def _sweep(
     field, bases, row_stride, width, height, starts, dx, dy, per_world, t_max, max_iterations,
-    lo, hi, converged,
+    lo, hi, converged, dense_sweeps,
 ):  # fmt: skip
-    """Rays ``lo`` to ``hi`` marched sweep by sweep: their distances [cells], clamped to
-    ``t_max``; their finished flags into ``converged``."""
+    """Rays ``lo`` to ``hi`` marched sweep by sweep, the first ``dense_sweeps`` over all of them:
+    their distances [cells], clamped to ``t_max``; their finished flags into ``converged``."""
     m = hi - lo
     t = np.zeros(m, dtype=np.float32)
     rays, base = _chunk_rays(bases, starts, dx, dy, per_world, lo, hi)
     finished = np.zeros(m, dtype=np.bool_)
-    dense = min(DENSE_SWEEPS, max_iterations)
+    dense = min(dense_sweeps, max_iterations)
     for _ in range(dense):
         for j in range(m):
             t[j], finished[j] = _step(field, row_stride, width, height, rays, base, j, t[j], t_max)
