@@ -35,17 +35,10 @@ def _rays(batch: int, seed: int = 0):
     for _ in range(30):
         td["action"] = torch.randint(env.n_actions, (batch,), generator=generator)
         _, td = env.step_and_maybe_reset(td)
-    state = env._state
-    angles = state[:, 2:3] + env.beams
-    map_index = env.pool.map_index[env._episode]
-    return (
-        env.pool.grids,
-        map_index,
-        state[:, :2],
-        angles,
-        env.lidar.max_range,
-        env.lidar.max_iterations,
-    )
+    pose, map_index = td["robot_pose"], td["map_index"].squeeze(-1)
+    angles = pose[:, 2:3] + env.beams
+    lidar = env.lidar
+    return env.pool.grids, map_index, pose[:, :2], angles, lidar.max_range, lidar.max_iterations
 
 
 def _settings(rays, dense: list[int], reference: bool) -> dict:
@@ -66,12 +59,13 @@ def _settings(rays, dense: list[int], reference: bool) -> dict:
 
 
 def measure(batch: int, dense: list[int], reference: bool, rounds: int, casts: int) -> list[dict]:
-    settings = _settings(_rays(batch), dense, reference)
+    rays = _rays(batch)
+    settings = _settings(rays, dense, reference)
     ranges = {name: cast() for name, cast in settings.items()}  # also compiles and warms up
     kernel = ranges[f"kernel, dense_sweeps={dense[0]}"]
     for name, value in ranges.items():
-        if name.startswith("kernel"):
-            assert torch.equal(value, kernel), name
+        if name.startswith("kernel") and not torch.equal(value, kernel):
+            raise RuntimeError(f"{name}: other ranges than the first kernel row's")
     times = {name: [] for name in settings}
     for r in range(rounds):
         order = list(settings) if r % 2 == 0 else list(reversed(settings))
@@ -85,7 +79,7 @@ def measure(batch: int, dense: list[int], reference: bool, rounds: int, casts: i
         {
             "march": name,
             "batch_size": batch,
-            "rays": batch * 64,
+            "rays": rays[3].numel(),
             "ms_per_cast": statistics.median(t),
             "relative_to_first": statistics.median(t) / base,
             "max_abs_diff_m": (ranges[name] - kernel).abs().max().item(),
@@ -125,7 +119,8 @@ def main(argv=None) -> list[dict]:
                 f"{rec['relative_to_first']:>8.2f} {rec['max_abs_diff_m']:>13.1e} "
                 f"{rec['rays_over_1e-5_m']:>9}"
             )
-    write_records(args.json, records)
+    if args.json:
+        write_records(args.json, records)
     return records
 
 

@@ -30,6 +30,7 @@ from gdrl.checkpoint import load_checkpoint, save_checkpoint
 from gdrl.cli import one_line_composition_errors, user_errors
 from gdrl.config import validate_train_config
 from gdrl.envs.factory import env_kind, make_env, make_episode_set_env
+from gdrl.envs.resets import RowMergedTransformedEnv
 from gdrl.evaluation import run_episodes, summarize
 from gdrl.training import (
     PhaseTimer,
@@ -66,7 +67,7 @@ def build_envs(cfg: DictConfig, device: torch.device):
     """The training env (with episode-return bookkeeping) and the held-out evaluation env."""
     env = make_env(cfg, device=device)
     if not isinstance(env, TransformedEnv):
-        env = TransformedEnv(env)
+        env = RowMergedTransformedEnv(env)  # TorchRL's, with partial resets merged by rows
     # TorchRL's Timer, innermost, times the simulator's own steps and resets (see env_seconds)
     env.insert_transform(0, Timer())
     env.append_transform(RewardSum())

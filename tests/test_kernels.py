@@ -59,14 +59,16 @@ def hit_cells(grids, map_index, origins, angles, ranges) -> torch.Tensor:
     return torch.where(inside, index, -1)
 
 
-def test_the_kernels_sweeps_over_every_ray_change_no_range():
+@pytest.mark.parametrize("worlds", [3, 1001])  # the serial build; the parallel one, a partial chunk
+def test_the_kernels_sweeps_over_every_ray_change_no_range(worlds):
     grids = stack(*random_maps(3, 90, 4), resolution=0.2)
-    map_index, origins, angles = random_rays(grids, 2000, 64, 4)  # past the parallel threshold
+    map_index, origins, angles = random_rays(grids, worlds, 63, 4)
     args = (grids, map_index, origins, angles, 10.0)
-    first = kernels.cast_rays(*args, max_iterations=40)
-    for dense in (0, 1, 6, 40, 100):
-        again = kernels.cast_rays(*args, max_iterations=40, dense_sweeps=dense)
-        assert torch.equal(again[0], first[0]) and torch.equal(again[1], first[1])
+    for budget in (1, 5, 6, 7, 40):
+        first = kernels.cast_rays(*args, max_iterations=budget, dense_sweeps=0)
+        for dense in (1, 6, 40, 100):
+            again = kernels.cast_rays(*args, max_iterations=budget, dense_sweeps=dense)
+            assert torch.equal(again[0], first[0]) and torch.equal(again[1], first[1])
     with pytest.raises(ValueError, match="dense_sweeps"):
         kernels.cast_rays(*args, max_iterations=40, dense_sweeps=-1)
 

@@ -8,12 +8,18 @@ from dataclasses import dataclass
 import pytest
 import torch
 from tensordict import TensorDict
-from torchrl.envs import EnvBase, TransformedEnv
+from torchrl.envs import EnvBase, RewardSum, TransformedEnv
 from torchrl.envs.utils import _update_during_reset
 
 import gdrl
-from gdrl.envs.factory import StackedEnv, frame_stacker
-from gdrl.envs.resets import merge_reset_rows, observe_rows, reset_rows, row_mergeable
+from gdrl.envs.factory import frame_stacker
+from gdrl.envs.resets import (
+    RowMergedTransformedEnv,
+    merge_reset_rows,
+    observe_rows,
+    reset_rows,
+    row_mergeable,
+)  # fmt: skip
 
 
 def _data(batch: int, generator: torch.Generator, *, extra: str) -> TensorDict:
@@ -25,7 +31,10 @@ def _data(batch: int, generator: torch.Generator, *, extra: str) -> TensorDict:
             ),
             "pose": torch.randn(batch, 3, generator=generator),
             "index": torch.randint(0, 9, (batch, 1), generator=generator),
-            "collision": {"robot": torch.rand(batch, 1, generator=generator) < 0.5},
+            "collision": {
+                "robot": torch.rand(batch, 1, generator=generator) < 0.5,
+                extra: torch.randn(batch, 1, generator=generator),  # nested, this side only
+            },
             extra: torch.randn(batch, 2, generator=generator),
         },
         batch_size=[batch],
@@ -44,10 +53,8 @@ def test_merge_by_rows_equals_torchrl_where(pattern):
     }[pattern].unsqueeze(-1)
     current = _data(batch, g, extra="action").set("_reset", reset)
     fresh = _data(batch, g, extra="reset_only")
-    if pattern == "all":  # TorchRL updates every key and keeps the old side's own ones
-        fresh = fresh.exclude("reset_only")
     expected = _update_during_reset(fresh.clone(), current.clone(), ["_reset"])
-    assert row_mergeable(current, ["_reset"])
+    assert row_mergeable(current, fresh, ["_reset"])
     merged = merge_reset_rows(fresh, current)
     assert "_reset" not in merged.keys()
     assert set(merged.keys(True, True)) == set(expected.keys(True, True))
@@ -66,21 +73,28 @@ def test_merge_leaves_the_data_the_step_handed_out_unchanged():
         assert torch.equal(value, copies[key]), key
 
 
-def test_where_merge_applies_only_to_one_root_reset_on_the_cpu():
+def test_the_row_merge_applies_only_to_one_flat_reset_on_the_cpu():
     td = TensorDict({"x": torch.zeros(4, 1), "_reset": torch.ones(4, 1, dtype=torch.bool)}, [4])
-    assert row_mergeable(td, ["_reset"])
-    assert not row_mergeable(td, [("agents", "_reset")])
-    assert not row_mergeable(td.exclude("_reset"), ["_reset"])
+    fresh = td.exclude("_reset")
+    assert row_mergeable(td, fresh, ["_reset"])
+    assert not row_mergeable(td, fresh, [("agents", "_reset")])
+    assert not row_mergeable(td.exclude("_reset"), fresh, ["_reset"])
+    wide = td.clone().set("_reset", torch.ones(4, 2, dtype=torch.bool))  # two flags a world
+    assert not row_mergeable(wide, fresh, ["_reset"])
+    assert not row_mergeable(td, fresh.to("meta"), ["_reset"])  # data off the CPU
+    assert not row_mergeable(td.to("meta"), fresh, ["_reset"])
     nested = TensorDict(
         {"x": torch.zeros(2, 3, 1), "_reset": torch.ones(2, 3, 1, dtype=torch.bool)}, [2, 3]
     )
-    assert not row_mergeable(nested, ["_reset"])
+    assert not row_mergeable(nested, nested.exclude("_reset"), ["_reset"])
 
 
 def test_reset_rows_and_observe_rows():
     assert reset_rows(None) is None
     assert reset_rows(torch.ones(4, dtype=torch.bool)) is None  # all: observe every world
+    assert reset_rows(torch.ones(4, dtype=torch.bool, device="meta")) is None
     assert torch.equal(reset_rows(torch.tensor([False, True, False, True])), torch.tensor([1, 3]))
+    assert reset_rows(torch.zeros(3, dtype=torch.bool)).numel() == 0
 
     @dataclass
     class P:  # a percept: a dataclass of (B, ...) tensors or None
@@ -88,9 +102,29 @@ def test_reset_rows_and_observe_rows():
         extra: torch.Tensor | None = None
 
     percept = P(torch.arange(12.0).view(4, 3))
-    out = observe_rows(lambda p: {"obs": p.lidar_ranges * 2}, percept, torch.tensor([1, 3]))
+    last = {"obs": -torch.ones(4, 3)}
+    out = observe_rows(lambda p: {"obs": p.lidar_ranges * 2}, percept, torch.tensor([1, 3]), last)
     assert torch.equal(out["obs"][[1, 3]], percept.lidar_ranges[[1, 3]] * 2)
-    assert torch.equal(out["obs"][[0, 2]], torch.zeros(2, 3))
+    assert torch.equal(out["obs"][[0, 2]], -torch.ones(2, 3))  # the last observation, kept
+    assert torch.equal(last["obs"], -torch.ones(4, 3))  # out of place
+    full = observe_rows(lambda p: {"obs": p.lidar_ranges * 2}, percept, None, last)
+    assert torch.equal(full["obs"], percept.lidar_ranges * 2)
+
+
+def test_a_reset_of_no_world_changes_nothing():
+    env = gdrl.GuideDogEnv(batch_size=[3], pool_size=6, seed=2)
+    td = env.reset()
+    td["action"] = torch.ones(3, dtype=torch.long)
+    _, td = env.step_and_maybe_reset(td)
+    before, state = td.clone(), env._state.clone()
+    out = env.reset(td.set("_reset", torch.zeros(3, 1, dtype=torch.bool)))
+    assert torch.equal(env._state, state)
+    for key in ("observation", "robot_pose", "lidar_ranges", "episode_index"):
+        assert torch.equal(out[key], before[key]), key
+    # what a transform above the env reads of a partial reset: the kept worlds' observation
+    raw = env._reset(TensorDict({"_reset": torch.tensor([[True], [False], [False]])}, [3]))
+    assert torch.equal(raw["observation"][1:], before["observation"][1:])
+    assert not torch.equal(raw["observation"][0], before["observation"][0])  # world 0 restarted
 
 
 class _TorchRLMergedEnv(gdrl.GuideDogEnv):
@@ -117,17 +151,28 @@ def _rollout(env, steps: int, seed: int = 0):
 
 
 @pytest.mark.parametrize(
-    ("observation", "pedestrians"), [("vector", 0), ("frames", 0), ("frames", 3)]
+    ("observation", "pedestrians", "transform"),
+    [
+        ("vector", 0, None),
+        ("vector", 0, RewardSum),  # the training env: the merge of a TransformedEnv
+        ("vector_pedestrians", 3, None),
+        ("frames", 0, None),
+        ("frames", 3, None),
+    ],
 )
-def test_rollouts_equal_with_torchrl_merge(observation, pedestrians):
+def test_rollouts_equal_with_torchrl_merge(observation, pedestrians, transform):
     # short episodes and random actions: many partial resets, at different steps per world
     kwargs = dict(batch_size=[6], observation=observation, pool_size=6, max_steps=5, seed=11)
     if pedestrians:
         kwargs["pedestrians"] = {"count": pedestrians}
     ours, ref = gdrl.GuideDogEnv(**kwargs), _TorchRLMergedEnv(**kwargs)
     if observation == "frames":
-        ours, ref = StackedEnv(ours, frame_stacker(3)), TransformedEnv(ref, frame_stacker(3))
-    assert isinstance(gdrl.make_env(**kwargs), type(ours))
+        ours = RowMergedTransformedEnv(ours, frame_stacker(3))
+        ref = TransformedEnv(ref, frame_stacker(3))
+    if transform is not None:
+        ours, ref = RowMergedTransformedEnv(ours, transform()), TransformedEnv(ref, transform())
+    else:
+        assert isinstance(gdrl.make_env(**kwargs), type(ours))
     partial = 0
     for (a, a_next), (b, b_next) in zip(_rollout(ours, 24), _rollout(ref, 24), strict=True):
         done = a["next", "done"]

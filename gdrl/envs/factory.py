@@ -9,7 +9,7 @@ from typing import Any
 from torchrl.envs import CatFrames, EnvBase, TransformedEnv
 
 from gdrl.envs.guide_dog import GuideDogEnv
-from gdrl.envs.resets import RowMergedResets
+from gdrl.envs.resets import RowMergedTransformedEnv
 
 __all__ = [
     "STACKED_PIXELS",
@@ -79,16 +79,11 @@ def frame_stacker(frame_stack: int) -> CatFrames:
     return CatFrames(N=frame_stack, dim=-3, in_keys=["pixels"], out_keys=[STACKED_PIXELS])
 
 
-class StackedEnv(RowMergedResets, TransformedEnv):
-    """A ``TransformedEnv`` whose partial resets are merged by rows
-    (:class:`gdrl.envs.resets.RowMergedResets`), as the bare env's are."""
-
-
 def stack_frames(env: GuideDogEnv) -> EnvBase:
     """Wraps a ``frames`` env in :func:`frame_stacker` (``env.frame_stack`` frames)."""
     if env.observation_kind != "frames":
         return env
-    return StackedEnv(env, frame_stacker(env.frame_stack))
+    return RowMergedTransformedEnv(env, frame_stacker(env.frame_stack))
 
 
 def env_kind(cfg: Mapping[str, Any]) -> str:

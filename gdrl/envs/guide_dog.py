@@ -282,12 +282,13 @@ class GuideDogEnv(RowMergedResets, EnvBase):
         return Percept(ranges, follower, targets[:, 0], speed, turn, targets, people)
 
     def _observe(self, rows: Tensor | None = None) -> dict[str, Any]:
-        """The observation (of the worlds ``rows`` only, if given) and ground truth of the
-        current internal state."""
+        """The observation (of the worlds ``rows`` only, if given) and the ground truth."""
         state = self._state
         phi = kinematics.hitch_angle(state)
         target = self._current_target()
-        out = observe_rows(self.observation_type.observe, self._percept(phi), rows)
+        percept, last = self._percept(phi), self.__dict__.get("_observation")
+        self._observation = observe_rows(self.observation_type.observe, percept, rows, last)
+        out = dict(self._observation)
         out.update(
             robot_pose=state[:, :3].clone(),
             follower_pose=self.pair.follower_pose(state),

@@ -29,9 +29,8 @@ def paper_conv_trunk(
 
     The ReLU runs after the max-pool: the two commute exactly (a max of ReLUs is the ReLU of the
     max, and so are their gradients), and on the pooled activations it touches a quarter of the
-    memory. A forward and backward of 256 stacks took 240 against 320 ms in float32
-    (``docs/performance.md``). The convolutions keep their places (0, 3, 6, ...), and with them
-    the parameters' names.
+    memory. The convolutions keep their places (0, 3, 6, ...), and with them the parameters'
+    names.
     """
     layers: list[nn.Module] = []
     channels = in_channels

@@ -25,8 +25,8 @@ from gdrl.sim.kernels.raster import draw_pixels, draw_stamps
 from gdrl.sim.kernels.rays import axis, disc_hit, march_step
 
 CHUNK = 512  # rays per sweep
-# sweeps over every ray of a chunk before the finished ones are dropped (the fastest of 0, 2, 4,
-# 6 and 8 in benchmarks/march.py)
+# sweeps over every ray of a chunk before the finished ones are dropped (of 0, 2, 4, 6 and 8 in
+# benchmarks/march.py, the fastest or tied with 8)
 DENSE_SWEEPS = 6
 
 

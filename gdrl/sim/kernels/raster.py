@@ -26,9 +26,9 @@ def stamp(image, b, row, col, kernel, value, size, under):
 def draw_pixels(image, b, ranges, distance, nearest_beam, pixel, max_range, free, obstacle):
     """Every pixel of world ``b`` free, unseen (0) or an obstacle, before :func:`draw_stamps`.
 
-    The kernel's loop over worlds calls the two itself, with the values as scalars: with this
-    loop, the stamps and the tuple of values in one function, numba's build of this loop ran
-    2.6x to 4x slower (2.1 to 3.2 ms against 0.8 for 256 frames, measured in one run).
+    The kernel's loop over worlds calls the two itself, with the two values as scalars: numba
+    builds this loop several times slower where it shares a function with the stamps and the
+    tuple of values (``docs/performance.md``).
     """
     for p in range(distance.shape[0]):
         seen = ranges[b, nearest_beam[p]]
