@@ -60,7 +60,7 @@ def test_d3qn_takes_uint8_frames_and_any_batch_shape():
     frames = torch.randint(0, 256, (3, 2, 4, 64, 64), dtype=torch.uint8)
     q = net(frames)
     assert q.shape == (3, 2, 5)
-    assert torch.allclose(q, net(frames.float() / 255), atol=1e-5)
+    assert torch.equal(q, net(frames.float() / 255))  # the same scaling, in either layout
     with pytest.raises(ValueError, match="num_actions"):
         D3QN(0)
 

@@ -116,12 +116,12 @@ class D3QN(nn.Module):
         self.head = DuelingHead(num_actions, value_hidden, advantage_hidden)
 
     def forward(self, frames: Tensor) -> Tensor:
-        if frames.dtype == torch.uint8:
-            frames = frames.float().div_(255.0)
         batch = frames.shape[:-3]
         frames = frames.reshape(-1, *frames.shape[-3:])
-        if self.channels_last:
+        if self.channels_last:  # before the scaling: uint8 frames move 1 byte an element, not 4
             frames = frames.contiguous(memory_format=torch.channels_last)
+        if frames.dtype == torch.uint8:
+            frames = frames / 255.0  # to float32 in one pass, in the layout it has
         with torch.autocast(
             frames.device.type, dtype=torch.bfloat16, enabled=self.trunk_dtype == "bfloat16"
         ):
