@@ -222,6 +222,7 @@ class GuideDogEnv(RowMergedResets, EnvBase):
         self._target_index = torch.zeros(n, dtype=torch.long, device=dev)
         self._steps = torch.zeros(n, dtype=torch.long, device=dev)
         self._lidar_ranges = torch.zeros(n, self.lidar.beams, device=dev)
+        self._observation = None  # the last observation kind's output, for partial resets
 
     def _set_seed(self, seed: int | None) -> None:
         self.rng = torch.Generator(device=self.device)
@@ -286,7 +287,7 @@ class GuideDogEnv(RowMergedResets, EnvBase):
         state = self._state
         phi = kinematics.hitch_angle(state)
         target = self._current_target()
-        percept, last = self._percept(phi), self.__dict__.get("_observation")
+        percept, last = self._percept(phi), self._observation
         self._observation = observe_rows(self.observation_type.observe, percept, rows, last)
         out = dict(self._observation)
         out.update(
