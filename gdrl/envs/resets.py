@@ -56,8 +56,8 @@ def _index(value, rows):
 
 def row_mergeable(tensordict: TensorDictBase, tensordict_reset: TensorDictBase, reset_keys) -> bool:
     """Whether :func:`merge_reset_rows` applies: one root ``"_reset"`` in ``tensordict`` with one
-    flag a world, a 1-D batch, neither side on another device. (Each key must then have the same dtype and
-    shape on both sides, as an env's specs make them.)"""
+    flag a world, a 1-D batch, neither side on another device. (Each key must then have the same
+    dtype and shape on both sides, as an env's specs make them.)"""
     if list(reset_keys) != ["_reset"] or tensordict.batch_dims != 1:
         return False
     reset = tensordict.get("_reset", None)

@@ -118,20 +118,9 @@ def _step(field, row_stride, width, height, rays, base, j, t, t_max):
     x_axis = (rays[4, j] > 0, rays[4, j], rays[5, j])
     y_axis = (rays[6, j] > 0, rays[6, j], rays[7, j])
     return march_step(
-        field,
-        base[j],
-        row_stride,
-        width,
-        height,
-        rays[0, j],
-        rays[1, j],
-        rays[2, j],
-        rays[3, j],
-        x_axis,
-        y_axis,
-        t,
-        t_max,
-    )
+        field, base[j], row_stride, width, height, rays[0, j], rays[1, j], rays[2, j],
+        rays[3, j], x_axis, y_axis, t, t_max,
+    )  # fmt: skip
 
 
 def _contacts(
