@@ -338,12 +338,20 @@ def test_a_new_observation_is_a_registered_class():
         def observe(self, percept):
             return {"observation": percept.lidar_ranges}
 
+    @register_observation("one_row")  # a bug: one row for the whole batch
+    class OneRow(RangesOnly):
+        def observe(self, percept):
+            return {"observation": percept.lidar_ranges[:1]}
+
     try:
         env = gdrl.GuideDogEnv(batch_size=[2], observation="ranges_only", **SMALL)
         check_env_specs(env)
         td = env.rollout(3)
         assert torch.equal(td["next", "observation"], td["next", "lidar_ranges"])
+        with pytest.raises(RuntimeError, match="batch dimension mismatch"):  # at the first reset
+            gdrl.GuideDogEnv(batch_size=[2], observation="one_row", **SMALL).reset()
     finally:
         OBSERVATION_TYPES.pop("ranges_only")
+        OBSERVATION_TYPES.pop("one_row")
     with pytest.raises(ValueError, match="env.observation: unknown observation 'ranges_only'"):
         gdrl.GuideDogEnv(batch_size=[2], observation="ranges_only", **SMALL)

@@ -60,31 +60,50 @@ def hit_cells(grids, map_index, origins, angles, ranges) -> torch.Tensor:
 
 
 @pytest.mark.parametrize("worlds", [3, 1001])  # the serial build; the parallel one, a partial chunk
-def test_the_kernels_sweeps_over_every_ray_change_no_range(worlds):
+def test_the_kernels_compactions_change_no_range(worlds):
     grids = stack(*random_maps(3, 90, 4), resolution=0.2)
     map_index, origins, angles = random_rays(grids, worlds, 63, 4)
     args = (grids, map_index, origins, angles, 10.0)
-    for budget in (1, 5, 6, 7, 40):
-        first = kernels.cast_rays(*args, max_iterations=budget, dense_sweeps=0)
-        for dense in (1, 6, 40, 100):
-            again = kernels.cast_rays(*args, max_iterations=budget, dense_sweeps=dense)
+    for budget in (1, 5, 8, 9, 40):
+        first = kernels.cast_rays(*args, max_iterations=budget, compact_every=1)
+        for every in (3, 8, 40, 100):
+            again = kernels.cast_rays(*args, max_iterations=budget, compact_every=every)
             assert torch.equal(again[0], first[0]) and torch.equal(again[1], first[1])
-    with pytest.raises(ValueError, match="dense_sweeps"):
-        kernels.cast_rays(*args, max_iterations=40, dense_sweeps=-1)
+    for bad in (0, -1):
+        with pytest.raises(ValueError, match="compact_every"):
+            kernels.cast_rays(*args, max_iterations=40, compact_every=bad)
+
+
+def test_rays_from_off_the_map_stop_at_once_in_the_kernel_as_in_the_reference():
+    """The map's ring of obstacle cells stops them; far, infinite and NaN origins read no
+    memory outside the field (the kernel clamps positions before it converts them)."""
+    grids = stack(*random_maps(2, 60, 3))
+    far = torch.tensor([[-50.0, -50.0], [1e6, 3.0], [5.0, 1e9], [3e9, -3e9]])
+    odd = torch.tensor([[float("nan"), 2.0], [2.0, float("inf")], [-float("inf"), 1.0]])
+    angles = torch.rand(7, 16, generator=torch.Generator().manual_seed(0)) * 2 * math.pi
+    map_index = torch.tensor([0, 1, 0, 1, 0, 1, 0])
+    ranges, done = cast_rays(
+        grids, map_index, torch.cat((far, odd)), angles, 10.0, return_converged=True
+    )
+    assert torch.equal(ranges, torch.zeros(7, 16)) and done.all()
+    reference, ref_done = cast_rays(
+        grids, map_index[:4], far, angles[:4], 10.0, return_converged=True, backend="torch"
+    )
+    assert torch.equal(reference, ranges[:4]) and torch.equal(ref_done, done[:4])
 
 
 @pytest.mark.parametrize("beams, resolution, seed", [(64, 0.2, 0), (37, 0.1, 1), (5, 0.25, 2)])
 def test_the_march_hits_the_same_cells_within_1e_5_m(beams, resolution, seed):
     grids = stack(*random_maps(4, 90, seed), resolution=resolution)
     map_index, origins, angles = random_rays(grids, 300, beams, seed)
-    # short budgets too: below, at and past the kernel's sweeps over every ray (DENSE_SWEEPS)
+    # short budgets too: below, at and past the kernel's sweeps between compactions
     for max_range, iterations in (
         (10.0, 40),
         (4.0, 40),
         (30.0, 1),
         (30.0, 5),
-        (30.0, 6),
-        (30.0, 7),
+        (30.0, 8),
+        (30.0, 9),
     ):
         args = (grids, map_index, origins, angles, max_range)
         kernel, done = cast_rays(*args, max_iterations=iterations, return_converged=True)
@@ -336,3 +355,14 @@ def test_the_one_ray_march_of_the_cuda_kernel_agrees_on_the_cpu():
             t, finished = one(base, np.float32(starts[b, 0]), np.float32(starts[b, 1]), dx, dy)
             assert finished
             assert abs(t * grids.resolution - float(reference[b, r])) <= 1e-5
+
+
+def test_the_serial_and_parallel_builds_are_cached_apart():
+    """numba's disk cache names an entry by the function's qualified name: were the two builds
+    of a loop one function, the build saved first would serve both."""
+    from gdrl.sim.kernels import cpu
+
+    for name in ("cast", "contacts", "render", "walk", "gaps", "move"):
+        serial, parallel = getattr(cpu, f"{name}_serial"), getattr(cpu, f"{name}_parallel")
+        assert serial.py_func.__qualname__ != parallel.py_func.__qualname__, name
+        assert parallel.targetoptions["parallel"] and not serial.targetoptions.get("parallel")

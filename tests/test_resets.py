@@ -8,11 +8,11 @@ from dataclasses import dataclass
 import pytest
 import torch
 from tensordict import TensorDict
-from torchrl.envs import EnvBase, RewardSum, TransformedEnv
+from torchrl.envs import CatFrames, EnvBase, RewardSum, TransformedEnv
 from torchrl.envs.utils import _update_during_reset
 
 import gdrl
-from gdrl.envs.factory import frame_stacker
+from gdrl.envs.factory import STACKED_PIXELS, frame_stacker
 from gdrl.envs.resets import (
     RowMergedTransformedEnv,
     merge_reset_rows,
@@ -136,6 +136,10 @@ class _TorchRLMergedEnv(gdrl.GuideDogEnv):
         return super()._observe(None)
 
 
+def _torchrl_frame_stack(n: int) -> CatFrames:
+    return CatFrames(N=n, dim=-3, in_keys=["pixels"], out_keys=[STACKED_PIXELS])
+
+
 def _rollout(env, steps: int, seed: int = 0):
     g = torch.Generator().manual_seed(seed)
     td = env.reset()
@@ -168,7 +172,7 @@ def test_rollouts_equal_with_torchrl_merge(observation, pedestrians, transform):
     ours, ref = gdrl.GuideDogEnv(**kwargs), _TorchRLMergedEnv(**kwargs)
     if observation == "frames":
         ours = RowMergedTransformedEnv(ours, frame_stacker(3))
-        ref = TransformedEnv(ref, frame_stacker(3))
+        ref = TransformedEnv(ref, _torchrl_frame_stack(3))
     if transform is not None:
         ours, ref = RowMergedTransformedEnv(ours, transform()), TransformedEnv(ref, transform())
     else:
@@ -182,3 +186,93 @@ def test_rollouts_equal_with_torchrl_merge(observation, pedestrians, transform):
             for key in x.keys(True, True):
                 assert torch.equal(x.get(key), y.get(key)), key
     assert partial >= 6  # steps that reset some worlds but not all
+
+
+def _count_merges(monkeypatch) -> list[bool]:
+    """Each row merge's ``whole``, in order."""
+    import gdrl.envs.resets as resets
+
+    merges = []
+    merge = resets.merge_reset_rows
+    monkeypatch.setattr(
+        resets, "merge_reset_rows", lambda a, b, whole=False: merges.append(whole) or merge(a, b, whole=whole)
+    )  # fmt: skip
+    return merges
+
+
+def test_a_partial_reset_right_after_a_step_is_taken_whole(monkeypatch):
+    """Its other rows are that step's values, so the merge copies nothing; data that does not
+    hold the last step's tensors (a clone) is merged by rows. Both as TorchRL merges."""
+    merges = _count_merges(monkeypatch)
+    kwargs = dict(batch_size=[16], pool_size=8, max_steps=12, seed=3)
+    env, ref = gdrl.GuideDogEnv(**kwargs), _TorchRLMergedEnv(**kwargs)
+    g = torch.Generator().manual_seed(1)
+    td, td_ref = env.reset(), ref.reset()
+    for step in range(60):
+        action = torch.randint(env.action_spec.n, env.batch_size, generator=g)
+        td["action"], td_ref["action"] = action, action.clone()
+        if step % 7 == 3:  # a partial reset of data that is not the step's own tensors
+            mask = (torch.arange(16) % 5 == step % 5).unsqueeze(-1)
+            for data in (td, td_ref):  # e.g. a user's edit: TorchRL keeps it in the other rows
+                data.set("speed", data["speed"] + 1).set("_reset", mask.clone())
+            td, td_ref = env.reset(td), ref.reset(td_ref)
+            assert merges[-1] is False
+        _, td = env.step_and_maybe_reset(td)
+        _, td_ref = ref.step_and_maybe_reset(td_ref)
+        assert set(td.keys(True, True)) == set(td_ref.keys(True, True))
+        for key in td.keys(True, True):
+            assert torch.equal(td.get(key), td_ref.get(key)), key
+    assert merges.count(True) >= 10, str(merges)
+
+
+def test_the_frame_stack_of_a_partial_reset_is_taken_whole(monkeypatch):
+    merges = _count_merges(monkeypatch)
+    kwargs = dict(batch_size=[8], observation="frames", pool_size=8, max_steps=6, seed=4)
+    env = gdrl.make_env(**kwargs)
+    ref = TransformedEnv(_TorchRLMergedEnv(**kwargs), _torchrl_frame_stack(4))
+    for (a, a_next), (b, b_next) in zip(_rollout(env, 20), _rollout(ref, 20), strict=True):
+        for x, y in ((a, b), (a_next, b_next)):
+            for key in y.keys(True, True):
+                assert torch.equal(x.get(key), y.get(key)), key
+    assert merges.count(True) >= 4 and False not in merges
+    # the last step's stacks edited in place (taken whole), or replaced (merged by rows)
+    for replace in (False, True):
+        live = []
+        for e in (env, ref):
+            td = e.reset()
+            for _ in range(3):
+                _, td = e.step_and_maybe_reset(td.set("action", torch.ones(8, dtype=torch.long)))
+            stack = td[STACKED_PIXELS]
+            td.set(STACKED_PIXELS, stack // 2) if replace else stack.floor_divide_(2)
+            live.append(e.reset(td.set("_reset", torch.arange(8).unsqueeze(-1) % 2 == 1)))
+        assert merges[-1] is not replace
+        for key in live[1].keys(True, True):
+            assert torch.equal(live[0].get(key), live[1].get(key)), key
+
+
+@pytest.mark.parametrize("n", [1, 3])
+def test_row_cat_frames_stacks_as_cat_frames_does(n):
+    """Steps, full and partial resets, an output edited in place by its consumer: the same
+    stacks and the same buffer, on plain data (no env)."""
+    from gdrl.envs.resets import RowCatFrames
+
+    g = torch.Generator().manual_seed(n)
+    ours, ref = (
+        cls(N=n, dim=-3, in_keys=["pixels"], out_keys=["stack"], reset_key="_reset")
+        for cls in (RowCatFrames, CatFrames)
+    )  # fmt: skip
+    masks = [None, None, [1, 0, 0, 1, 0], None, [0, 0, 0, 0, 1], [1, 1, 1, 1, 1], None]
+    for step, mask in enumerate([[1] * 5, *masks]):
+        frame = torch.randint(0, 255, (5, 2, 3, 3), dtype=torch.uint8, generator=g)
+        outs = []
+        for t in (ours, ref):
+            data = TensorDict({"pixels": frame.clone()}, [5])
+            if mask is None:
+                outs.append(t._call(data)["stack"])
+            else:
+                reset = torch.tensor(mask, dtype=torch.bool).unsqueeze(-1)
+                outs.append(t._reset(TensorDict({"_reset": reset}, [5]), data)["stack"])
+        assert torch.equal(outs[0], outs[1]), step
+        assert torch.equal(ours._cat_buffers_pixels, ref._cat_buffers_pixels), step
+        if step == 1:  # a step's output edited by its consumer: the next step's stack is not
+            outs[0].zero_(), outs[1].zero_()

@@ -22,7 +22,9 @@ from gdrl.sim.kernels import BACKENDS
 from gdrl.sim.robot import RobotConfig
 from gdrl.world.scenarios import SCENARIOS, START_CLEARANCES, CorridorConfig, RandomConfig
 
-__all__ = ["CaneSensorConfig", "GuideDogConfig", "LidarConfig", "from_mapping"]
+__all__ = [
+    "CaneSensorConfig", "GuideDogConfig", "LidarConfig", "from_mapping", "resolve_config"
+]  # fmt: skip
 
 
 @dataclass
@@ -209,6 +211,23 @@ def from_mapping(cls, value: Any, prefix: str):
             item = _sequence_type(hints[key])(item)
         converted[key] = item
     return cls(**converted)
+
+
+def resolve_config(config: GuideDogConfig | Mapping | None, overrides: Mapping) -> GuideDogConfig:
+    """``config`` (default: :class:`GuideDogConfig`) with the keyword ``overrides`` applied."""
+    if not isinstance(config, GuideDogConfig):
+        config = from_mapping(GuideDogConfig, config, "env")
+    if not overrides:
+        return config
+    overrides = dict(overrides)
+    if isinstance(overrides.get("batch_size"), int):
+        overrides["batch_size"] = [overrides["batch_size"]]
+    for key, value in overrides.items():  # a nested mapping changes only the keys it names
+        current = getattr(config, key, None)
+        if dataclasses.is_dataclass(current) and isinstance(value, Mapping):
+            overrides[key] = {**dataclasses.asdict(current), **value}
+    given = from_mapping(GuideDogConfig, overrides, "env")  # checks and converts every key
+    return dataclasses.replace(config, **{k: getattr(given, k) for k in overrides})
 
 
 def _sequence_type(hint) -> type:

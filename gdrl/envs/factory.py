@@ -6,10 +6,10 @@ from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
-from torchrl.envs import CatFrames, EnvBase, TransformedEnv
+from torchrl.envs import EnvBase, TransformedEnv
 
 from gdrl.envs.guide_dog import GuideDogEnv
-from gdrl.envs.resets import RowMergedTransformedEnv
+from gdrl.envs.resets import RowCatFrames, RowMergedTransformedEnv
 
 __all__ = [
     "STACKED_PIXELS",
@@ -70,13 +70,14 @@ STACKED_PIXELS = "pixels_stack"
 GUIDE_DOG_ONLY = ("pool_size", "lidar")  # set by conf/debug/tiny.yaml for any env
 
 
-def frame_stacker(frame_stack: int) -> CatFrames:
-    """TorchRL's ``CatFrames`` from single ``"pixels"`` to ``"pixels_stack"`` (channel dim).
+def frame_stacker(frame_stack: int) -> RowCatFrames:
+    """TorchRL's ``CatFrames`` (as :class:`~gdrl.envs.resets.RowCatFrames`, the same stacks
+    built by rows) from single ``"pixels"`` to ``"pixels_stack"`` (channel dim).
 
     The single frame stays in the data, so a replay buffer can store single frames and stack
     them again at sampling (``CatFrames.make_rb_transform_and_sampler``).
     """
-    return CatFrames(N=frame_stack, dim=-3, in_keys=["pixels"], out_keys=[STACKED_PIXELS])
+    return RowCatFrames(N=frame_stack, dim=-3, in_keys=["pixels"], out_keys=[STACKED_PIXELS])
 
 
 def stack_frames(env: GuideDogEnv) -> EnvBase:

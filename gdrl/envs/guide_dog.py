@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import dataclasses
 from collections.abc import Mapping
 from typing import Any
 
@@ -12,10 +11,22 @@ from torch import Tensor
 from torchrl.envs import EnvBase
 
 from gdrl.envs.actions import make_action_set
-from gdrl.envs.config import CaneSensorConfig, GuideDogConfig, LidarConfig, from_mapping
+from gdrl.envs.config import (
+    CaneSensorConfig,
+    GuideDogConfig,
+    LidarConfig,
+    from_mapping,
+    resolve_config,
+)
 from gdrl.envs.crowd import Crowd
 from gdrl.envs.observations import OBSERVATION_TYPES, Percept
-from gdrl.envs.resets import RowMergedResets, observe_rows, reset_rows
+from gdrl.envs.resets import (
+    RowMergedResets,
+    carry_rows,
+    continues_step,
+    observe_rows,
+    reset_rows,
+)
 from gdrl.envs.rewards import PEDESTRIAN_TERMS, RewardConfig, RewardContext
 from gdrl.envs.specs import guide_dog_specs
 from gdrl.envs.targets import TargetProgress, advance_targets
@@ -25,23 +36,6 @@ from gdrl.sim.robot import GuidePair
 from gdrl.world.scenarios import build_pool
 
 __all__ = ["CaneSensorConfig", "GuideDogConfig", "GuideDogEnv", "LidarConfig"]
-
-
-def resolve_config(config: GuideDogConfig | Mapping | None, overrides: Mapping) -> GuideDogConfig:
-    """``config`` (default: :class:`GuideDogConfig`) with the keyword ``overrides`` applied."""
-    if not isinstance(config, GuideDogConfig):
-        config = from_mapping(GuideDogConfig, config, "env")
-    if not overrides:
-        return config
-    overrides = dict(overrides)
-    if isinstance(overrides.get("batch_size"), int):
-        overrides["batch_size"] = [overrides["batch_size"]]
-    for key, value in overrides.items():  # a nested mapping changes only the keys it names
-        current = getattr(config, key, None)
-        if dataclasses.is_dataclass(current) and isinstance(value, Mapping):
-            overrides[key] = {**dataclasses.asdict(current), **value}
-    given = from_mapping(GuideDogConfig, overrides, "env")  # checks and converts every key
-    return dataclasses.replace(config, **{k: getattr(given, k) for k in overrides})
 
 
 class GuideDogEnv(RowMergedResets, EnvBase):
@@ -223,6 +217,8 @@ class GuideDogEnv(RowMergedResets, EnvBase):
         self._steps = torch.zeros(n, dtype=torch.long, device=dev)
         self._lidar_ranges = torch.zeros(n, self.lidar.beams, device=dev)
         self._observation = None  # the last observation kind's output, for partial resets
+        self._last_step = None  # the tensors the last step handed out, by key
+        self._reset_basis = None  # (the "_reset" mask, the step) a whole partial reset built on
 
     def _set_seed(self, seed: int | None) -> None:
         self.rng = torch.Generator(device=self.device)
@@ -306,6 +302,16 @@ class GuideDogEnv(RowMergedResets, EnvBase):
             out.update(self.crowd.truth(self.pair, state))
         return out
 
+    def _tensordict(self, out: dict, *, checked: bool = False) -> TensorDict:
+        """``out`` (nested dicts of ``(B, ...)`` tensors the env made on its device) as a
+        TensorDict. Steps and partial resets skip TensorDict's per-value checks, as TorchRL's own
+        env wrappers do (``gym_like``, ``brax``): ninety of its hundred microseconds at
+        B = 1024. A full reset (``checked``), with the same keys, checks every value's batch
+        size and device, so a custom observation kind's wrong shape is caught there."""
+        if checked:
+            return TensorDict(out, batch_size=self.batch_size, device=self.device)
+        return TensorDict._new_unsafe(out, batch_size=self.batch_size, device=self.device)
+
     # ----------------------------------------------------------------------------------- reset
     def _reset(self, tensordict: TensorDictBase | None = None, **kwargs) -> TensorDictBase:
         n = self.batch_size[0]
@@ -333,17 +339,33 @@ class GuideDogEnv(RowMergedResets, EnvBase):
         scans = self._start_scans[self._episode]
         if self.crowd is not None:
             crowd, reach = self.crowd, self.lidar.max_range
-            rows = crowd.reset(
+            placed = crowd.reset(
                 mask, self.pool.map_index[self._episode], self.pair, self._state, self.rng
             )
-            seen = crowd.occlude(self._state[rows], self.beams, scans[rows], reach, rows)
-            scans = scans.index_put((rows,), seen)
+            seen = crowd.occlude(self._state[placed], self.beams, scans[placed], reach, placed)
+            scans = scans.index_put((placed,), seen)
         scans = self._add_range_noise(scans)
         self._lidar_ranges = torch.where(mask.unsqueeze(-1), scans, self._lidar_ranges)
 
+        rows = reset_rows(None if reset is None else mask)
+        out = self._observe(rows)
+        out.update(self._reset_results(rows))
+        self._reset_basis = None
+        if rows is not None and self._last_step is not None:
+            self._reset_basis = (reset, self._last_step)
+        return self._tensordict(out, checked=rows is None)
+
+    def _reset_results(self, rows: Tensor | None) -> dict[str, Any]:
+        """A reset's done flags, success, collisions and reward terms: all zero, except that a
+        partial reset (of the worlds ``rows``) after a step keeps that step's values in the
+        worlds that go on, so its output is whole (:meth:`_continues_step`)."""
+        n = self.batch_size[0]
+        if rows is not None and self._last_step is not None:
+            last = self._last_step
+            names = ("done", "terminated", "truncated", "success", "collision", "reward_terms")
+            return carry_rows({name: last[name] for name in names}, rows)
         false = torch.zeros(n, 1, dtype=torch.bool, device=self.device)
-        out = self._observe(reset_rows(None if reset is None else mask))
-        out.update(
+        return dict(
             done=false,
             terminated=false.clone(),
             truncated=false.clone(),
@@ -353,7 +375,14 @@ class GuideDogEnv(RowMergedResets, EnvBase):
                 name: torch.zeros(n, 1, device=self.device) for name in self.reward_terms
             },
         )
-        return TensorDict(out, batch_size=self.batch_size, device=self.device)
+
+    def _continues_step(self, tensordict, tensordict_reset) -> bool:
+        """Whether this partial reset's output is whole for ``tensordict``: the reset was built on
+        the last step and ``tensordict`` holds that step's very tensors. The other rows of the
+        output are then that step's values: its ground truth and observation are the worlds'
+        unchanged state (:func:`observe_rows`), its step results carried (:meth:`_reset_results`)."""
+        basis, self._reset_basis = self._reset_basis, None
+        return continues_step(tensordict, tensordict_reset, basis)
 
     # ------------------------------------------------------------------------------------ step
     def _step(self, tensordict: TensorDictBase) -> TensorDictBase:
@@ -378,7 +407,8 @@ class GuideDogEnv(RowMergedResets, EnvBase):
             collision={k: contact[k].unsqueeze(-1) for k in self._collision_keys},
             reward_terms=terms,
         )
-        return TensorDict(out, batch_size=self.batch_size, device=self.device)
+        self._last_step = out
+        return self._tensordict(out)
 
     def _apply_action(self, action: Tensor) -> None:
         """Speed level, speed and turn rate of ``(B,)`` actions (see :meth:`commands`)."""

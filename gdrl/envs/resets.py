@@ -10,7 +10,9 @@ and their 4-frame stack in every step that resets a world, however few it resets
 the old tensor (``index_copy``, out of place as TorchRL's merge is), and the env's ``_reset``
 observes only the reset worlds (:func:`observe_rows`); the other rows of its output keep the
 worlds' last observation, so a transform that reads a partial reset's whole output (a running
-normalisation, say) reads what the worlds see. Elsewhere (CUDA, where ``nonzero`` would be a
+normalisation, say) reads what the worlds see. An env whose ``_reset`` output is whole (its
+other rows hold the values of its last step, the tensors that step handed out: see
+:meth:`RowMergedResets._continues_step`) is not merged at all. Elsewhere (CUDA, where ``nonzero`` would be a
 host sync and ``where`` is fast; nested batch dimensions or reset masks; data off the CPU)
 TorchRL's merge runs unchanged. :class:`RowMergedTransformedEnv` is TorchRL's
 ``TransformedEnv`` with this merge: a ``TransformedEnv`` merges for the env it wraps.
@@ -23,11 +25,11 @@ import dataclasses
 import torch
 from tensordict import TensorDictBase
 from torch import Tensor
-from torchrl.envs import TransformedEnv
+from torchrl.envs import CatFrames, Compose, TransformedEnv
 
 __all__ = [
-    "RowMergedResets", "RowMergedTransformedEnv", "merge_reset_rows", "observe_rows", "reset_rows",
-    "row_mergeable",
+    "RowCatFrames", "RowMergedResets", "RowMergedTransformedEnv", "carry_rows", "continues_step",
+    "merge_reset_rows", "observe_rows", "reset_rows", "row_mergeable",
 ]  # fmt: skip
 
 
@@ -48,6 +50,41 @@ def observe_rows(observe, percept, rows: Tensor | None, last: dict | None) -> di
     chosen = {f.name: _index(getattr(percept, f.name), rows) for f in dataclasses.fields(percept)}
     fresh = observe(dataclasses.replace(percept, **chosen))
     return {key: last[key].index_copy(0, rows, value) for key, value in fresh.items()}
+
+
+def carry_rows(last: dict, rows: Tensor) -> dict:
+    """``last``'s tensors (a nested dict) with the rows ``rows`` zeroed, in new tensors: a
+    partial reset's step results (done flags, collisions, reward terms) that keep the last
+    step's values in the worlds that go on."""
+    return {
+        key: carry_rows(value, rows) if isinstance(value, dict) else value.index_fill(0, rows, 0)
+        for key, value in last.items()
+    }
+
+
+def continues_step(tensordict: TensorDictBase, tensordict_reset: TensorDictBase, basis) -> bool:
+    """Whether a partial reset built on ``basis`` = ``(its "_reset" mask, the nested dict of
+    tensors the env's last step handed out)`` is whole for ``tensordict``: ``tensordict`` resets
+    with that very mask and holds that step's very tensors under every key of
+    ``tensordict_reset``. (The env vouches that the reset's other rows are that step's values.)"""
+    if basis is None or tensordict.get("_reset", None) is not basis[0]:
+        return False
+    last = _flat(basis[1])
+    keys = tensordict_reset.exclude("_reset").keys(True, True)
+    return all(tensordict.get(key, None) is last.get(key) for key in keys)
+
+
+def _flat(nested: dict, prefix: tuple = ()) -> dict:
+    """``{key, or nested key tuple: tensor}`` of a nested dict, as ``keys(True, True)`` names
+    them."""
+    out = {}
+    for key, value in nested.items():
+        name = (*prefix, key)
+        if isinstance(value, dict):
+            out.update(_flat(value, name))
+        else:
+            out[name if len(name) > 1 else key] = value
+    return out
 
 
 def _index(value, rows):
@@ -71,21 +108,25 @@ def row_mergeable(tensordict: TensorDictBase, tensordict_reset: TensorDictBase, 
 
 
 def merge_reset_rows(
-    tensordict_reset: TensorDictBase, tensordict: TensorDictBase
+    tensordict_reset: TensorDictBase, tensordict: TensorDictBase, *, whole: bool = False
 ) -> TensorDictBase:
     """TorchRL's merge of a partial reset (``_update_during_reset``: ``where`` with ``pad=0``) by
     rows, where :func:`row_mergeable`: ``tensordict`` with its ``"_reset"`` popped, each key's
     reset rows from ``tensordict_reset`` (zeros where a key is on one side only), in new
-    tensors."""
+    tensors. ``whole``: ``tensordict_reset``'s other rows already equal ``tensordict``'s, so its
+    tensors are taken as they are."""
     rows = tensordict.pop("_reset").reshape(-1).nonzero().squeeze(-1)
     fresh = tensordict_reset.exclude("_reset")
-    if rows.numel() == tensordict.shape[0]:
-        return tensordict.update(fresh)
     new, old = set(fresh.keys(True, True)), set(tensordict.keys(True, True))
-    for key in new:
-        value = fresh.get(key)
-        kept = tensordict.get(key) if key in old else value.new_zeros(value.shape)
-        tensordict.set(key, kept.index_copy(0, rows, value.index_select(0, rows)))
+    if whole or rows.numel() == tensordict.shape[0]:
+        tensordict.update(fresh)
+    else:
+        for key in new:
+            value = fresh.get(key)
+            kept = tensordict.get(key) if key in old else value.new_zeros(value.shape)
+            tensordict.set(key, kept.index_copy(0, rows, value.index_select(0, rows)))
+    if rows.numel() == tensordict.shape[0]:
+        return tensordict
     for key in old - new:
         tensordict.set(key, tensordict.get(key).index_fill(0, rows, 0))
     return tensordict
@@ -102,11 +143,107 @@ class RowMergedResets:
         # _complete_done does nothing)
         self._complete_done(self.full_done_spec, tensordict_reset)
         self._reset_check_done(tensordict, tensordict_reset)
-        return merge_reset_rows(tensordict_reset, tensordict)
+        whole = self._continues_step(tensordict, tensordict_reset)
+        return merge_reset_rows(tensordict_reset, tensordict, whole=whole)
+
+    def _continues_step(self, tensordict, tensordict_reset) -> bool:
+        """Whether ``tensordict_reset``'s rows that ``tensordict`` does not reset already hold
+        ``tensordict``'s values, so no merge is needed. An env says so where it knows: this
+        default does not."""
+        return False
 
 
 class RowMergedTransformedEnv(RowMergedResets, TransformedEnv):
-    """TorchRL's ``TransformedEnv`` with its partial resets merged by rows (:class:`RowMergedResets`)."""
+    """TorchRL's ``TransformedEnv`` with its partial resets merged by rows (:class:`RowMergedResets`),
+    and not merged at all where the env's reset output is whole and every transform's is (each
+    has a ``_continues_step`` that names the keys it vouches for, as :class:`RowCatFrames`)."""
+
+    def _continues_step(self, tensordict, tensordict_reset) -> bool:
+        transforms = self.transform if isinstance(self.transform, Compose) else [self.transform]
+        vouched = set()
+        for transform in transforms:
+            check = getattr(transform, "_continues_step", None)
+            keys = None if check is None else check(tensordict)
+            if keys is None:
+                return False
+            vouched.update(keys)
+        check = getattr(self.base_env, "_continues_step", None)
+        return check is not None and check(tensordict, tensordict_reset.exclude(*vouched))
+
+
+class RowCatFrames(CatFrames):
+    """TorchRL's ``CatFrames`` (its options, its offline stacking for replay buffers) with the
+    online stack built by rows, where ``padding="same"`` (the default):
+
+    * a step appends the new frame in one ``cat``: ``CatFrames`` rolls its buffer, copies the
+      frame in and clones the buffer, three passes over every stack;
+    * a partial reset on the CPU restarts the reset worlds' stacks alone (``index_copy``;
+      ``CatFrames`` indexes with the mask, reads and writes the stacks back, clones the buffer);
+      its other rows are the stacks the last step handed out, so
+      :class:`RowMergedTransformedEnv` takes it whole.
+
+    The stacks are the same as ``CatFrames``'s; the buffer is a copy of what goes out, so a
+    consumer that edits an output in place does not change the next stack. Elsewhere (constant
+    padding, nested reset masks, CUDA resets) ``CatFrames`` runs."""
+
+    def __init__(self, *args, **kwargs) -> None:
+        super().__init__(*args, **kwargs)
+        self._handed_out = {}  # out key -> the stack the last call returned
+        self._reset_basis = None  # (mask, stacks handed out) a whole reset was built on
+
+    def _call(self, next_tensordict: TensorDictBase, _reset=None) -> TensorDictBase:
+        if self.padding != "same" or self.as_inverse or self.future or self.mask_key is not None:
+            self._handed_out = {}
+            return super()._call(next_tensordict, _reset=_reset)
+        if _reset is not None and not (_reset.ndim == 1 and _reset.device.type == "cpu"):
+            self._handed_out = {}
+            return super()._call(next_tensordict, _reset=_reset)
+        rows = None if _reset is None else _reset.nonzero().squeeze(-1)
+        last, self._handed_out = self._handed_out, {}
+        basis = {}
+        for in_key, out_key in zip(self.in_keys, self.out_keys, strict=True):
+            name = f"_cat_buffers_{in_key}"
+            data = next_tensordict.get(in_key)
+            buffer = getattr(self, name)
+            if isinstance(buffer, torch.nn.parameter.UninitializedBuffer):
+                buffer = self._make_missing_buffer(data, name)
+            stack, out = self._stack(buffer, data, rows, last.get(out_key))
+            if rows is not None and out_key in last and rows.numel() < data.shape[0]:
+                basis[out_key] = last[out_key]
+            setattr(self, name, stack)
+            self._handed_out[out_key] = out
+            next_tensordict.set(out_key, out)
+        self._reset_basis = (_reset, basis) if basis else None
+        return next_tensordict
+
+    def _stack(self, buffer: Tensor, data: Tensor, rows: Tensor | None, handed_out):
+        """``(the new buffer, the stack handed out)`` after a step (``rows`` None) or a reset of
+        the worlds ``rows``."""
+        if rows is None:  # a step: drop the oldest frame, append the new one
+            d = data.size(self.dim)
+            stack = torch.cat((buffer.narrow(self.dim, d, buffer.size(self.dim) - d), data), self.dim)
+            return stack, stack.clone()
+        repeats = [1] * data.ndim
+        repeats[self.dim] = self.N
+        fresh = data.index_select(0, rows).repeat(repeats)  # "same": the first frame N times
+        if rows.numel() == data.shape[0]:
+            return fresh, fresh.clone()
+        buffer.index_copy_(0, rows, fresh)  # in place: the buffer never goes out
+        # the other rows as the last call handed them out, as TorchRL's merge keeps them
+        kept = handed_out if handed_out is not None else buffer
+        return buffer, kept.index_copy(0, rows, fresh)
+
+    def _continues_step(self, tensordict) -> set | None:
+        """The out keys of a reset whose other rows are the stacks the last step handed out,
+        ``tensordict``'s (see :class:`RowMergedTransformedEnv`); None if it was not such a reset."""
+        basis, self._reset_basis = self._reset_basis, None
+        reset = tensordict.get("_reset", None)
+        if basis is None or reset is None or not torch.equal(reset.reshape(-1), basis[0]):
+            return None
+        stacks = basis[1]
+        if any(tensordict.get(key, None) is not stack for key, stack in stacks.items()):
+            return None
+        return set(stacks) if set(stacks) == set(self.out_keys) else None
 
 
 def _on_cpu(device) -> bool:

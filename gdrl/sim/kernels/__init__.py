@@ -100,12 +100,13 @@ def uses_kernel(backend: str, device) -> bool:
 def cast_rays(
     grids, map_index: Tensor, origins: Tensor, angles: Tensor, max_range: float, *,
     max_iterations: int, discs: tuple[Tensor, Tensor] | None = None,
-    dense_sweeps: int | None = None,
+    compact_every: int | None = None,
 ) -> tuple[Tensor, Tensor]:  # fmt: skip
     """The kernel twin of :func:`gdrl.sim.lidar.cast_rays` (``angles`` ``(B, R)``), with the
     ray-disc hits of ``discs`` = ``(centres (B, N, 2), radii (B, N))`` [m] folded in. Returns
-    ``(ranges [m], converged)``, ``(B, R)`` each. ``dense_sweeps``: the CPU kernel's sweeps over
-    every ray of a chunk (default ``cpu.DENSE_SWEEPS``; the ranges are the same for any)."""
+    ``(ranges [m], converged)``, ``(B, R)`` each. ``compact_every``: the CPU kernel's sweeps
+    between compactions of a chunk's live rays (default ``cpu.COMPACT_EVERY``; the ranges are
+    the same for any)."""
     device = angles.device
     batch, per_world = angles.shape
     field = grids.march_field
@@ -122,23 +123,23 @@ def cast_rays(
     converged = torch.empty(flat.shape, dtype=torch.bool, device=device)
     # the directions as the reference computes them, so both march the same rays
     args = (
-        field.reshape(-1), bases, w + 2, w, h, starts, torch.cos(flat), torch.sin(flat),
-        per_world, np.float32(max_range / grids.resolution), int(max_iterations), origins,
+        field.reshape(-1), bases, np.int32(w + 2), np.float32(w), np.float32(h), starts,
+        torch.cos(flat), torch.sin(flat), per_world, np.float32(max_range / grids.resolution), int(max_iterations), origins,
         np.float32(grids.resolution), centres, radii, np.float32(max_range), ranges, converged,
     )  # fmt: skip
     if device.type == "cuda":
         _cuda().cast(*args)
     else:
-        _cast_cpu(flat.numel(), args, dense_sweeps)
+        _cast_cpu(flat.numel(), args, compact_every)
     return ranges.view(batch, per_world), converged.view(batch, per_world)
 
 
-def _cast_cpu(n: int, args, dense_sweeps: int | None = None) -> None:
+def _cast_cpu(n: int, args, compact_every: int | None = None) -> None:
     arrays = [a.numpy() if isinstance(a, Tensor) else a for a in args]  # views, no copies
-    dense = _cpu().DENSE_SWEEPS if dense_sweeps is None else int(dense_sweeps)
-    if dense < 0:
-        raise ValueError(f"dense_sweeps must be >= 0, got {dense}")
-    _launch("cast", n, [*arrays, dense])
+    every = _cpu().COMPACT_EVERY if compact_every is None else int(compact_every)
+    if every < 1:
+        raise ValueError(f"compact_every must be >= 1, got {every}")
+    _launch("cast", n, [*arrays, every])
 
 
 def _launch(kernel: str, work: int, args, threshold: int = PARALLEL_RAYS) -> None:

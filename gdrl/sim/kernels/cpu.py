@@ -1,18 +1,20 @@
 """The CPU kernels: numba ``njit``, cached on disk, a ``prange`` over chunks of rays or worlds.
 
-A ray's march is one chain of dependent operations (position, cell, gather, step: about 75
-cycles an iteration), so a core that marches one ray to its end waits on that chain. The march
-here goes the other way round, as the tensor reference does: each sweep moves every ray of a
-chunk one step, so consecutive rays of a sweep are independent and the core overlaps them (1.9x
-faster than two rays marched side by side, themselves 1.5x faster than one ray at a time,
-``docs/performance.md``). The first ``DENSE_SWEEPS`` sweeps visit every ray of the chunk (a
-finished ray stays where it is, so visiting it again changes nothing); after them the finished
-rays (about half) are dropped and the sweeps go on over a list of the live ones. The per-ray
-constants are laid out once per chunk, so a sweep reads no world index and divides nothing. A
-chunk's state (512 rays) stays in the first-level cache.
+The march runs a chunk's rays sweep by sweep, as the tensor reference does, but each sweep is
+three loops a vector unit runs: :func:`~gdrl.sim.kernels.rays.advance` and
+:func:`~gdrl.sim.kernels.rays.locate` of every ray (float32 and int32 lanes, eight rays an AVX2
+instruction), then the clearance of every ray's cell (a scalar loop of loads: LLVM emits no
+gathers for these CPUs), into the arrays the next sweep reads. A ray marched alone waits on the
+chain of its own iteration (about 75 cycles); eight rays a lane and independent loads overlap it
+(``docs/performance.md``). A finished ray stays where it is, so sweeping it again changes nothing;
+every ``COMPACT_EVERY`` sweeps the finished rays write their ranges out and the live ones move up,
+so a sweep runs over the live rays only, contiguous. A chunk's state (512 rays, 13 rows) stays in
+the first-level cache.
 """
 
 from __future__ import annotations
+
+import types
 
 import numpy as np
 from numba import njit, prange
@@ -22,27 +24,29 @@ from gdrl.sim.kernels.bodies import body_contact
 from gdrl.sim.kernels.crowd import pair_gaps, walk_world
 from gdrl.sim.kernels.pair import pair_step
 from gdrl.sim.kernels.raster import draw_pixels, draw_stamps
-from gdrl.sim.kernels.rays import axis, disc_hit, march_step
+from gdrl.sim.kernels.rays import advance, disc_hit, inverse, locate
 
-CHUNK = 512  # rays per sweep
-# sweeps over every ray of a chunk before the finished ones are dropped (of 0, 2, 4, 6 and 8 in
-# benchmarks/march.py, the fastest or tied with 8)
-DENSE_SWEEPS = 6
+CHUNK = 512  # rays a chunk
+# sweeps between compactions (of 2 to 16 in benchmarks/march.py, 8 the fastest)
+COMPACT_EVERY = 8
+# a chunk's rows of float32 per ray: start x, y, direction x, y, inverse x, y; t; to the next x
+# and y boundary; the clearance where the ray stands
+SX, SY, DX, DY, IX, IY, T, TO_X, TO_Y, VALUE = range(10)
 
 
 def _cast(
     field, bases, row_stride, width, height, starts, dx, dy, per_world, t_max, max_iterations,
-    origins, resolution, centres, radii, max_range, ranges, converged, dense_sweeps,
+    origins, resolution, centres, radii, max_range, ranges, converged, compact_every,
 ):  # fmt: skip
     n = dx.shape[0]
     for chunk in prange((n + CHUNK - 1) // CHUNK):
         lo, hi = chunk * CHUNK, min(chunk * CHUNK + CHUNK, n)
-        t = _sweep(
+        _march(
             field, bases, row_stride, width, height, starts, dx, dy, per_world, t_max,
-            max_iterations, lo, hi, converged, dense_sweeps,
+            max_iterations, lo, hi, compact_every, ranges, converged,
         )  # fmt: skip
         for ray in range(lo, hi):
-            distance = t[ray - lo] * resolution
+            distance = ranges[ray] * resolution
             if centres.shape[1] > 0:
                 world = ray // per_world
                 hit = disc_hit(
@@ -54,73 +58,92 @@ def _cast(
 
 
 @register_jitable
-def _sweep(
+def _march(
     field, bases, row_stride, width, height, starts, dx, dy, per_world, t_max, max_iterations,
-    lo, hi, converged, dense_sweeps,
+    lo, hi, compact_every, t_out, converged,
 ):  # fmt: skip
-    """Rays ``lo`` to ``hi`` marched sweep by sweep, the first ``dense_sweeps`` over all of them:
-    their distances [cells], clamped to ``t_max``; their finished flags into ``converged``."""
-    m = hi - lo
-    t = np.zeros(m, dtype=np.float32)
-    rays, base = _chunk_rays(bases, starts, dx, dy, per_world, lo, hi)
-    finished = np.zeros(m, dtype=np.bool_)
-    dense = min(dense_sweeps, max_iterations)
-    for _ in range(dense):
-        for j in range(m):
-            t[j], finished[j] = _step(field, row_stride, width, height, rays, base, j, t[j], t_max)
-    live = np.empty(m, dtype=np.int64)
-    count = 0
-    for j in range(m):
-        if not finished[j]:
-            live[count] = j
-            count += 1
-    for sweep in range(dense, max_iterations + 1):
-        kept = 0
-        for k in range(count):
-            j = live[k]
-            ahead, done = _step(field, row_stride, width, height, rays, base, j, t[j], t_max)
-            if done or sweep == max_iterations:  # the last sweep only looks
-                finished[j] = done
-                continue
-            t[j] = ahead
-            live[kept] = j
-            kept += 1
-        count = kept
-        if count == 0:
+    """Rays ``lo`` to ``hi``, at most ``max_iterations`` steps each: their distances [cells],
+    clamped to ``t_max``, into ``t_out``; whether they finished into ``converged``."""
+    rays, base, ids = _lay_out(bases, starts, dx, dy, per_world, lo, hi)
+    index = np.empty(hi - lo, dtype=np.int32)
+    count, moves = hi - lo, 0
+    _locate_all(rays, count, width, height, row_stride, index, False, t_max)
+    _read(field, base, index, rays[VALUE], count)
+    while True:
+        count = _compact(rays, base, ids, count, t_max, t_out, converged)
+        if count == 0 or moves == max_iterations:
             break
+        sweeps = min(compact_every, max_iterations - moves)
+        for _ in range(sweeps):
+            _locate_all(rays, count, width, height, row_stride, index, True, t_max)
+            _read(field, base, index, rays[VALUE], count)
+        moves += sweeps
+    for j in range(count):  # the budget is spent: these rays report how far they got
+        t_out[ids[j]] = min(rays[T, j], t_max)
+        converged[ids[j]] = False
+
+
+@register_jitable
+def _lay_out(bases, starts, dx, dy, per_world, lo, hi):
+    """The per-ray rows of rays ``lo`` to ``hi`` (``t`` = 0), their maps' base indices and their
+    ray numbers. The world is counted along, not divided out (a 64-bit division is tens of
+    cycles)."""
+    m = hi - lo
+    rays = np.empty((10, m), dtype=np.float32)
+    base = np.empty(m, dtype=np.int64)
+    ids = np.empty(m, dtype=np.int64)
+    world, beam = lo // per_world, lo % per_world
     for j in range(m):
-        converged[lo + j] = finished[j]
-        t[j] = min(t[j], t_max)
-    return t
+        rays[SX, j], rays[SY, j] = starts[world, 0], starts[world, 1]
+        base[j], ids[j] = bases[world], lo + j
+        beam += 1
+        if beam == per_world:
+            world, beam = world + 1, 0
+    for j in range(m):
+        rays[DX, j], rays[DY, j] = dx[lo + j], dy[lo + j]
+        rays[IX, j], rays[IY, j] = inverse(dx[lo + j]), inverse(dy[lo + j])
+        rays[T, j] = 0.0
+    return rays, base, ids
 
 
 @register_jitable
-def _chunk_rays(bases, starts, dx, dy, per_world, lo, hi):
-    """Per-ray constants of rays ``lo`` to ``hi``: ``(8, m)`` start x and y, direction x and y,
-    the axes' offsets and inverses; ``(m,)`` the map's base index. The sweeps read them with no
-    division by ``per_world`` (a 64-bit division is tens of cycles)."""
-    rays = np.empty((8, hi - lo), dtype=np.float32)
-    base = np.empty(hi - lo, dtype=np.int64)
-    for j in range(hi - lo):
-        ray = lo + j
-        world = ray // per_world
-        rays[0, j], rays[1, j] = starts[world, 0], starts[world, 1]
-        rays[2, j], rays[3, j] = dx[ray], dy[ray]
-        _, rays[4, j], rays[5, j] = axis(dx[ray])
-        _, rays[6, j], rays[7, j] = axis(dy[ray])
-        base[j] = bases[world]
-    return rays, base
+def _locate_all(rays, count, width, height, row_stride, index, step, t_max):
+    """Every ray's cell ``index`` and distances to its cell's boundaries, after its step (if
+    ``step``) from where it stood: one vector loop."""
+    sx, sy, ddx, ddy, ix, iy = rays[SX], rays[SY], rays[DX], rays[DY], rays[IX], rays[IY]
+    t, to_x, to_y, value = rays[T], rays[TO_X], rays[TO_Y], rays[VALUE]
+    for j in range(count):
+        tj = t[j]
+        if step:
+            tj, _ = advance(tj, value[j], to_x[j], to_y[j], t_max)
+            t[j] = tj
+        ox, oy = np.float32(ix[j] > 0), np.float32(iy[j] > 0)
+        index[j], to_x[j], to_y[j] = locate(
+            sx[j], sy[j], ddx[j], ddy[j], ox, ix[j], oy, iy[j], tj, width, height, row_stride
+        )
 
 
 @register_jitable
-def _step(field, row_stride, width, height, rays, base, j, t, t_max):
-    """:func:`march_step` of ray ``j`` of a chunk's ``rays``: ``(next t, finished)``."""
-    x_axis = (rays[4, j] > 0, rays[4, j], rays[5, j])
-    y_axis = (rays[6, j] > 0, rays[6, j], rays[7, j])
-    return march_step(
-        field, base[j], row_stride, width, height, rays[0, j], rays[1, j], rays[2, j],
-        rays[3, j], x_axis, y_axis, t, t_max,
-    )  # fmt: skip
+def _read(field, base, index, value, count):
+    """The clearance of every ray's cell: a loop of independent loads."""
+    for j in range(count):
+        value[j] = field[base[j] + index[j]]
+
+
+@register_jitable
+def _compact(rays, base, ids, count, t_max, t_out, converged):
+    """The finished rays' distances out; the live ones moved up in order. Returns how many live."""
+    kept = 0
+    for j in range(count):
+        if rays[VALUE, j] < 0 or rays[T, j] >= t_max:
+            t_out[ids[j]] = min(rays[T, j], t_max)
+            converged[ids[j]] = True
+            continue
+        for row in range(10):
+            rays[row, kept] = rays[row, j]
+        base[kept], ids[kept] = base[j], ids[j]
+        kept += 1
+    return kept
 
 
 def _contacts(
@@ -149,12 +172,23 @@ def _contacts(
         out[b, 3] = f_margin
 
 
-# Two builds of each loop: threads pay off from a few thousand rays; below that the serial one
-# avoids waking the thread pool (tens of microseconds, more than a one-world scan).
-cast_parallel = njit(parallel=True, cache=True, nogil=True, boundscheck=False)(_cast)
-cast_serial = njit(cache=True, nogil=True, boundscheck=False)(_cast)
-contacts_parallel = njit(parallel=True, cache=True, nogil=True, boundscheck=False)(_contacts)
-contacts_serial = njit(cache=True, nogil=True, boundscheck=False)(_contacts)
+def _builds(loop):
+    """``(parallel, serial)`` builds of ``loop``: threads pay off from a few thousand rays; below
+    that the serial one avoids waking the thread pool (tens of microseconds, more than a
+    one-world scan). numba's disk cache names an entry by the function's module, qualified name
+    and line, not by its flags, so two builds of one function would share one entry and the one
+    saved first would serve both: the parallel build compiles a renamed copy."""
+    twin = types.FunctionType(
+        loop.__code__, loop.__globals__, f"{loop.__name__}_parallel", loop.__defaults__,
+        loop.__closure__,
+    )  # fmt: skip
+    twin.__qualname__ = f"{loop.__qualname__}_parallel"
+    flags = dict(cache=True, nogil=True, boundscheck=False)
+    return njit(parallel=True, **flags)(twin), njit(**flags)(loop)
+
+
+cast_parallel, cast_serial = _builds(_cast)
+contacts_parallel, contacts_serial = _builds(_contacts)
 
 
 def _render(
@@ -165,8 +199,9 @@ def _render(
     ``pedestrians`` ``(B, M, 2)`` are (row, col) pixels; ``values`` the raster's (free, follower,
     target, pedestrian, obstacle)."""
     for b in prange(image.shape[0]):
+        seen = np.empty(distance.shape[0], dtype=np.float32)
         draw_pixels(
-            image, b, ranges, distance, nearest_beam, pixel, max_range, values[0], values[4]
+            image, b, ranges, distance, nearest_beam, pixel, max_range, values[0], values[4], seen
         )
         draw_stamps(
             image, b, follower, target, pedestrians, follower_kernel, target_kernel,
@@ -174,8 +209,7 @@ def _render(
         )  # fmt: skip
 
 
-render_parallel = njit(parallel=True, cache=True, nogil=True, boundscheck=False)(_render)
-render_serial = njit(cache=True, nogil=True, boundscheck=False)(_render)
+render_parallel, render_serial = _builds(_render)
 
 
 def _walk(
@@ -189,8 +223,7 @@ def _walk(
         )  # fmt: skip
 
 
-walk_parallel = njit(parallel=True, cache=True, nogil=True, boundscheck=False)(_walk)
-walk_serial = njit(cache=True, nogil=True, boundscheck=False)(_walk)
+walk_parallel, walk_serial = _builds(_walk)
 
 
 def _gaps(robot, half_length, half_width, follower, centres, radii, out):
@@ -200,8 +233,7 @@ def _gaps(robot, half_length, half_width, follower, centres, radii, out):
         )
 
 
-gaps_parallel = njit(parallel=True, cache=True, nogil=True, boundscheck=False)(_gaps)
-gaps_serial = njit(cache=True, nogil=True, boundscheck=False)(_gaps)
+gaps_parallel, gaps_serial = _builds(_gaps)
 
 
 def _move(state, v, omega, constants, substeps, out):
@@ -209,5 +241,4 @@ def _move(state, v, omega, constants, substeps, out):
         pair_step(b, state, v, omega, constants, substeps, out)
 
 
-move_parallel = njit(parallel=True, cache=True, nogil=True, boundscheck=False)(_move)
-move_serial = njit(cache=True, nogil=True, boundscheck=False)(_move)
+move_parallel, move_serial = _builds(_move)

@@ -23,19 +23,22 @@ def stamp(image, b, row, col, kernel, value, size, under):
 
 
 @register_jitable
-def draw_pixels(image, b, ranges, distance, nearest_beam, pixel, max_range, free, obstacle):
-    """Every pixel of world ``b`` free, unseen (0) or an obstacle, before :func:`draw_stamps`.
+def draw_pixels(image, b, ranges, distance, nearest_beam, pixel, max_range, free, obstacle, seen):
+    """Every pixel of world ``b`` free, unseen (0) or an obstacle, before :func:`draw_stamps`;
+    ``seen`` ``(P,)`` float32 scratch.
 
-    The kernel's loop over worlds calls the two itself, with the two values as scalars: numba
-    builds this loop several times slower where it shares a function with the stamps and the
-    tuple of values (``docs/performance.md``).
+    Two loops: the range each pixel's beam saw (loads, which LLVM does not gather on these
+    CPUs), then the pixels' values with no branch, a loop the vector unit runs. The kernel's loop
+    over worlds calls this and the stamps itself, with the values as scalars: numba builds the
+    pixel loop several times slower where it shares a function with the stamps and the tuple of
+    values (``docs/performance.md``).
     """
     for p in range(distance.shape[0]):
-        seen = ranges[b, nearest_beam[p]]
-        if abs(seen - distance[p]) <= pixel and seen < max_range:
-            image[b, p] = obstacle
-        else:
-            image[b, p] = free if distance[p] < seen else 0
+        seen[p] = ranges[b, nearest_beam[p]]
+    for p in range(distance.shape[0]):
+        hit = (abs(seen[p] - distance[p]) <= pixel) & (seen[p] < max_range)
+        lit = free if distance[p] < seen[p] else 0
+        image[b, p] = obstacle if hit else lit
 
 
 @register_jitable

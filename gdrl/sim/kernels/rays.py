@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import math
 
-from numba import float32, int64
+from numba import float32, int32, int64
 from numba.extending import register_jitable
 
 EPS_CELLS = 1e-4  # as gdrl.sim.lidar: nudge past a cell boundary so the floor lands in the next
@@ -26,8 +26,7 @@ def axis(direction):
     component counts as positive)."""
     positive = direction >= 0
     offset = float32(1.0) if positive else float32(0.0)
-    bounded = max(direction, float32(1e-12)) if positive else min(direction, float32(-1e-12))
-    return positive, offset, float32(1.0) / bounded
+    return positive, offset, inverse(direction)
 
 
 @register_jitable
@@ -42,19 +41,64 @@ def cell(position, positive, high):
 
 
 @register_jitable
-def march_step(field, base, row_stride, width, height, sx, sy, dx, dy, x_axis, y_axis, t, t_max):
-    """One step of a ray at ``t`` [cells]: ``(next t, finished)``; a finished ray stays."""
-    px, ox, ix = x_axis
-    py, oy, iy = y_axis
+def inverse(direction):
+    """``1 / direction`` as the reference bounds it away from zero: positive for a direction
+    ``>= 0`` (a zero component counts as positive), negative otherwise."""
+    if direction >= 0:
+        return float32(1.0) / max(direction, float32(1e-12))
+    return float32(1.0) / min(direction, float32(-1e-12))
+
+
+@register_jitable
+def cell_of(position, offset, high):
+    """:func:`cell` in float32 arithmetic alone (a float32 ``(-1..high)``), as a vector unit
+    runs it: AVX2 converts float32 to int32 in a lane, not to int64. ``offset`` is 1 for a
+    positive direction, 0 for a negative one. The position is clamped first, so a NaN or a
+    position far off the map lands on the ring of obstacle cells around it."""
+    low = float32(-2.0)
+    position = position if position > low else low  # NaN > low is false: NaN lands on low
+    position = position if position < high + float32(2.0) else high + float32(2.0)
+    whole = float32(int32(position))  # truncation, exact in float32 below 2**24
+    one = float32(1.0)
+    if offset > 0:
+        index = whole - float32(position < whole)
+    else:
+        index = whole + float32(position > whole) - one
+    return min(max(index, -one), high)
+
+
+@register_jitable
+def locate(sx, sy, dx, dy, ox, ix, oy, iy, t, width, height, row_stride):
+    """Where a ray at ``t`` [cells] stands: ``(flat index of its cell from the map's cell (0, 0),
+    distance to its cell's next x boundary, to its next y boundary)`` [cells]; ``o*``, ``i*``
+    the axes' offsets and inverses (:func:`axis`). All in float32 and int32 (an int ``width``
+    would widen the arithmetic to float64, an int64 index the vector lanes)."""
     x = sx + dx * t
     y = sy + dy * t
-    cx = cell(x, px, width)
-    cy = cell(y, py, height)
-    value = field[base + cy * row_stride + cx]
+    cx = cell_of(x, ox, float32(width))
+    cy = cell_of(y, oy, float32(height))
+    index = int32(int32(cy) * int32(row_stride) + int32(cx))
+    return index, (cx + ox - x) * ix, (cy + oy - y) * iy
+
+
+@register_jitable
+def advance(t, value, to_x, to_y, t_max):
+    """The step of a ray at ``t`` in a cell of clearance ``value`` [cells] (negative: an obstacle
+    or off the map), ``to_x`` and ``to_y`` from its cell's boundaries: ``(next t, finished)``.
+    The larger of "to the next boundary" and "the clearance"; a finished ray stays."""
     finished = (value < 0) | (t >= t_max)
-    to_boundary = min((float32(cx) + ox - x) * ix, (float32(cy) + oy - y) * iy)
-    step = max(to_boundary + float32(EPS_CELLS), value)
+    step = max(min(to_x, to_y) + float32(EPS_CELLS), value)
     return (t if finished else t + step), finished
+
+
+@register_jitable
+def march_step(field, base, row_stride, width, height, sx, sy, dx, dy, x_axis, y_axis, t, t_max):
+    """One step of a ray at ``t`` [cells]: ``(next t, finished)``; a finished ray stays.
+    ``x_axis``, ``y_axis``: :func:`axis` of ``dx``, ``dy``."""
+    _, ox, ix = x_axis
+    _, oy, iy = y_axis
+    index, to_x, to_y = locate(sx, sy, dx, dy, ox, ix, oy, iy, t, width, height, row_stride)
+    return advance(t, field[base + index], to_x, to_y, t_max)
 
 
 @register_jitable
