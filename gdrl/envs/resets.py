@@ -221,7 +221,9 @@ class RowCatFrames(CatFrames):
         the worlds ``rows``."""
         if rows is None:  # a step: drop the oldest frame, append the new one
             d = data.size(self.dim)
-            stack = torch.cat((buffer.narrow(self.dim, d, buffer.size(self.dim) - d), data), self.dim)
+            stack = torch.cat(
+                (buffer.narrow(self.dim, d, buffer.size(self.dim) - d), data), self.dim
+            )
             return stack, stack.clone()
         repeats = [1] * data.ndim
         repeats[self.dim] = self.N
