@@ -6,7 +6,7 @@ from collections.abc import Mapping
 from typing import Any
 
 import torch
-from tensordict import TensorDict, TensorDictBase
+from tensordict import TensorDictBase
 from torch import Tensor
 from torchrl.envs import EnvBase
 
@@ -20,16 +20,11 @@ from gdrl.envs.config import (
 )
 from gdrl.envs.crowd import Crowd
 from gdrl.envs.observations import OBSERVATION_TYPES, Percept
-from gdrl.envs.resets import (
-    RowMergedResets,
-    carry_rows,
-    continues_step,
-    observe_rows,
-    reset_rows,
-)
+from gdrl.envs.resets import StepContinuingResets, observe_rows, reset_rows
 from gdrl.envs.rewards import PEDESTRIAN_TERMS, RewardConfig, RewardContext
 from gdrl.envs.specs import guide_dog_specs
 from gdrl.envs.targets import TargetProgress, advance_targets
+from gdrl.envs.views import StateViews
 from gdrl.sim import kinematics
 from gdrl.sim.lidar import beam_angles, lidar_scan
 from gdrl.sim.robot import GuidePair
@@ -38,7 +33,7 @@ from gdrl.world.scenarios import build_pool
 __all__ = ["CaneSensorConfig", "GuideDogConfig", "GuideDogEnv", "LidarConfig"]
 
 
-class GuideDogEnv(RowMergedResets, EnvBase):
+class GuideDogEnv(StepContinuingResets, StateViews, EnvBase):
     """A guide robot leading a person on a rigid cane through a 2D world, ``B`` worlds at once.
 
     Each world draws an episode (map, start, goal, local targets) from a pool built once by the
@@ -246,9 +241,6 @@ class GuideDogEnv(RowMergedResets, EnvBase):
         noise = torch.randn(ranges.shape, generator=self.rng, device=self.device)
         return (ranges + self.lidar.noise_std * noise).clamp(0.0, self.lidar.max_range)
 
-    def _current_target(self):
-        return self.pool.targets[self._episode, self._target_index]
-
     def _upcoming_targets(self) -> Tensor:
         """``(B, K, 2)``: the current local target and the ``observed_targets - 1`` after it
         (the goal repeated past the last)."""
@@ -281,14 +273,14 @@ class GuideDogEnv(RowMergedResets, EnvBase):
     def _observe(self, rows: Tensor | None = None) -> dict[str, Any]:
         """The observation (of the worlds ``rows`` only, if given) and the ground truth."""
         state = self._state
-        phi = kinematics.hitch_angle(state)
+        phi = self._hitch_angle()
         target = self._current_target()
         percept, last = self._percept(phi), self._observation
         self._observation = observe_rows(self.observation_type.observe, percept, rows, last)
         out = dict(self._observation)
         out.update(
             robot_pose=state[:, :3].clone(),
-            follower_pose=self.pair.follower_pose(state),
+            follower_pose=self._follower_pose(),
             lidar_ranges=self._lidar_ranges,
             hitch_angle=phi.unsqueeze(-1),
             speed=self._speed.unsqueeze(-1).clone(),
@@ -296,23 +288,15 @@ class GuideDogEnv(RowMergedResets, EnvBase):
             local_target=target,
             target_index=self._target_index.unsqueeze(-1).clone(),
             episode_index=self._episode.unsqueeze(-1).clone(),
-            map_index=self.pool.map_index[self._episode].unsqueeze(-1),
+            map_index=self._map_index().unsqueeze(-1),
         )
         if self.crowd is not None:
             out.update(self.crowd.truth(self.pair, state))
         return out
 
-    def _tensordict(self, out: dict, *, checked: bool = False) -> TensorDict:
-        """``out`` (nested dicts of ``(B, ...)`` tensors the env made on its device) as a
-        TensorDict. Steps and partial resets skip TensorDict's per-value checks, as TorchRL's own
-        env wrappers do (``gym_like``, ``brax``): ninety of its hundred microseconds at
-        B = 1024. A full reset (``checked``), with the same keys, checks every value's batch
-        size and device, so a custom observation kind's wrong shape is caught there."""
-        if checked:
-            return TensorDict(out, batch_size=self.batch_size, device=self.device)
-        return TensorDict._new_unsafe(out, batch_size=self.batch_size, device=self.device)
-
     # ----------------------------------------------------------------------------------- reset
+    STEP_RESULTS = ("done", "terminated", "truncated", "success", "collision", "reward_terms")
+
     def _reset(self, tensordict: TensorDictBase | None = None, **kwargs) -> TensorDictBase:
         n = self.batch_size[0]
         reset = None if tensordict is None else tensordict.get("_reset", None)
@@ -348,22 +332,11 @@ class GuideDogEnv(RowMergedResets, EnvBase):
         self._lidar_ranges = torch.where(mask.unsqueeze(-1), scans, self._lidar_ranges)
 
         rows = reset_rows(None if reset is None else mask)
-        out = self._observe(rows)
-        out.update(self._reset_results(rows))
-        self._reset_basis = None
-        if rows is not None and self._last_step is not None:
-            self._reset_basis = (reset, self._last_step)
-        return self._tensordict(out, checked=rows is None)
+        return self._reset_output(self._observe(rows), rows, reset)
 
-    def _reset_results(self, rows: Tensor | None) -> dict[str, Any]:
-        """A reset's done flags, success, collisions and reward terms: all zero, except that a
-        partial reset (of the worlds ``rows``) after a step keeps that step's values in the
-        worlds that go on, so its output is whole (:meth:`_continues_step`)."""
+    def _step_results_at_reset(self) -> dict[str, Any]:
+        """A full reset's done flags, success, collisions and reward terms: all zero."""
         n = self.batch_size[0]
-        if rows is not None and self._last_step is not None:
-            last = self._last_step
-            names = ("done", "terminated", "truncated", "success", "collision", "reward_terms")
-            return carry_rows({name: last[name] for name in names}, rows)
         false = torch.zeros(n, 1, dtype=torch.bool, device=self.device)
         return dict(
             done=false,
@@ -375,14 +348,6 @@ class GuideDogEnv(RowMergedResets, EnvBase):
                 name: torch.zeros(n, 1, device=self.device) for name in self.reward_terms
             },
         )
-
-    def _continues_step(self, tensordict, tensordict_reset) -> bool:
-        """Whether this partial reset's output is whole for ``tensordict``: the reset was built on
-        the last step and ``tensordict`` holds that step's very tensors. The other rows of the
-        output are then that step's values: its ground truth and observation are the worlds'
-        unchanged state (:func:`observe_rows`), its step results carried (:meth:`_reset_results`)."""
-        basis, self._reset_basis = self._reset_basis, None
-        return continues_step(tensordict, tensordict_reset, basis)
 
     # ------------------------------------------------------------------------------------ step
     def _step(self, tensordict: TensorDictBase) -> TensorDictBase:
@@ -407,8 +372,7 @@ class GuideDogEnv(RowMergedResets, EnvBase):
             collision={k: contact[k].unsqueeze(-1) for k in self._collision_keys},
             reward_terms=terms,
         )
-        self._last_step = out
-        return self._tensordict(out)
+        return self._step_output(out)
 
     def _apply_action(self, action: Tensor) -> None:
         """Speed level, speed and turn rate of ``(B,)`` actions (see :meth:`commands`)."""
@@ -446,7 +410,11 @@ class GuideDogEnv(RowMergedResets, EnvBase):
         return old_xy
 
     def _contacts(self) -> dict[str, Tensor]:
-        contact = self.contacts(self._state, self.pool.map_index[self._episode])
+        grids, state, backend = self.pool.grids, self._state, self.config.backend
+        contact = self.pair.contacts(
+            grids, self._map_index(), state, backend=backend, follower_pose=self._follower_pose()
+        )
+        contact["jackknife"] = self._hitch_angle().abs() > self.robot.max_hitch_angle
         if self.crowd is not None:
             contact.update(self.crowd.contacts(self.pair, self._state))
         return contact
@@ -455,7 +423,8 @@ class GuideDogEnv(RowMergedResets, EnvBase):
         """Collisions (``robot``, ``follower``) and, with ``margins``, margin-zone entries
         (``*_in_margin``) of the bodies, and the ``jackknife`` (the hitch angle past
         ``robot.max_hitch_angle``), ``(B,)`` bool each, for pair states ``(B, 4)`` on maps
-        ``map_index`` ``(B,)``: a pure function, for the env's step and a planner's rollouts."""
+        ``map_index`` ``(B,)``: a pure function, for a planner's rollouts (the env's step reads
+        the same, with what it already knows of its state)."""
         if margins:
             contact = self.pair.contacts(
                 self.pool.grids, map_index, state, backend=self.config.backend
@@ -482,7 +451,7 @@ class GuideDogEnv(RowMergedResets, EnvBase):
 
     def _sense(self) -> None:
         """The LiDAR scan from the new poses (with its noise)."""
-        poses, map_index = self._state[:, :3], self.pool.map_index[self._episode]
+        poses, map_index = self._state[:, :3], self._map_index()
         # the walls, then the pedestrians in front of them, then the sensor's noise
         discs = None if self.crowd is None else (self.crowd.position, self.crowd.radius)
         self._lidar_ranges = self._scan(poses, map_index, discs=discs)
@@ -509,7 +478,7 @@ class GuideDogEnv(RowMergedResets, EnvBase):
             contact=contact,
             progress=progress,
             target=self._current_target(),
-            follower_position=self.pair.follower_pose(self._state)[:, :2],
+            follower_position=self._follower_pose()[:, :2],
             lidar_ranges=self._lidar_ranges,
         )
 

@@ -23,12 +23,13 @@ from __future__ import annotations
 import dataclasses
 
 import torch
-from tensordict import TensorDictBase
+from tensordict import TensorDict, TensorDictBase
 from torch import Tensor
 from torchrl.envs import CatFrames, Compose, TransformedEnv
 
 __all__ = [
-    "RowCatFrames", "RowMergedResets", "RowMergedTransformedEnv", "carry_rows", "continues_step",
+    "RowCatFrames", "RowMergedResets", "RowMergedTransformedEnv", "StepContinuingResets",
+    "carry_rows", "continues_step",
     "merge_reset_rows", "observe_rows", "reset_rows", "row_mergeable",
 ]  # fmt: skip
 
@@ -70,8 +71,11 @@ def continues_step(tensordict: TensorDictBase, tensordict_reset: TensorDictBase,
     if basis is None or tensordict.get("_reset", None) is not basis[0]:
         return False
     last = _flat(basis[1])
-    keys = tensordict_reset.exclude("_reset").keys(True, True)
-    return all(tensordict.get(key, None) is last.get(key) for key in keys)
+    keys = [key for key in tensordict_reset.keys(True, True) if key != "_reset"]
+    if any(key not in last for key in keys):
+        return False
+    held = {key: value for key, value in tensordict.items(True, True) if key in last}
+    return all(held.get(key) is last[key] for key in keys)
 
 
 def _flat(nested: dict, prefix: tuple = ()) -> dict:
@@ -117,19 +121,34 @@ def merge_reset_rows(
     tensors are taken as they are."""
     rows = tensordict.pop("_reset").reshape(-1).nonzero().squeeze(-1)
     fresh = tensordict_reset.exclude("_reset")
-    new, old = set(fresh.keys(True, True)), set(tensordict.keys(True, True))
-    if whole or rows.numel() == tensordict.shape[0]:
-        tensordict.update(fresh)
+    if rows.numel() == tensordict.shape[0]:
+        _take(tensordict, fresh)
+        return tensordict
+    new = set(fresh.keys(True, True))
+    # TorchRL's zeros in the reset rows of the keys only the old data has
+    only = [key for key in tensordict.keys(True, True) if key not in new]
+    zeroed = {key: tensordict.get(key).index_fill(0, rows, 0) for key in only}
+    if whole:
+        _take(tensordict, fresh)
     else:
         for key in new:
             value = fresh.get(key)
-            kept = tensordict.get(key) if key in old else value.new_zeros(value.shape)
+            kept = tensordict.get(key, None)
+            kept = value.new_zeros(value.shape) if kept is None else kept
             tensordict.set(key, kept.index_copy(0, rows, value.index_select(0, rows)))
-    if rows.numel() == tensordict.shape[0]:
-        return tensordict
-    for key in old - new:
-        tensordict.set(key, tensordict.get(key).index_fill(0, rows, 0))
+    for key, value in zeroed.items():
+        tensordict.set(key, value)
     return tensordict
+
+
+def _take(tensordict: TensorDictBase, fresh: TensorDictBase) -> None:
+    """``tensordict.update(fresh)`` without re-checking values that passed the env's specs:
+    TorchRL's ``step_mdp`` sets its keys so too (``_set_str(..., validated=True)``)."""
+    for key, value in fresh.items():
+        if isinstance(value, TensorDictBase) and key in tensordict.keys():
+            _take(tensordict.get(key), value)
+        else:
+            tensordict._set_str(key, value, validated=True, inplace=False)
 
 
 class RowMergedResets:
@@ -151,6 +170,45 @@ class RowMergedResets:
         ``tensordict``'s values, so no merge is needed. An env says so where it knows: this
         default does not."""
         return False
+
+
+class StepContinuingResets(RowMergedResets):
+    """Mixin for an ``EnvBase`` whose partial resets are whole: an env whose ``_reset`` observes
+    only the reset worlds (:func:`observe_rows`) and computes its ground truth from its state,
+    so that the other rows hold its last step's values. It ends ``_step`` with
+    :meth:`_step_output` and ``_reset`` with :meth:`_reset_output`, and names a full reset's
+    step results (done flags, rewards...) in ``_step_results_at_reset``; a partial reset right
+    after a step carries that step's results in the worlds that go on (:func:`carry_rows`) and
+    is then not merged at all (:func:`continues_step`)."""
+
+    STEP_RESULTS = ("done", "terminated", "truncated")  # an env adds its own
+    _last_step = None  # the nested dict of tensors the last step handed out
+    _reset_basis = None  # (the "_reset" mask, that dict) the last partial reset was built on
+
+    def _step_output(self, out: dict) -> TensorDictBase:
+        """``out`` (nested dicts of ``(B, ...)`` tensors the env made on its device) as the
+        step's TensorDict, kept as the basis of a whole partial reset. It skips TensorDict's
+        per-value checks, as TorchRL's own env wrappers do (``gym_like``, ``brax``): ninety of
+        its hundred microseconds at B = 1024; a full reset checks the same keys."""
+        self._last_step = out
+        return TensorDict._new_unsafe(out, batch_size=self.batch_size, device=self.device)
+
+    def _reset_output(self, out: dict, rows: Tensor | None, reset: Tensor | None):
+        """The reset's TensorDict: its observation and ground truth ``out``, and the step
+        results, zero where ``rows`` (the reset worlds of a partial reset, or None) and
+        carried from the last step elsewhere. A full reset checks every value's batch size and
+        device, so a custom observation kind's wrong shape is caught there."""
+        self._reset_basis = None
+        if rows is None or self._last_step is None:
+            out.update(self._step_results_at_reset())
+            return TensorDict(out, batch_size=self.batch_size, device=self.device)
+        out.update(carry_rows({name: self._last_step[name] for name in self.STEP_RESULTS}, rows))
+        self._reset_basis = (reset, self._last_step)
+        return TensorDict._new_unsafe(out, batch_size=self.batch_size, device=self.device)
+
+    def _continues_step(self, tensordict, tensordict_reset) -> bool:
+        basis, self._reset_basis = self._reset_basis, None
+        return continues_step(tensordict, tensordict_reset, basis)
 
 
 class RowMergedTransformedEnv(RowMergedResets, TransformedEnv):

@@ -151,15 +151,17 @@ class GuidePair:
         return robot, follower
 
     def contacts(
-        self, grids: GridStack, map_index: Tensor, state: Tensor, *, backend: str = "auto"
-    ) -> dict[str, Tensor]:
+        self, grids: GridStack, map_index: Tensor, state: Tensor, *, backend: str = "auto",
+        follower_pose: Tensor | None = None,
+    ) -> dict[str, Tensor]:  # fmt: skip
         """Collisions and margin-zone entries of both bodies from one placement of the points:
         ``robot``, ``follower``, ``robot_in_margin``, ``follower_in_margin``, each ``(B,)``.
         Each body's cells are found once and read from both grids (off the map counts as hit).
         ``backend`` as :func:`gdrl.sim.lidar.cast_rays`: on the CPU, numba's kernel
-        (:func:`gdrl.sim.kernels.body_contacts`) by default, this tensor code otherwise."""
+        (:func:`gdrl.sim.kernels.body_contacts`) by default, this tensor code otherwise.
+        ``follower_pose``: :meth:`follower_pose` of ``state``, where the caller has it."""
         if kernels.on_cpu(backend, state.device):
-            return kernels.body_contacts(grids, map_index, self._poses(state))
+            return kernels.body_contacts(grids, map_index, self._poses(state, follower_pose))
         robot_world, follower_world = self.body_points(state)
         occupied, inflated = grids.occupied.reshape(-1), grids.inflated.reshape(-1)
         out = {}
@@ -169,16 +171,18 @@ class GuidePair:
             out[f"{name}_in_margin"] = (inflated[index] | ~inside).any(dim=-1)
         return out
 
-    def _poses(self, state: Tensor):
+    def _poses(self, state: Tensor, follower_pose: Tensor | None = None):
         """``(body-frame points, pose)`` of the robot, the follower and the cane (no points
         unless it collides): what :meth:`body_points` and the contacts kernel place."""
+        if follower_pose is None:
+            follower_pose = self.follower_pose(state)
         cane_points, cane_pose = self.cane_points[:0], state[:, :3]
         if self.collide_cane:
             hitch = kinematics.hitch_position(state, hitch_offset=self.robot.hitch)
             cane_points, cane_pose = self.cane_points, torch.cat((hitch, state[:, 3:4]), dim=-1)
         return (
             (self.robot_points, state[:, :3]),
-            (self.follower_points, self.follower_pose(state)),
+            (self.follower_points, follower_pose),
             (cane_points, cane_pose),
         )
 
