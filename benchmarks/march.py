@@ -1,14 +1,14 @@
-"""The LiDAR march alone: numba's CPU kernel against the tensor reference, and the kernel's
-sweeps over every ray (``dense_sweeps``) against sweeps over the live rays only.
+"""The LiDAR march alone: numba's CPU kernel against the tensor reference, and the kernel with
+its chunks' live rays compacted every ``compact_every`` sweeps (default 8) against other counts.
 
     python benchmarks/march.py --json outputs/bench/march.json
-    python benchmarks/march.py --batch-sizes 1024 --dense-sweeps 0 2 4 6 8 --no-reference
+    python benchmarks/march.py --batch-sizes 1024 --compact-every 8 2 4 16 40 --no-reference
 
 The rays are those of ``GuideDogEnv`` (64 beams a world) after 30 steps of random actions from
 a reset, so the poses are spread over the maps as in training. Each setting casts the same rays;
 the settings take their timed rounds in turn (in reverse order every other round), and a time is
 the median round of ``--casts`` casts. The kernel's ranges must be equal for every
-``dense_sweeps``; each row gives its largest difference to the first row's ranges [m] and how
+``compact_every``; each row gives its largest difference to the first row's ranges [m] and how
 many rays differ by more than 1e-5 m.
 """
 
@@ -41,13 +41,13 @@ def _rays(batch: int, seed: int = 0):
     return env.pool.grids, map_index, pose[:, :2], angles, lidar.max_range, lidar.max_iterations
 
 
-def _settings(rays, dense: list[int], reference: bool) -> dict:
+def _settings(rays, every: list[int], reference: bool) -> dict:
     grids, map_index, origins, angles, max_range, iterations = rays
     common = (grids, map_index, origins, angles, max_range)
     out = {}
-    for d in dense:
-        out[f"kernel, dense_sweeps={d}"] = lambda d=d: kernels.cast_rays(
-            *common, max_iterations=iterations, dense_sweeps=d
+    for e in every:
+        out[f"kernel, compact_every={e}"] = lambda e=e: kernels.cast_rays(
+            *common, max_iterations=iterations, compact_every=e
         )[0]
     if reference:
         for compiled in (False, True):
@@ -58,11 +58,11 @@ def _settings(rays, dense: list[int], reference: bool) -> dict:
     return out
 
 
-def measure(batch: int, dense: list[int], reference: bool, rounds: int, casts: int) -> list[dict]:
+def measure(batch: int, every: list[int], reference: bool, rounds: int, casts: int) -> list[dict]:
     rays = _rays(batch)
-    settings = _settings(rays, dense, reference)
+    settings = _settings(rays, every, reference)
     ranges = {name: cast() for name, cast in settings.items()}  # also compiles and warms up
-    kernel = ranges[f"kernel, dense_sweeps={dense[0]}"]
+    kernel = ranges[f"kernel, compact_every={every[0]}"]
     for name, value in ranges.items():
         if name.startswith("kernel") and not torch.equal(value, kernel):
             raise RuntimeError(f"{name}: other ranges than the first kernel row's")
@@ -74,7 +74,7 @@ def measure(batch: int, dense: list[int], reference: bool, rounds: int, casts: i
             for _ in range(casts):
                 settings[name]()
             times[name].append((time.perf_counter() - start) / casts * 1e3)
-    base = statistics.median(times[f"kernel, dense_sweeps={dense[0]}"])
+    base = statistics.median(times[f"kernel, compact_every={every[0]}"])
     return [
         {
             "march": name,
@@ -96,22 +96,22 @@ def main(argv=None) -> list[dict]:
     )
     parser.add_argument("--json", type=Path)
     parser.add_argument("--batch-sizes", type=int, nargs="+", default=[64, 1024, 4096])
-    parser.add_argument("--dense-sweeps", type=int, nargs="+", default=[6, 0])
+    parser.add_argument("--compact-every", type=int, nargs="+", default=[8, 2])
     parser.add_argument("--no-reference", action="store_true", help="time the kernel only")
     parser.add_argument("--rounds", type=int, default=7)
     parser.add_argument("--casts", type=int, default=10, help="casts per timed round")
     args = parser.parse_args(argv)
     if args.rounds < 1 or args.casts < 1 or min(args.batch_sizes) < 1:
         parser.error("--rounds, --casts and --batch-sizes must be >= 1")
-    if min(args.dense_sweeps) < 0:
-        parser.error("--dense-sweeps must be >= 0")
+    if min(args.compact_every) < 1:
+        parser.error("--compact-every must be >= 1")
     records = []
     print(
         f"{'march':<32} {'B':>6} {'ms/cast':>9} {'x first':>8} {'max |diff| m':>13} {'> 1e-5 m':>9}"
     )
     for batch in args.batch_sizes:
         for rec in measure(
-            batch, args.dense_sweeps, not args.no_reference, args.rounds, args.casts
+            batch, args.compact_every, not args.no_reference, args.rounds, args.casts
         ):
             records.append(rec)
             print(

@@ -27,7 +27,7 @@ BENCH = Path(__file__).resolve().parents[1] / "benchmarks"
         ("kinematics.py", ["--batch-sizes", "0"], "--batch-sizes must all be >= 1"),
         ("kinematics.py", ["--calls", "0"], "--calls and --repeats must be >= 1"),
         ("march.py", ["--casts", "0"], "--rounds, --casts and --batch-sizes must be >= 1"),
-        ("march.py", ["--dense-sweeps", "-1"], "--dense-sweeps must be >= 0"),
+        ("march.py", ["--compact-every", "0"], "--compact-every must be >= 1"),
     ],
 )
 def test_nonsense_settings_are_refused(script, args, message):
