@@ -364,5 +364,81 @@ def test_the_serial_and_parallel_builds_are_cached_apart():
 
     for name in ("cast", "contacts", "render", "walk", "gaps", "move"):
         serial, parallel = getattr(cpu, f"{name}_serial"), getattr(cpu, f"{name}_parallel")
-        assert serial.py_func.__qualname__ != parallel.py_func.__qualname__, name
+        # the file names numba's cache gives the entries (numba.core.caching)
+        assert serial._cache._impl.filename_base != parallel._cache._impl.filename_base, name
         assert parallel.targetoptions["parallel"] and not serial.targetoptions.get("parallel")
+
+
+def _one_ray_at_a_time():
+    """The march of one ray to its end with the int64 cell of :func:`rays.cell`, each step as
+    the kernel's steps were before they were vector loops: the oracle of the vector march."""
+    from numba import float32, njit
+
+    from gdrl.sim.kernels.rays import EPS_CELLS, axis, cell
+
+    @njit
+    def march(field, base, stride, width, height, sx, sy, dx, dy, t_max, iterations):
+        px, ox, ix = axis(dx)
+        py, oy, iy = axis(dy)
+        t, finished = float32(0.0), False
+        for k in range(iterations + 1):
+            x, y = sx + dx * t, sy + dy * t
+            cx, cy = cell(x, px, width), cell(y, py, height)
+            value = field[base + cy * stride + cx]
+            finished = (value < 0) | (t >= t_max)
+            if finished or k == iterations:
+                break
+            gap = min((float32(cx) + ox - x) * ix, (float32(cy) + oy - y) * iy)
+            t = t + max(gap + float32(EPS_CELLS), value)
+        return min(t, t_max), finished
+
+    return march
+
+
+@pytest.mark.parametrize("worlds", [5, 300])  # the serial build; the parallel one
+def test_the_vector_march_equals_a_ray_at_a_time_to_the_bit(worlds):
+    grids = stack(*random_maps(3, 70, 8), resolution=0.2)
+    map_index, origins, angles = random_rays(grids, worlds, 37, 8)
+    origins[:3] = torch.tensor([[-3.0, 2.0], [2.0, 50.0], [0.0, 0.0]])  # off the map, the corner
+    march = _one_ray_at_a_time()
+    field = grids.march_field.reshape(-1).numpy()
+    h, w = grids.shape
+    starts = grids.cell_coordinates(origins).numpy()
+    flat = angles.reshape(-1).to(torch.float32)
+    dx, dy = torch.cos(flat).numpy(), torch.sin(flat).numpy()
+    for max_range, budget in ((10.0, 40), (30.0, 1), (30.0, 7), (30.0, 8), (30.0, 9)):
+        ranges, done = kernels.cast_rays(
+            grids, map_index, origins, angles, max_range, max_iterations=budget
+        )
+        t_max = np.float32(max_range / grids.resolution)
+        for ray in range(0, flat.numel(), 7):
+            b = ray // angles.shape[1]
+            base = int(map_index[b]) * (h + 2) * (w + 2) + (w + 2) + 1
+            t, finished = march(
+                field, base, w + 2, w, h, starts[b, 0], starts[b, 1], dx[ray], dy[ray], t_max,
+                budget,
+            )  # fmt: skip
+            assert np.float32(t * np.float32(grids.resolution)) == ranges.view(-1)[ray].item()
+            assert finished == done.view(-1)[ray].item()
+
+
+def test_the_march_locates_every_position_inside_the_padded_field():
+    """A cell of ``locate`` is one of the map's or of its ring of obstacle cells, whatever the
+    position: NaN, infinite, huge, just off the map."""
+    from numba import njit
+
+    from gdrl.sim.kernels.rays import locate
+
+    locate = njit(locate)  # compiled, as the kernels run it
+    w, h = np.float32(40.0), np.float32(30.0)
+    low, high = -(42 + 1), 30 * 42 + 40  # cell (-1, -1) and cell (W, H) from the map's (0, 0)
+    odd = [float("nan"), float("inf"), -float("inf"), 1e30, -1e30, -2.5, -1.0, 41.5, 40.0, 3.25]
+    for x in odd:
+        for y in odd:
+            for offset in (0.0, 1.0):
+                o = np.float32(offset)
+                index, _, _ = locate(
+                    np.float32(x), np.float32(y), np.float32(1.0), np.float32(0.0), o,
+                    np.float32(1.0), o, np.float32(1.0), np.float32(0.0), w, h, np.int32(42),
+                )  # fmt: skip
+                assert low <= index <= high, (x, y, offset)

@@ -128,12 +128,16 @@ def test_a_reset_of_no_world_changes_nothing():
 
 
 class _TorchRLMergedEnv(gdrl.GuideDogEnv):
-    """The reference: every world observed at every reset, and TorchRL's own merge."""
+    """The reference: every world observed at every reset, every view of the state computed
+    where it is read, and TorchRL's own merge."""
 
     _reset_proc_data = EnvBase._reset_proc_data
 
     def _observe(self, rows=None):
         return super()._observe(None)
+
+    def _of_state(self, name, inputs, compute):  # no memo of the state's views
+        return compute()
 
 
 def _torchrl_frame_stack(n: int) -> CatFrames:
@@ -211,18 +215,28 @@ def test_a_partial_reset_right_after_a_step_is_taken_whole(monkeypatch):
     for step in range(60):
         action = torch.randint(env.action_spec.n, env.batch_size, generator=g)
         td["action"], td_ref["action"] = action, action.clone()
-        if step % 7 == 3:  # a partial reset of data that is not the step's own tensors
+        if step % 7 in (1, 3):  # a user's edit of the step's data: TorchRL keeps it
             mask = (torch.arange(16) % 5 == step % 5).unsqueeze(-1)
-            for data in (td, td_ref):  # e.g. a user's edit: TorchRL keeps it in the other rows
-                data.set("speed", data["speed"] + 1).set("_reset", mask.clone())
+            for data in (td, td_ref):  # a tensor replaced, or one edited in place
+                if step % 7 == 1:
+                    data.set("speed", data["speed"] + 1)
+                else:
+                    data["turn_rate"].add_(1)
+                data.set("_reset", mask.clone())
             td, td_ref = env.reset(td), ref.reset(td_ref)
+            assert merges[-1] is False
+        if step % 7 == 5:  # a second partial reset, with no step since: merged
+            mask = (torch.arange(16) % 3 == 0).unsqueeze(-1)
+            for e, data in ((env, td), (ref, td_ref)):
+                e.reset(data.clone(False).set("_reset", ~mask))
+            td, td_ref = env.reset(td.set("_reset", mask)), ref.reset(td_ref.set("_reset", mask))
             assert merges[-1] is False
         _, td = env.step_and_maybe_reset(td)
         _, td_ref = ref.step_and_maybe_reset(td_ref)
         assert set(td.keys(True, True)) == set(td_ref.keys(True, True))
         for key in td.keys(True, True):
             assert torch.equal(td.get(key), td_ref.get(key)), key
-    assert merges.count(True) >= 10, str(merges)
+    assert merges.count(True) >= 6, str(merges)
 
 
 def test_the_frame_stack_of_a_partial_reset_is_taken_whole(monkeypatch):

@@ -11,9 +11,9 @@ the old tensor (``index_copy``, out of place as TorchRL's merge is), and the env
 observes only the reset worlds (:func:`observe_rows`); the other rows of its output keep the
 worlds' last observation, so a transform that reads a partial reset's whole output (a running
 normalisation, say) reads what the worlds see. An env whose ``_reset`` output is whole (its
-other rows hold the values of its last step, the tensors that step handed out: see
-:meth:`RowMergedResets._continues_step`) is not merged at all. Elsewhere (CUDA, where ``nonzero`` would be a
-host sync and ``where`` is fast; nested batch dimensions or reset masks; data off the CPU)
+other rows hold the values of the tensors its last step handed out, unedited:
+:class:`StepContinuingResets`) is not merged at all. Elsewhere (CUDA, where ``nonzero`` would be
+a host sync and ``where`` is fast; nested batch dimensions or reset masks; data off the CPU)
 TorchRL's merge runs unchanged. :class:`RowMergedTransformedEnv` is TorchRL's
 ``TransformedEnv`` with this merge: a ``TransformedEnv`` merges for the env it wraps.
 """
@@ -64,18 +64,21 @@ def carry_rows(last: dict, rows: Tensor) -> dict:
 
 
 def continues_step(tensordict: TensorDictBase, tensordict_reset: TensorDictBase, basis) -> bool:
-    """Whether a partial reset built on ``basis`` = ``(its "_reset" mask, the nested dict of
-    tensors the env's last step handed out)`` is whole for ``tensordict``: ``tensordict`` resets
-    with that very mask and holds that step's very tensors under every key of
-    ``tensordict_reset``. (The env vouches that the reset's other rows are that step's values.)"""
+    """Whether a partial reset built on ``basis`` = ``(its "_reset" mask, {key: (tensor,
+    version)} of what the env's last step handed out)`` is whole for ``tensordict``:
+    ``tensordict`` resets with that very mask and holds that step's very tensors, unedited (the
+    same in-place version counter), under every key of ``tensordict_reset``. The env vouches
+    that the reset's other rows are those tensors' values."""
     if basis is None or tensordict.get("_reset", None) is not basis[0]:
         return False
-    last = _flat(basis[1])
+    handed = basis[1]
     keys = [key for key in tensordict_reset.keys(True, True) if key != "_reset"]
-    if any(key not in last for key in keys):
+    if any(key not in handed for key in keys):
         return False
-    held = {key: value for key, value in tensordict.items(True, True) if key in last}
-    return all(held.get(key) is last[key] for key in keys)
+    held = {key: value for key, value in tensordict.items(True, True) if key in handed}
+    return all(
+        held.get(key) is handed[key][0] and held[key]._version == handed[key][1] for key in keys
+    )
 
 
 def _flat(nested: dict, prefix: tuple = ()) -> dict:
@@ -182,28 +185,30 @@ class StepContinuingResets(RowMergedResets):
     is then not merged at all (:func:`continues_step`)."""
 
     STEP_RESULTS = ("done", "terminated", "truncated")  # an env adds its own
-    _last_step = None  # the nested dict of tensors the last step handed out
-    _reset_basis = None  # (the "_reset" mask, that dict) the last partial reset was built on
+    _last_step = None  # (the nested dict of tensors the last step handed out, their versions)
+    _reset_basis = None  # (the "_reset" mask, those versions) the last partial reset built on
 
     def _step_output(self, out: dict) -> TensorDictBase:
         """``out`` (nested dicts of ``(B, ...)`` tensors the env made on its device) as the
-        step's TensorDict, kept as the basis of a whole partial reset. It skips TensorDict's
-        per-value checks, as TorchRL's own env wrappers do (``gym_like``, ``brax``): ninety of
-        its hundred microseconds at B = 1024; a full reset checks the same keys."""
-        self._last_step = out
+        step's TensorDict, kept, with each tensor's in-place version, as the basis of a whole
+        partial reset. It skips TensorDict's per-value checks, as TorchRL's own env wrappers do
+        (``gym_like``, ``brax``): ninety of its hundred microseconds at B = 1024; a full reset
+        checks the same keys."""
+        self._last_step = (out, {k: (v, v._version) for k, v in _flat(out).items()})
         return TensorDict._new_unsafe(out, batch_size=self.batch_size, device=self.device)
 
     def _reset_output(self, out: dict, rows: Tensor | None, reset: Tensor | None):
         """The reset's TensorDict: its observation and ground truth ``out``, and the step
         results, zero where ``rows`` (the reset worlds of a partial reset, or None) and
-        carried from the last step elsewhere. A full reset checks every value's batch size and
-        device, so a custom observation kind's wrong shape is caught there."""
-        self._reset_basis = None
-        if rows is None or self._last_step is None:
+        carried from the last step elsewhere, if no reset came since. A full reset checks every
+        value's batch size and device, so a custom observation kind's wrong shape is caught
+        there."""
+        last, self._last_step, self._reset_basis = self._last_step, None, None
+        if rows is None or last is None:
             out.update(self._step_results_at_reset())
             return TensorDict(out, batch_size=self.batch_size, device=self.device)
-        out.update(carry_rows({name: self._last_step[name] for name in self.STEP_RESULTS}, rows))
-        self._reset_basis = (reset, self._last_step)
+        out.update(carry_rows({name: last[0][name] for name in self.STEP_RESULTS}, rows))
+        self._reset_basis = (reset, last[1])
         return TensorDict._new_unsafe(out, batch_size=self.batch_size, device=self.device)
 
     def _continues_step(self, tensordict, tensordict_reset) -> bool:
@@ -250,11 +255,10 @@ class RowCatFrames(CatFrames):
         self._reset_basis = None  # (mask, stacks handed out) a whole reset was built on
 
     def _call(self, next_tensordict: TensorDictBase, _reset=None) -> TensorDictBase:
-        if self.padding != "same" or self.as_inverse or self.future or self.mask_key is not None:
-            self._handed_out = {}
-            return super()._call(next_tensordict, _reset=_reset)
-        if _reset is not None and not (_reset.ndim == 1 and _reset.device.type == "cpu"):
-            self._handed_out = {}
+        online = not (self.as_inverse or self.future or self.mask_key is not None)
+        by_rows = _reset is None or (_reset.ndim == 1 and _reset.device.type == "cpu")
+        if self.padding != "same" or not online or not by_rows:
+            self._handed_out, self._reset_basis = {}, None
             return super()._call(next_tensordict, _reset=_reset)
         rows = None if _reset is None else _reset.nonzero().squeeze(-1)
         last, self._handed_out = self._handed_out, {}

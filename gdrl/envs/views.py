@@ -11,33 +11,38 @@ __all__ = ["StateViews"]
 
 class StateViews:
     """Mixin for :class:`~gdrl.envs.guide_dog.GuideDogEnv`: the maps, the follower's pose, the
-    hitch angle and the current target of its worlds, each computed once per state. The contacts,
-    the rewards and the observation of a step all read them: at B = 1024 each is a few tensor
-    ops of tens of microseconds. The pair state, the episodes and the target indices are
-    replaced, never edited, when they change, so their identities key the values."""
+    hitch angle and the current target of its worlds, each computed once per value of what it
+    depends on. The contacts, the rewards and the observation of a step all read them: at
+    B = 1024 each is a few tensor ops of tens of microseconds.
 
-    _memo = None  # (the key, {name: value})
+    The pair state, the episodes and the target indices are replaced, never edited, when they
+    change, so their identities key the values. The values are handed out in the env's output
+    as they are: an edit of one in place is seen only by readers of the same state, and the
+    env reads none after its step's output is made."""
 
-    def _of_state(self, name: str, compute):
-        """``compute()``, or its value for this state if it ran already."""
-        key = (self._state, self._episode, self._target_index)
-        if self._memo is None or any(a is not b for a, b in zip(self._memo[0], key, strict=True)):
-            self._memo = (key, {})
-        values = self._memo[1]
-        if name not in values:
-            values[name] = compute()
-        return values[name]
+    _memo = None  # {name: (the tensors it depends on, its value)}
+
+    def _of_state(self, name: str, inputs: tuple, compute):
+        """``compute()``, or its value for these ``inputs`` if it ran on them already."""
+        if self._memo is None:
+            self._memo = {}
+        kept = self._memo.get(name)
+        if kept is None or any(a is not b for a, b in zip(kept[0], inputs, strict=True)):
+            kept = self._memo[name] = (inputs, compute())
+        return kept[1]
 
     def _map_index(self) -> Tensor:
-        return self._of_state("map_index", lambda: self.pool.map_index[self._episode])
+        episode = self._episode
+        return self._of_state("map_index", (episode,), lambda: self.pool.map_index[episode])
 
     def _follower_pose(self) -> Tensor:
-        return self._of_state("follower_pose", lambda: self.pair.follower_pose(self._state))
+        state = self._state
+        return self._of_state("follower_pose", (state,), lambda: self.pair.follower_pose(state))
 
     def _hitch_angle(self) -> Tensor:
-        return self._of_state("hitch_angle", lambda: kinematics.hitch_angle(self._state))
+        state = self._state
+        return self._of_state("hitch_angle", (state,), lambda: kinematics.hitch_angle(state))
 
-    def _current_target(self):
-        return self._of_state(
-            "target", lambda: self.pool.targets[self._episode, self._target_index]
-        )
+    def _current_target(self) -> Tensor:
+        episode, index = self._episode, self._target_index
+        return self._of_state("target", (episode, index), lambda: self.pool.targets[episode, index])

@@ -111,6 +111,8 @@ def cast_rays(
     batch, per_world = angles.shape
     field = grids.march_field
     h, w = grids.shape
+    if (h + 2) * (w + 2) >= 2**31:  # the kernels index a map in int32, its cells in float32
+        raise ValueError(f"a map of {h} x {w} cells is too large for the ray kernels")
     bases = map_index.to(torch.int64) * field[0].numel() + (w + 2) + 1
     if discs is None:
         centres, radii = origins.new_zeros(batch, 0, 2), origins.new_zeros(batch, 0)

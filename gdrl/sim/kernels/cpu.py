@@ -1,10 +1,10 @@
 """The CPU kernels: numba ``njit``, cached on disk, a ``prange`` over chunks of rays or worlds.
 
-The march runs a chunk's rays sweep by sweep, as the tensor reference does, but each sweep is
-three loops a vector unit runs: :func:`~gdrl.sim.kernels.rays.advance` and
-:func:`~gdrl.sim.kernels.rays.locate` of every ray (float32 and int32 lanes, eight rays an AVX2
-instruction), then the clearance of every ray's cell (a scalar loop of loads: LLVM emits no
-gathers for these CPUs), into the arrays the next sweep reads. A ray marched alone waits on the
+The march runs a chunk's rays sweep by sweep, as the tensor reference does, and each sweep is
+two loops: :func:`~gdrl.sim.kernels.rays.advance` and :func:`~gdrl.sim.kernels.rays.locate` of
+every ray, which the vector unit runs (float32 and int32 lanes, eight rays an AVX2 instruction),
+then the clearance of every ray's cell (a scalar loop of loads: LLVM emits no gathers for these
+CPUs), into the arrays the next sweep reads. A ray marched alone waits on the
 chain of its own iteration (about 75 cycles); eight rays a lane and independent loads overlap it
 (``docs/performance.md``). A finished ray stays where it is, so sweeping it again changes nothing;
 every ``COMPACT_EVERY`` sweeps the finished rays write their ranges out and the live ones move up,
@@ -73,7 +73,7 @@ def _march(
         count = _compact(rays, base, ids, count, t_max, t_out, converged)
         if count == 0 or moves == max_iterations:
             break
-        sweeps = min(compact_every, max_iterations - moves)
+        sweeps = min(max(compact_every, 1), max_iterations - moves)
         for _ in range(sweeps):
             _locate_all(rays, count, width, height, row_stride, index, True, t_max)
             _read(field, base, index, rays[VALUE], count)
