@@ -212,8 +212,7 @@ class GuideDogEnv(StepContinuingResets, StateViews, EnvBase):
         self._steps = torch.zeros(n, dtype=torch.long, device=dev)
         self._lidar_ranges = torch.zeros(n, self.lidar.beams, device=dev)
         self._observation = None  # the last observation kind's output, for partial resets
-        self._last_step = None  # the tensors the last step handed out, by key
-        self._reset_basis = None  # (the "_reset" mask, the step) a whole partial reset built on
+        self._last_step = self._reset_basis = None  # no step to continue (StepContinuingResets)
 
     def _set_seed(self, seed: int | None) -> None:
         self.rng = torch.Generator(device=self.device)
