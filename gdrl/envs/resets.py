@@ -179,10 +179,11 @@ class StepContinuingResets(RowMergedResets):
     """Mixin for an ``EnvBase`` whose partial resets are whole: an env whose ``_reset`` observes
     only the reset worlds (:func:`observe_rows`) and computes its ground truth from its state,
     so that the other rows hold its last step's values. It ends ``_step`` with
-    :meth:`_step_output` and ``_reset`` with :meth:`_reset_output`, and names a full reset's
-    step results (done flags, rewards...) in ``_step_results_at_reset``; a partial reset right
-    after a step carries that step's results in the worlds that go on (:func:`carry_rows`) and
-    is then not merged at all (:func:`continues_step`)."""
+    :meth:`_step_output` and ``_reset`` with :meth:`_reset_output`, names the keys of its step
+    results (done flags, reward terms...) in ``STEP_RESULTS`` and makes a full reset's in
+    ``_step_results_at_reset``. A partial reset right after a step carries that step's results
+    in the worlds that go on (:func:`carry_rows`) and is then not merged at all, where the data
+    holds what the step handed out, unedited (:func:`continues_step`)."""
 
     STEP_RESULTS = ("done", "terminated", "truncated")  # an env adds its own
     _last_step = None  # (the nested dict of tensors the last step handed out, their versions)

@@ -4,12 +4,12 @@ The march runs a chunk's rays sweep by sweep, as the tensor reference does, and 
 two loops: :func:`~gdrl.sim.kernels.rays.advance` and :func:`~gdrl.sim.kernels.rays.locate` of
 every ray, which the vector unit runs (float32 and int32 lanes, eight rays an AVX2 instruction),
 then the clearance of every ray's cell (a scalar loop of loads: LLVM emits no gathers for these
-CPUs), into the arrays the next sweep reads. A ray marched alone waits on the
-chain of its own iteration (about 75 cycles); eight rays a lane and independent loads overlap it
-(``docs/performance.md``). A finished ray stays where it is, so sweeping it again changes nothing;
-every ``COMPACT_EVERY`` sweeps the finished rays write their ranges out and the live ones move up,
-so a sweep runs over the live rays only, contiguous. A chunk's state (512 rays, 13 rows) stays in
-the first-level cache.
+CPUs), into the arrays the next sweep reads. A ray marched alone waits on the chain of its own
+iteration (about 75 cycles); the lanes and the independent loads overlap it
+(``docs/performance.md``). A finished ray stays where it is, so sweeping it again changes
+nothing; every ``COMPACT_EVERY`` sweeps the finished rays write their ranges out and the live
+ones move up, so a sweep runs over the live rays only, contiguous. A chunk's state (512 rays,
+ten rows of float32 and three of indices) stays in the first-level cache.
 """
 
 from __future__ import annotations
