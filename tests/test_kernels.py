@@ -442,3 +442,14 @@ def test_the_march_locates_every_position_inside_the_padded_field():
                     np.float32(1.0), o, np.float32(1.0), np.float32(0.0), w, h, np.int32(42),
                 )  # fmt: skip
                 assert low <= index <= high, (x, y, offset)
+
+
+def test_maps_too_large_for_int32_indices_are_refused():
+    """The kernels index a map's cells in int32: a map of 2**31 cells or more is refused before
+    any ray is cast (no map of 46,339 x 46,339 cells is built: only its shape is read)."""
+    from types import SimpleNamespace
+
+    grids = SimpleNamespace(march_field=torch.zeros(1, 1, 1), shape=(46_339, 46_339))
+    one = (grids, torch.zeros(1, dtype=torch.long), torch.zeros(1, 2), torch.zeros(1, 1), 10.0)
+    with pytest.raises(ValueError, match="too large for the ray kernels"):
+        kernels.cast_rays(*one, max_iterations=40)

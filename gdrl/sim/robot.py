@@ -143,9 +143,13 @@ class GuidePair:
         follower = collides(grids, map_index, follower_world, inflated=inflated)
         return robot, follower
 
-    def body_points(self, state: Tensor) -> tuple[Tensor, Tensor]:
-        """World sample points of the robot ``(B, N, 2)`` and of the follower (with the cane)."""
-        robot, follower, cane = (transform_points(p, pose) for p, pose in self._poses(state))
+    def body_points(
+        self, state: Tensor, follower_pose: Tensor | None = None
+    ) -> tuple[Tensor, Tensor]:
+        """World sample points of the robot ``(B, N, 2)`` and of the follower (with the cane);
+        ``follower_pose``: :meth:`follower_pose` of ``state``, where the caller has it."""
+        poses = self._poses(state, follower_pose)
+        robot, follower, cane = (transform_points(p, pose) for p, pose in poses)
         if self.collide_cane:
             follower = torch.cat((follower, cane), dim=1)
         return robot, follower
@@ -162,7 +166,7 @@ class GuidePair:
         ``follower_pose``: :meth:`follower_pose` of ``state``, where the caller has it."""
         if kernels.on_cpu(backend, state.device):
             return kernels.body_contacts(grids, map_index, self._poses(state, follower_pose))
-        robot_world, follower_world = self.body_points(state)
+        robot_world, follower_world = self.body_points(state, follower_pose)
         occupied, inflated = grids.occupied.reshape(-1), grids.inflated.reshape(-1)
         out = {}
         for name, points in (("robot", robot_world), ("follower", follower_world)):

@@ -126,8 +126,9 @@ def cast_rays(
     # the directions as the reference computes them, so both march the same rays
     args = (
         field.reshape(-1), bases, np.int32(w + 2), np.float32(w), np.float32(h), starts,
-        torch.cos(flat), torch.sin(flat), per_world, np.float32(max_range / grids.resolution), int(max_iterations), origins,
-        np.float32(grids.resolution), centres, radii, np.float32(max_range), ranges, converged,
+        torch.cos(flat), torch.sin(flat), per_world, np.float32(max_range / grids.resolution),
+        int(max_iterations), origins, np.float32(grids.resolution), centres, radii,
+        np.float32(max_range), ranges, converged,
     )  # fmt: skip
     if device.type == "cuda":
         _cuda().cast(*args)
