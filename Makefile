@@ -9,7 +9,7 @@ STAMP := $(VENV)/.installed
 BENCH_STAMP := $(VENV)/.installed-bench
 BENCH := outputs/bench
 
-.PHONY: install train demo test test-all docs-check lint format bench clean
+.PHONY: install train demo test test-all docs-check reliability-check lint format bench clean
 
 $(STAMP): pyproject.toml
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
@@ -37,6 +37,10 @@ test-all: $(STAMP)
 ## Every command line of the README, run on a tiny budget (debug=tiny); CI runs it after the tests.
 docs-check: $(STAMP)
 	$(PY) -m pytest -m slow tests/test_docs.py $(ARGS)
+
+## The slow reliability tests (SIGKILL and resume, the same seed the same run); CI runs them too.
+reliability-check: $(STAMP)
+	$(PY) -m pytest -m slow tests/test_reliability.py $(ARGS)
 
 lint: $(STAMP)
 	$(VENV)/bin/ruff check .

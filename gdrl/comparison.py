@@ -14,14 +14,17 @@ from __future__ import annotations
 import math
 from collections import defaultdict
 
+from gdrl.safety import is_safe_success
+
 __all__ = ["COMPARED", "comparison_table", "is_comparison"]
 
 # (summary key, per-episode value, header)
 COMPARED = (
-    ("safe_success_rate", lambda e: e["success"] and not e["follower_collision"], "safe success"),
+    ("safe_success_rate", is_safe_success, "safe success"),
     ("spl", lambda e: e.get("spl"), "SPL"),
     ("robot_collision_rate", lambda e: e["robot_collision"], "robot coll."),
     ("follower_collision_rate", lambda e: e["follower_collision"], "follower coll."),
+    ("cane_collision_rate", lambda e: e.get("cane_collision", False), "cane coll."),
     ("jackknife_rate", lambda e: e.get("jackknife", False), "jackknife"),
 )
 # with pedestrians in the worlds, the column that says how often one was hit

@@ -8,7 +8,10 @@ clearance of the robot's footprint and of the follower's disc to any obstacle ov
 
 Clearances are read from the maps' distance field (centre of a body point's cell to the nearest
 obstacle cell, less half a cell), so they are exact to within one grid cell and 0 on contact.
-Follower collisions are measured the same way whatever reward the agent was trained with.
+Follower collisions are measured the same way whatever reward the agent was trained with, and so
+are the cane's (:func:`gdrl.safety.cane_contacts`, whatever ``env.collide_cane``). An episode is
+scored by the one rule of :mod:`gdrl.safety`: a safe success reached the goal with no body
+touching an obstacle or a person and no jackknife.
 """
 
 from __future__ import annotations
@@ -24,6 +27,8 @@ from torchrl.envs import EnvBase, ExplorationType, set_exploration_type
 
 from gdrl.envs.factory import guide_dog_env
 from gdrl.envs.rewards import DISCOMFORT_DISTANCE
+from gdrl.safety import cane_contacts, safe_success_rate
+from gdrl.safety.people import people_metrics
 from gdrl.sim.collision import transform_points
 
 __all__ = [
@@ -37,18 +42,27 @@ __all__ = [
     "outcome",
     "plot_results",
     "run_episodes",
-    "safe_success",
     "summarize",
     "trajectory_records",
 ]
 
 # the rates and means of :func:`summarize`, in its order
-PEDESTRIAN_METRICS = ("pedestrian_collision_rate", "min_pedestrian_distance_m", "discomfort_rate")
+PEDESTRIAN_METRICS = (
+    "pedestrian_collision_rate",
+    "pedestrian_collision_robot_rate",
+    "pedestrian_collision_cane_rate",
+    "pedestrian_collision_follower_rate",
+    "pedestrian_at_fault_share",
+    "intrusions_per_s",
+    "min_pedestrian_distance_m",
+    "discomfort_rate",
+)
 SUMMARY_METRICS = (
     "success_rate",
     "safe_success_rate",
     "robot_collision_rate",
     "follower_collision_rate",
+    "cane_collision_rate",
     "jackknife_rate",
     "timeout_rate",
     "mean_return",
@@ -95,31 +109,28 @@ def episode_success(step: TensorDictBase) -> torch.Tensor:
 
 
 def outcome(
-    *, robot_collision: bool, success: bool, follower_collision: bool, jackknife: bool = False
+    *,
+    robot_collision: bool,
+    success: bool,
+    follower_collision: bool,
+    jackknife: bool = False,
+    cane_collision: bool = False,
+    pedestrian_collision: bool | None = False,
 ) -> str:
-    """How an episode ended, in words (the labels of plots and tables)."""
+    """How an episode ended, in words (the labels of plots and tables): its end, then the first
+    contact of the follower's side that did not end it."""
     if robot_collision:
         return "robot collision"
-    hurt = ", follower collided" if follower_collision else ", jackknifed" if jackknife else ""
+    hurts = (
+        (follower_collision, "follower collided", "follower collision"),
+        (bool(pedestrian_collision), "touched a person", "pedestrian collision"),
+        (cane_collision, "cane touched", "cane collision"),
+        (jackknife, "jackknifed", "jackknife"),
+    )
+    hurt = next(((during, end) for raised, during, end in hurts if raised), None)
     if success:
-        return "goal" + hurt
-    if follower_collision:
-        return "follower collision"
-    if jackknife:
-        return "jackknife"
-    return "timeout"
-
-
-def safe_success(episodes) -> float:
-    """The share of ``episodes`` (:class:`EpisodeResult` or ``eval.json`` rows) that reached the
-    goal with the follower unhurt: never touching an obstacle, never jackknifed. A ``robot_only``
-    agent reaches the goal even when its follower collided: that episode is no safe success."""
-
-    def unhurt(e) -> bool:
-        e = e if isinstance(e, dict) else asdict(e)
-        return bool(e["success"] and not e["follower_collision"] and not e.get("jackknife"))
-
-    return float(np.mean([unhurt(e) for e in episodes]))
+        return "goal" if hurt is None else f"goal, {hurt[0]}"
+    return "timeout" if hurt is None else hurt[1]
 
 
 @dataclass
@@ -144,11 +155,19 @@ class EpisodeResult:
     max_abs_hitch_angle_rad: float = math.nan
     follower_contact_step: int | None = None  # the step of the follower's first contact
     jackknife: bool = False  # the hitch angle passed robot.max_hitch_angle during the episode
+    cane_collision: bool = False  # the cane touched an obstacle or a person (whatever collide_cane)
     # with pedestrians (None / NaN without): a pedestrian touched, the smallest gap to one [m],
     # the share of steps with one within the discomfort distance (0.2 m)
     pedestrian_collision: bool | None = None
     min_pedestrian_distance_m: float = math.nan
     discomfort_rate: float = math.nan
+    # with pedestrians: which body touched one, whether the pair's move closed the gap at the
+    # first contact, and entries into a person's personal space (0.5 m) per second
+    pedestrian_collision_robot: bool | None = None
+    pedestrian_collision_cane: bool | None = None
+    pedestrian_collision_follower: bool | None = None
+    pedestrian_at_fault: bool | None = None
+    intrusions_per_s: float = math.nan
     robot_xy: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)), repr=False)
     follower_xy: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)), repr=False)
     pedestrian_xy: np.ndarray | None = field(default=None, repr=False)  # (T + 1, N, 2)
@@ -160,6 +179,8 @@ class EpisodeResult:
             success=self.success,
             follower_collision=self.follower_collision,
             jackknife=self.jackknife,
+            cane_collision=self.cane_collision,
+            pedestrian_collision=self.pedestrian_collision,
         )
 
     def row(self) -> dict:
@@ -259,6 +280,9 @@ def _guide_dog_results(base, rollout, within, common) -> list[EpisodeResult]:
     robot = torch.cat((rollout["robot_pose"][:, :1], nxt["robot_pose"]), dim=1)  # (n, T+1, 3)
     follower = torch.cat((rollout["follower_pose"][:, :1], nxt["follower_pose"]), dim=1)
     episode_index = rollout["episode_index"][:, 0, 0]
+    crowd = None
+    if "pedestrian_pose" in rollout.keys():
+        crowd = torch.cat((rollout["pedestrian_pose"][:, :1], nxt["pedestrian_pose"]), dim=1)
     columns = dict(common)
     columns.update(
         robot_collision=(nxt["collision", "robot"][..., 0] & within).any(1),
@@ -269,12 +293,13 @@ def _guide_dog_results(base, rollout, within, common) -> list[EpisodeResult]:
         **_path_metrics(base, robot, within, episode_index, columns["success"]),
         **_clearances(base, robot, follower, within, episode_index),
         **_hitch_metrics(nxt["hitch_angle"][..., 0].abs(), within),
+        cane_collision=_cane_collisions(base, nxt, within, episode_index),
         **(_pedestrian_metrics(nxt, within) if "pedestrian_clearance" in nxt.keys() else {}),
+        **({} if crowd is None else _crowd_metrics(base, robot, follower, crowd, within)),
     )
+    if crowd is not None:  # the cane's contacts with people too
+        columns["cane_collision"] = columns["cane_collision"] | columns["pedestrian_collision_cane"]
     contact_step = follower_contact.float().argmax(1) + 1  # steps count from 1, as ``steps``
-    crowd = None
-    if "pedestrian_pose" in rollout.keys():
-        crowd = torch.cat((rollout["pedestrian_pose"][:, :1], nxt["pedestrian_pose"]), dim=1)
     results = []
     for i in range(n):  # building records for a few dozen evaluation episodes, not the hot path
         row = _host(columns, i)
@@ -319,6 +344,23 @@ def _clearances(base, robot, follower, within, episode_index) -> dict[str, torch
     }
 
 
+def _cane_collisions(base, nxt, within, episode_index) -> torch.Tensor:
+    """``(n,)``: whether the cane touched an obstacle at any step of the episode (a person it
+    touched is ``pedestrian_collision_cane``, :func:`_crowd_metrics`)."""
+    n, t = within.shape
+    state = torch.cat((nxt["robot_pose"], nxt["follower_pose"][..., 2:]), dim=-1).reshape(n * t, 4)
+    map_index = base.pool.map_index[episode_index].repeat_interleave(t)
+    contact = cane_contacts(base.pair, base.pool.grids, map_index, state)
+    return (contact["obstacle"].reshape(n, t) & within).any(1)
+
+
+def _crowd_metrics(base, robot, follower, crowd, within) -> dict[str, torch.Tensor]:
+    """:func:`gdrl.safety.people.people_metrics` of the episodes, from the start on."""
+    states = torch.cat((robot, follower[..., 2:]), dim=-1)  # (n, T + 1, 4)
+    radii = base.crowd.radius  # the episode's people: no reset since
+    return people_metrics(base.pair, states, crowd[..., :2], radii, within, base.dt)
+
+
 def _hitch_metrics(hitch: torch.Tensor, within: torch.Tensor) -> dict[str, torch.Tensor]:
     """Mean and largest absolute hitch angle [rad] of each episode, from ``(n, T)`` angles."""
     return {
@@ -359,9 +401,10 @@ def summarize(results: list[EpisodeResult]) -> dict:
     summary = {
         "episodes": len(results),
         "success_rate": mean("success"),
-        "safe_success_rate": safe_success(results),
+        "safe_success_rate": safe_success_rate(results),
         "robot_collision_rate": mean("robot_collision"),
         "follower_collision_rate": mean("follower_collision"),
+        "cane_collision_rate": mean("cane_collision"),
         "jackknife_rate": mean("jackknife"),
         "timeout_rate": mean("timeout"),
         "mean_return": mean("episode_return"),
@@ -379,8 +422,19 @@ def summarize(results: list[EpisodeResult]) -> dict:
             pedestrian_collision_rate=mean("pedestrian_collision"),
             min_pedestrian_distance_m=min(r.min_pedestrian_distance_m for r in results),
             discomfort_rate=mean("discomfort_rate"),
+            pedestrian_collision_robot_rate=mean("pedestrian_collision_robot"),
+            pedestrian_collision_cane_rate=mean("pedestrian_collision_cane"),
+            pedestrian_collision_follower_rate=mean("pedestrian_collision_follower"),
+            pedestrian_at_fault_share=mean("pedestrian_at_fault", _touched_people(results)),
+            intrusions_per_s=mean("intrusions_per_s"),
         )
     return summary
+
+
+def _touched_people(results: list[EpisodeResult]) -> list[EpisodeResult]:
+    """The episodes in which a body of the pair, the cane included, touched a person."""
+    bodies = ("robot", "cane", "follower")
+    return [r for r in results if any(getattr(r, f"pedestrian_collision_{b}") for b in bodies)]
 
 
 def eval_payload(summary: dict, results: list[EpisodeResult], *, trajectories: int) -> dict:

@@ -39,8 +39,9 @@ from scipy import stats
 from gdrl.cli import user_errors
 from gdrl.comparison import comparison_table, is_comparison
 from gdrl.envs.factory import scenario_label
-from gdrl.evaluation import PEDESTRIAN_METRICS, SUMMARY_METRICS, safe_success
+from gdrl.evaluation import PEDESTRIAN_METRICS, SUMMARY_METRICS
 from gdrl.plotting import plt
+from gdrl.safety import safe_success_rate
 
 __all__ = ["Run", "bootstrap_ci", "find_runs", "write_report"]
 
@@ -101,8 +102,8 @@ def find_runs(root: str | Path) -> list[Run]:
             run.summary = payload["summary"]
             episodes = run.episodes = payload.get("episodes") or []
             _identify(run, config)
-            if "safe_success_rate" not in run.summary and episodes:  # eval.json without it
-                run.summary["safe_success_rate"] = safe_success(episodes)
+            if episodes:  # scored by today's rule, whatever rule wrote the summary
+                run.summary["safe_success_rate"] = safe_success_rate(episodes)
             run.trajectories = payload.get("trajectories", [])
             run.reward_curve, run.loss_curve = _curves(payload.get("curves"), run.path)
         except FileNotFoundError:

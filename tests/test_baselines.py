@@ -14,7 +14,7 @@ from gdrl.evaluation import run_episodes
 from tests.conftest import write_ros_map
 
 
-def straight_corridor(tmp_path, worlds=2):
+def straight_corridor(tmp_path, worlds=2, **kwargs):
     corridor = np.zeros((24, 130), dtype=bool)  # 2.4 m x 13 m at 0.1 m, walled
     corridor[[0, -1], :] = True
     corridor[:, [0, -1]] = True
@@ -26,6 +26,7 @@ def straight_corridor(tmp_path, worlds=2):
         start=[2.5, 1.2, 0.0],
         goal=[11.5, 1.2],
         lidar={"compile": False},
+        **kwargs,
     )
 
 
@@ -113,15 +114,140 @@ def test_lattice_settings_are_checked(tmp_path):
 
 
 def test_the_model_steps_as_the_env_steps(tmp_path):
-    """model_step from an env output reproduces the env's next state and target index."""
+    """model_step from each env output reproduces the env's next state, target index and
+    contacts, step by step, as one pair turns into the corridor's wall (the robot touches it,
+    the follower is folded past the jackknife limit) and the other drives straight on. The model
+    counts the cane with the follower, as an env with ``collide_cane`` does."""
     from gdrl.baselines.model import model_step
 
-    env = straight_corridor(tmp_path)
+    env = straight_corridor(tmp_path, collide_cane=True)
+    env.reward_config.terminate_on_jackknife = False
     td = env.reset()
-    action = torch.tensor([0, 3])
-    nxt, contact, _ = model_step(env, model_state(td, env), action, td["episode_index"][:, 0])
-    td["action"] = action
-    out = env.step(td)["next"]
-    assert torch.equal(nxt["state"], model_state(out, env)["state"])
-    assert torch.equal(nxt["target"], out["target_index"][:, 0])
-    assert not contact["robot"].any()
+    touched, folded = torch.zeros(2, dtype=torch.bool), torch.zeros(2, dtype=torch.bool)
+    for k in range(12):
+        action = torch.tensor([3 if k < 2 else 0, 3])  # up to speed, then LEFT; FASTER
+        nxt, contact, _ = model_step(env, model_state(td, env), action, td["episode_index"][:, 0])
+        td["action"] = action
+        out = env.step(td)["next"]
+        assert torch.equal(nxt["state"], model_state(out, env)["state"]), k
+        assert torch.equal(nxt["target"], out["target_index"][:, 0]), k
+        for name in ("robot", "follower", "jackknife"):
+            assert torch.equal(contact[name], out["collision", name][:, 0]), (k, name)
+        touched, folded = touched | contact["robot"], folded | contact["jackknife"]
+        if out["done"].any():
+            break
+        td = out
+    assert touched.tolist() == [True, False] and out["collision", "robot"][0, 0]
+    assert folded.tolist() == [True, False]
+
+
+def test_the_model_counts_what_only_the_cane_touches(tmp_path):
+    """A pole that only the cane meets on a left arc: the model's follower contact, which holds
+    the cane's, finds it where the env's own check (without ``collide_cane``) finds nothing, and
+    :func:`unsafe`, what the planners reject, holds there."""
+    from gdrl.baselines.model import model_step, unsafe
+    from tests.test_safety import arc_env, cane_only_cell, room
+
+    (tmp_path / "empty").mkdir()
+    row, col = cane_only_cell(arc_env(room(tmp_path / "empty")))
+    env = arc_env(room(tmp_path, pillar=((99 - row, 100 - row), (col, col + 1))))
+    td = env.reset()
+    current, episode = model_state(td, env), td["episode_index"][:, 0]
+    cane, bodies, rejected = [], [], []
+    for _ in range(60):
+        current, contact, _ = model_step(env, current, torch.zeros(1, dtype=torch.long), episode)
+        own = env.contacts(current["state"], env.pool.map_index[episode])
+        cane.append(bool(contact["follower"][0]))
+        bodies.append(bool(own["robot"][0] | own["follower"][0]))
+        rejected.append(bool(unsafe(contact)[0]))
+    assert any(cane) and not any(bodies) and rejected == cane
+
+
+def corridor_with_a_person(tmp_path, actions="meta"):
+    """The straight corridor with one person standing on its centre line at x = 6 m, 3.5 m ahead
+    of the pair (they barely move: a preferred speed of 0.01 m/s)."""
+    corridor = np.zeros((24, 130), dtype=bool)
+    corridor[[0, -1], :] = True
+    corridor[:, [0, -1]] = True
+    tmp_path.mkdir(parents=True, exist_ok=True)
+    path = write_ros_map(tmp_path, corridor, resolution=0.1)
+    stop = {"target_speeds": [0.0, 0.12, 0.24, 0.36], "initial_speed_level": 1}
+    env = gdrl.GuideDogEnv(
+        batch_size=[1], scenario="map", map_file=path, start=[2.5, 1.2, 0.0], goal=[11.5, 1.2],
+        lidar={"compile": False}, pedestrians={"count": 1, "speed": [0.01, 0.01]},
+        actions={**stop, "turn_at_rest": False} if actions == "stop" else {},
+    )  # fmt: skip
+    env.reset()
+
+    def place(td):
+        env.crowd.position[:] = torch.tensor([6.0, 1.2])
+        env.crowd.goal = env.crowd.position.clone()
+        env.crowd.velocity.zero_()
+        return td
+
+    return env, place
+
+
+class PersonStandsThere:
+    """``policy``, with the person placed where ``place`` puts them before the first decision."""
+
+    def __init__(self, policy, env, place) -> None:
+        self.policy, self.env, self.place, self.placed = policy, env, place, False
+
+    def __call__(self, td):
+        if not self.placed:
+            self.place(td)
+            td["pedestrian_pose"][..., :2] = self.env.crowd.position
+            td["pedestrian_velocity"].zero_()
+            self.placed = True
+        return self.policy(td)
+
+
+@pytest.mark.parametrize("actions", ["meta", "stop"])
+def test_the_crowd_lookahead_keeps_clear_of_a_person_the_blind_one_hits(tmp_path, actions):
+    """The same corridor, the same standing person: the lookahead that sees people keeps clear of
+    them (passing or stopping), the blind one drives into them."""
+    from gdrl.baselines import CrowdLookaheadPolicy
+
+    results = {}
+    for name, cls in (("blind", LookaheadPolicy), ("aware", CrowdLookaheadPolicy)):
+        env, place = corridor_with_a_person(tmp_path / name, actions)
+        act = PersonStandsThere(cls.for_env(env), env, place)
+        (result,) = run_episodes(env, act, max_steps=40)
+        results[name] = result.min_pedestrian_distance_m
+    assert results["blind"] < 0  # drives into the person
+    assert results["aware"] > 0.1
+
+
+def test_the_crowd_lookahead_does_not_see_through_walls(tmp_path):
+    """A person 3 m ahead in the open is seen; behind a wall across the corridor, not."""
+    from gdrl.baselines import CrowdLookaheadPolicy
+
+    env, _ = corridor_with_a_person(tmp_path)
+    policy = CrowdLookaheadPolicy.for_env(env)
+    td = env.reset()
+    ahead = td["robot_pose"][:, :2] + torch.tensor([3.0, 0.0])
+    td["pedestrian_pose"][..., :2] = ahead
+    env.crowd.radius[:] = 0.25
+    td["lidar_ranges"][:] = 2.75  # the beam ahead stops at the person's rim
+    centres, _, radii = policy._visible(td)
+    assert torch.equal(centres[0, 0], ahead[0]) and radii[0, 0] == 0.25
+    td["lidar_ranges"][:] = 1.5  # a wall 1.5 m ahead, in front of the person
+    centres, _, radii = policy._visible(td)
+    assert centres[0, 0, 0] > 1e5 and radii[0, 0] == 0
+    # a person 2 m ahead of a standing pair, walking at it at 1 m/s: 0.4 m from the robot's front
+    # at 1 s (clear of the 0.3 m margin), touching it at 1.5 s, their centre inside it at 2 s
+    policy._seen = (
+        torch.tensor([[[2.0, 0.0]]]),
+        torch.tensor([[[-1.0, 0.0]]]),
+        torch.tensor([[0.25]]),
+    )
+    standing = torch.zeros(1, 4)
+    costs = [float(policy.step_cost(step, standing, td, 1)) for step in range(4)]
+    assert costs[:2] == [0.0, 0.0] and 0 < costs[2] < costs[3]
+    with pytest.raises(ValueError, match="margin"):
+        CrowdLookaheadPolicy(env, margin=-1.0)
+    static, _ = corridor_with_a_person(tmp_path / "static")
+    static.crowd = None
+    with pytest.raises(ValueError, match="needs people"):
+        CrowdLookaheadPolicy(static)

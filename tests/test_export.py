@@ -12,6 +12,7 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 import torch
+from tensordict import TensorDict
 from torchrl.envs.utils import RandomPolicy
 
 import gdrl
@@ -152,33 +153,38 @@ def test_the_runtime_builds_the_env_observation(tmp_path, targets, kind):
     np.testing.assert_allclose(built, td["observation"].numpy(), atol=2e-6)
 
 
-def test_the_commander_gives_the_env_commands():
-    env = make_env(batch_size=[1], pool_size=1)
-    card = {"actions": action_card(env)}
+@pytest.mark.parametrize(
+    "actions",
+    [
+        {"turn_model": "rate"},
+        {"turn_model": "arc"},
+        {"target_speeds": [0.0, 0.12, 0.24, 0.36], "turn_at_rest": False},  # env/actions=stop
+        {"target_speeds": [0.0, 0.12, 0.24, 0.36], "turn_at_rest": True},
+    ],
+)
+def test_the_commander_gives_the_env_commands(actions):
+    env = make_env(batch_size=[1], pool_size=1, actions=actions)
+    commander = Commander({"actions": action_card(env)})
     rng = np.random.default_rng(0)
-    for turn_model in ("rate", "arc"):
-        card["actions"]["turn_model"] = turn_model
-        env.action_config.turn_model = turn_model
-        commander = Commander(card)
-        for _ in range(50):
-            level, speed, rate, action = (
-                rng.integers(3),
-                rng.uniform(0, 0.36),
-                rng.uniform(-0.6, 0.6),
-                rng.integers(5),
-            )
-            commander.level = int(level)
-            got = commander.command(int(action), speed, rate)
-            want = env.commands(
-                torch.tensor([level]),
-                torch.tensor([speed]),
-                torch.tensor([rate]),
-                torch.tensor([action]),
-            )
-            assert got.speed_level == int(want[0])
-            assert got.speed == pytest.approx(float(want[1]), abs=1e-6)
-            assert got.turn_rate == pytest.approx(float(want[2]), abs=1e-6)
-    env.action_config.turn_model = "rate"
+    levels = len(env.target_speeds)
+    for _ in range(100):
+        level, speed, rate, action = (
+            rng.integers(levels),
+            rng.uniform(0, 0.36),
+            rng.uniform(-0.6, 0.6),
+            rng.integers(5),
+        )
+        commander.level = int(level)
+        got = commander.command(int(action), speed, rate)
+        want = env.commands(
+            torch.tensor([level]),
+            torch.tensor([speed]),
+            torch.tensor([rate]),
+            torch.tensor([action]),
+        )
+        assert got.speed_level == int(want[0])
+        assert got.speed == pytest.approx(float(want[1]), abs=1e-6)
+        assert got.turn_rate == pytest.approx(float(want[2]), abs=1e-6)
 
 
 def test_resample_scan_known_answers():
@@ -199,8 +205,11 @@ def test_resample_scan_known_answers():
     assert out.tolist() == [1.0, 1.0, 1.0, 2.0, 2.0, 2.0, 2.0, 1.0]
 
 
-def test_the_runtime_decides_from_a_laser_scan(exported):
+def test_the_runtime_decides_from_a_laser_scan(checkpoints, exported):
+    """The runtime's decision is the torch actor's greedy action on the same observation, and
+    its command is the env's for that action from the measured speed and turn rate."""
     policy = GuidePolicy(exported["vector"])
+    level = policy.commander.level
     scan = np.full(360, 3.0)
     decision = policy.act(
         scan,
@@ -208,11 +217,24 @@ def test_the_runtime_decides_from_a_laser_scan(exported):
         angle_increment=math.radians(1.0),
         hitch_angle=0.1,
         speed=0.12,
-        turn_rate=0.0,
+        turn_rate=1.2,
         targets=[[2.0, 0.5]],
     )
-    assert decision.name in policy.commander.names and decision.q_values.shape == (5,)
-    assert decision.observation.shape == (74,)
+    assert decision.q_values.shape == (5,) and decision.observation.shape == (74,)
+    actor = gdrl.load_policy(checkpoints["vector"])
+    seen = TensorDict({"observation": torch.as_tensor(decision.observation)[None]}, [1])
+    torch_q = actor(seen)["action_value"][0]
+    np.testing.assert_allclose(decision.q_values, torch_q.detach().numpy(), rtol=1e-5, atol=1e-5)
+    assert decision.action == int(torch_q.argmax()) == int(np.argmax(decision.q_values))
+    assert decision.name == policy.commander.names[decision.action]
+    env = make_env(load_trained(checkpoints["vector"]).config, batch_size=[1], pool_size=1)
+    want = env.commands(
+        torch.tensor([level]), torch.tensor([0.12]), torch.tensor([1.2]),
+        torch.tensor([decision.action]),
+    )  # fmt: skip
+    assert decision.speed_level == int(want[0])
+    assert decision.speed == pytest.approx(float(want[1]), abs=1e-6)
+    assert decision.turn_rate == pytest.approx(float(want[2]), abs=1e-6)
     # a LaserScan message as ROS gives it: the same decision
     msg = SimpleNamespace(
         ranges=scan,
@@ -221,7 +243,7 @@ def test_the_runtime_decides_from_a_laser_scan(exported):
         range_min=0.1,
         range_max=30.0,
     )
-    again = policy.act(msg, hitch_angle=0.1, speed=0.12, turn_rate=0.0, targets=[[2.0, 0.5]])
+    again = policy.act(msg, hitch_angle=0.1, speed=0.12, turn_rate=1.2, targets=[[2.0, 0.5]])
     np.testing.assert_array_equal(again.observation, decision.observation)
     with pytest.raises(ValueError, match="lidar_ranges: expected 64"):
         policy.act(scan, hitch_angle=0.0, speed=0.0, turn_rate=0.0, targets=[2.0, 0.0])
@@ -285,7 +307,15 @@ def test_the_runtime_builds_the_pedestrian_observation():
         lidar={"compile": False},
     )
     td = env.rollout(6, RandomPolicy(env.action_spec), break_when_any_done=False)[:, -1]
-    people = env.crowd.relative(env._state, env._speed)  # (B, N, 4), robot frame
+    # the people in the robot's frame from the world's ground truth, rotated here by hand
+    pose, speed = td["next", "robot_pose"], td["next", "speed"]
+    heading = torch.stack((torch.cos(pose[:, 2]), torch.sin(pose[:, 2])), -1)
+    closing = td["next", "pedestrian_velocity"] - (speed * heading).unsqueeze(1)
+    still = torch.cat((torch.zeros_like(pose[:, :2]), pose[:, 2:]), -1)
+    people = torch.cat(
+        (robot_frame(pose, td["next", "pedestrian_pose"][..., :2]), robot_frame(still, closing)),
+        dim=-1,
+    )  # (B, N, 4)
     local = robot_frame(td["next", "robot_pose"], td["next", "local_target"].unsqueeze(1))
     built = ObservationBuilder(env_card(env)).build(
         td["next", "lidar_ranges"].numpy(),

@@ -78,17 +78,52 @@ def crossed_a_wall(env, before, after, map_index) -> torch.Tensor:
     return hit
 
 
-@given(config=CONFIGS, actions=ACTIONS)
-@FUZZ
-def test_random_configs_and_actions_keep_the_invariants(config, actions):
-    try:
-        env = build(config)
-    except (ValueError, ScenarioError) as refused:  # an invalid combination, refused by name
-        event(f"refused: {str(refused)[:60]}")
-        assert "env." in str(refused) or "robot" in str(refused)
-        return
-    event("built")
-    offset = config["hitch_offset"]
+class Drawn:
+    """The envs a property test built from its drawn configs: a refusal must name the setting,
+    and nine draws in ten must build, so that the properties test the env, not its refusals."""
+
+    def __init__(self) -> None:
+        self.drawn = self.built = 0
+
+    def build(self, config: dict, worlds: int = 4):
+        self.drawn += 1
+        try:
+            env = build(config, worlds)
+        except (ValueError, ScenarioError) as refused:  # an invalid combination, by name
+            event(f"refused: {str(refused)[:60]}")
+            assert "env." in str(refused) or "robot" in str(refused), refused
+            return None
+        event("built")
+        self.built += 1
+        return env
+
+    def check(self) -> None:
+        assert self.drawn >= FUZZ.max_examples, self.drawn
+        assert self.built >= 0.9 * self.drawn, f"{self.built} of {self.drawn} configs built"
+
+
+def holds_for_drawn_configs(prop, **strategies) -> None:
+    """``prop(env, config, **drawn)`` on the env of every drawn config that builds, with the
+    other arguments drawn from ``strategies``; then the share of configs built is checked."""
+    drawn = Drawn()
+
+    @given(config=CONFIGS, rest=st.fixed_dictionaries(strategies))
+    @FUZZ
+    def check(config, rest):
+        env = drawn.build(config)
+        if env is not None:
+            prop(env, config, **rest)
+
+    check()
+    drawn.check()
+
+
+def test_random_configs_and_actions_keep_the_invariants():
+    holds_for_drawn_configs(keeps_the_invariants, actions=ACTIONS)
+
+
+def keeps_the_invariants(env, config: dict, actions: list[int]) -> None:
+    """Outputs in their specs, the cane at its length, no wall crossed uncaught, step by step."""
     td = env.reset()
     assert_in_specs(env, td, reset=True)
     for a in actions:
@@ -97,7 +132,7 @@ def test_random_configs_and_actions_keep_the_invariants(config, actions):
         out = env.step(td)
         after = out["next"]
         assert_in_specs(env, after)
-        lengths = cane_lengths(after, offset)
+        lengths = cane_lengths(after, config["hitch_offset"])
         assert (lengths - config["cane_length"]).abs().max() <= 1e-5
         # a body whose path crosses an occupied cell is caught by the step's contacts
         crossed = crossed_a_wall(env, before, after, after["map_index"].reshape(-1))
@@ -106,18 +141,21 @@ def test_random_configs_and_actions_keep_the_invariants(config, actions):
         _, td = env.step_and_maybe_reset(out)
 
 
-@given(config=CONFIGS, reset_mask=st.lists(st.booleans(), min_size=4, max_size=4))
-@FUZZ
-def test_a_partial_reset_touches_only_the_worlds_reset(config, reset_mask):
-    try:
-        env = build(config)
-    except (ValueError, ScenarioError):
-        return
+# some worlds reset and some not: an all-false or all-true mask would test nothing
+MIXED_MASKS = st.lists(st.booleans(), min_size=4, max_size=4).filter(lambda m: 0 < sum(m) < 4)
+
+
+def test_a_partial_reset_touches_only_the_worlds_reset():
+    holds_for_drawn_configs(resets_only_its_worlds, reset_mask=MIXED_MASKS)
+
+
+def resets_only_its_worlds(env, config: dict, reset_mask: list[bool]) -> None:
+    """The worlds kept keep their state; the worlds reset stand at their new episode's start."""
+    mask = torch.tensor(reset_mask)
     td = env.reset()
     for a in (1, 3, 1):  # move away from the starts
         td["action"] = torch.full((4,), a % env.n_actions)
         td = env.step(td)["next"]
-    mask = torch.tensor(reset_mask)
     keep = ~mask
     before = {k: td[k].clone() for k in ("robot_pose", "follower_pose", "episode_index")}
     state = env._state.clone()
@@ -126,36 +164,22 @@ def test_a_partial_reset_touches_only_the_worlds_reset(config, reset_mask):
     for key, value in before.items():
         assert torch.equal(reset[key][keep], value[keep]), key
     assert torch.equal(env._state[keep], state[keep])
+    start = env.pool.start[reset["episode_index"][mask, 0]]
+    assert torch.equal(reset["robot_pose"][mask], start)
+    assert (reset["hitch_angle"][mask] == 0).all()  # the follower straight behind
+    assert (env._steps[mask] == 0).all() and (env._steps[keep] == 3).all()
 
 
-@given(config=CONFIGS)
-@FUZZ
-def test_the_same_seed_builds_the_same_scenario_pool(config):
-    try:
-        a, b = build(config, worlds=2), build(config, worlds=2)
-    except (ValueError, ScenarioError):
-        return
-    assert torch.equal(a.pool.grids.occupied, b.pool.grids.occupied)
-    assert torch.equal(a.pool.start, b.pool.start)
-    assert torch.equal(a.pool.targets, b.pool.targets)
-    assert torch.equal(a.pool.map_index, b.pool.map_index)
+def test_the_same_seed_builds_the_same_scenario_pool():
+    holds_for_drawn_configs(builds_the_same_pool)
 
 
-def test_the_fuzzed_configs_are_mostly_buildable():
-    """The strategies above must exercise the env, not only its refusals."""
-    built = 0
-    for seed, scenario in enumerate(["random", "corridor"] * 3):
-        config = {
-            "beams": 16, "dt": 0.5, "cane_length": 1.0 + 0.2 * seed, "hitch_offset": 0.05 * seed,
-            "map_size": [70, 70], "scenario": scenario, "pedestrians": 3 * (seed % 2),
-            "seed": seed,
-        }  # fmt: skip
-        try:
-            build(config)
-            built += 1
-        except (ValueError, ScenarioError):
-            pass
-    assert built >= 5
+def builds_the_same_pool(env, config: dict) -> None:
+    """A second env of the same config draws the same maps, starts, targets and map indices."""
+    again = build(config)
+    for key in ("start", "targets", "map_index"):
+        assert torch.equal(getattr(env.pool, key), getattr(again.pool, key)), key
+    assert torch.equal(env.pool.grids.occupied, again.pool.grids.occupied)
 
 
 @pytest.mark.parametrize("value", [math.nan, math.inf])

@@ -10,6 +10,7 @@ import pytest
 import torch
 
 import gdrl
+from gdrl.safety import is_safe_success
 from gdrl.sim import kernels
 from gdrl.sim.crowd import (
     PedestrianConfig,
@@ -270,7 +271,7 @@ def test_a_static_world_has_no_pedestrian_keys():
         ({"count": 2, "speed": [-0.5, 1.0]}, "env.pedestrians.speed"),
         ({"count": 2, "radius": [0.3, 0.2]}, "env.pedestrians.radius"),
         ({"count": 2, "radius": [5.0, 5.0]}, "no free cell"),
-        ({"count": 2, "model": "orca"}, "env.pedestrians.model"),
+        ({"count": 2, "model": "vicsek"}, "env.pedestrians.model"),
         ({"count": 2000}, "do not fit"),
     ],
 )
@@ -308,24 +309,91 @@ def test_a_baseline_is_evaluated_among_pedestrians(tmp_path):
     assert (tmp_path / "episode_0.gif").is_file() and (tmp_path / "trajectories.png").is_file()
 
 
+def test_who_touched_a_pedestrian_agrees_with_the_env(tmp_path):
+    """The evaluation's per-body contacts with people (gdrl.safety.people) against the env's own
+    flag (robot or follower), among 8 people in a small room, where most episodes touch one."""
+    from gdrl.baselines import PursuitPolicy
+    from gdrl.evaluation import run_episodes
+
+    env = room_env(tmp_path, count=8)
+    results = run_episodes(env, PursuitPolicy.for_env(env), max_steps=120)
+    assert sum(r.pedestrian_collision for r in results) >= 4
+    for r in results:
+        assert r.pedestrian_collision == (
+            r.pedestrian_collision_robot or r.pedestrian_collision_follower
+        )
+        assert r.intrusions_per_s > 0
+        assert not (r.pedestrian_collision and is_safe_success(r))
+        assert r.cane_collision or not r.pedestrian_collision_cane  # a person on the cane counts
+    assert any(r.pedestrian_collision_cane for r in results)
+
+
+def test_the_pedestrian_metrics_of_hand_made_episodes():
+    """Per episode, over its own steps only: a person touched, the smallest gap [m] and the share
+    of steps closer than 0.2 m; over episodes, the touched share, the smallest gap and the mean
+    share."""
+    from tensordict import TensorDict
+
+    from gdrl.evaluation import EpisodeResult, _pedestrian_metrics, summarize
+
+    gap = torch.tensor([[1.0, 0.15, -0.1, 0.5], [0.3, 0.25, 0.19, -2.0]])  # (n, T) [m]
+    touched = gap < 0
+    within = torch.tensor([[True, True, True, False], [True, True, True, False]])
+    nxt = TensorDict(
+        {
+            "pedestrian_clearance": gap.unsqueeze(-1),
+            "collision": {"pedestrian": touched[..., None]},
+        },
+        batch_size=[2, 4],
+    )
+    metrics = _pedestrian_metrics(nxt, within)
+    assert metrics["pedestrian_collision"].tolist() == [True, False]  # the 2nd, after its end
+    assert metrics["min_pedestrian_distance_m"].tolist() == pytest.approx([-0.1, 0.19])
+    assert metrics["discomfort_rate"].tolist() == pytest.approx([2 / 3, 1 / 3])
+    rows = dict(steps=3, episode_return=0.0, success=True, robot_collision=False)
+    rows.update(follower_collision=False, timeout=False)
+    results = [
+        EpisodeResult(
+            episode=i, pedestrian_collision=bool(metrics["pedestrian_collision"][i]),
+            min_pedestrian_distance_m=float(metrics["min_pedestrian_distance_m"][i]),
+            discomfort_rate=float(metrics["discomfort_rate"][i]), **rows,
+        )
+        for i in range(2)
+    ]  # fmt: skip
+    summary = summarize(results)
+    assert summary["pedestrian_collision_rate"] == 0.5
+    assert summary["min_pedestrian_distance_m"] == pytest.approx(-0.1)
+    assert summary["discomfort_rate"] == pytest.approx(0.5)
+    assert summary["safe_success_rate"] == 0.5  # the goal reached after touching a person: unsafe
+    assert "pedestrian_collision_rate" not in summarize([EpisodeResult(episode=0, **rows)])
+
+
 def test_the_nearest_pedestrians_observation_and_the_frames(tmp_path):
     """vector_pedestrians: the vector, then the k nearest (position, relative velocity) in the
-    robot frame, nearest first; the frames draw pedestrians with a value of their own."""
+    robot frame, nearest first, known answers: a person standing 2 m ahead reads (2, 0) and
+    closes at the robot's speed; one 1 m to the left walking at the robot at 1 m/s reads (0, 1)
+    and (-v, -1); one 5 m behind is not among the 2 nearest. The frames draw pedestrians with a
+    value of their own."""
     from gdrl.sim.raster import PEDESTRIAN
 
     nearest_two = {"observation": "vector_pedestrians", "observed_pedestrians": 2}
     env2 = room_env(tmp_path, count=3, env_kwargs=nearest_two)
     td = env2.reset()
-    obs = td["observation"]
-    beams = env2.config.lidar.beams
-    assert obs.shape == (6, beams + 7 + 8)
-    relative = env2.crowd.relative(
-        torch.cat((td["robot_pose"], td["follower_pose"][:, 2:]), -1), td["speed"][:, 0]
+    beams, cfg = env2.config.lidar.beams, env2.config
+    assert td["observation"].shape == (6, beams + 7 + 8)
+    pose, v = td["robot_pose"], td["speed"][:, 0]
+    ahead = torch.stack((torch.cos(pose[:, 2]), torch.sin(pose[:, 2])), -1)
+    left = torch.stack((-ahead[:, 1], ahead[:, 0]), -1)
+    xy = pose[:, :2]
+    env2.crowd.position = torch.stack((xy + 2 * ahead, xy - 5 * ahead, xy + left), 1)
+    env2.crowd.velocity = torch.stack((0 * ahead, 0 * ahead, -left), 1)
+    obs = env2._observe()["observation"][:, beams + 7 :]
+    r, top = cfg.lidar.obs_range, cfg.pedestrians.speed[1]
+    zero, one = torch.zeros(6), torch.ones(6)
+    expected = torch.stack(
+        (zero, one / r, -v / top, -one / top, 2 * one / r, zero, -v / top, zero), -1
     )
-    distance = relative[..., :2].norm(dim=-1)
-    nearest = relative[torch.arange(6), distance.argmin(-1)]
-    expected = (nearest[:, :2] / env2.config.lidar.obs_range).clamp(-1, 1)
-    assert torch.allclose(obs[:, beams + 7 : beams + 9], expected, atol=1e-6)
+    assert torch.allclose(obs, expected, atol=1e-6)
     frames = room_env(tmp_path, count=3, env_kwargs={"observation": "frames"})
     frames.reset()
     pose = frames._state[:, :3]

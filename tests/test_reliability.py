@@ -111,7 +111,9 @@ def test_a_failing_job_keeps_the_other_results_and_the_multirun_fails(tmp_path):
     from gdrl.report import write_report
 
     report = write_report(sweep).read_text()
-    assert "1 of 2 runs intact" in report and "0" in report.split("runs intact")[1]
+    assert "1 of 2 runs intact" in report
+    left_out = report.split("## Runs left out")[1].strip().splitlines()
+    assert left_out == [f"- `{sweep / '0'}`: no eval.json (the run failed or has not finished)"]
 
 
 def _scalar_steps(run: Path) -> dict[str, list[int]]:

@@ -6,6 +6,7 @@ import json
 import subprocess
 import sys
 
+import numpy as np
 import pytest
 import torch
 from hydra.utils import instantiate
@@ -15,6 +16,16 @@ from gdrl.config import ConfigError
 from gdrl.train import train
 from gdrl.training import summary_table
 from tests.conftest import TINY, composed
+
+# summary rates and the per-episode flag each is the share of
+RATES = (
+    ("success_rate", "success"),
+    ("robot_collision_rate", "robot_collision"),
+    ("follower_collision_rate", "follower_collision"),
+    ("cane_collision_rate", "cane_collision"),
+    ("jackknife_rate", "jackknife"),
+    ("timeout_rate", "timeout"),
+)
 
 
 @pytest.mark.parametrize("model", ["dueling_mlp", "d3qn"])
@@ -67,18 +78,25 @@ def test_tiny_run_writes_checkpoint_eval_and_plots(tmp_path):
         assert (tmp_path / name).is_file(), name
     written = json.loads((tmp_path / "eval.json").read_text())
     assert written["summary"]["episodes"] == 4 == len(written["episodes"])
-    for key in ("success_rate", "robot_collision_rate", "follower_collision_rate", "mean_return"):
-        assert 0 <= summary[key] <= 1 or key == "mean_return"
+    rows = written["episodes"]
+    for key, flag in RATES:  # each rate is its episodes' share
+        assert summary[key] == np.mean([bool(r[flag]) for r in rows]), key
+    assert summary["mean_return"] == pytest.approx(np.mean([r["episode_return"] for r in rows]))
+    assert summary["mean_steps"] == np.mean([r["steps"] for r in rows])
     assert list((tmp_path / "train").rglob("loss.csv"))
     # the Fig. 6 paths of the first eval.plot_episodes episodes, start to end
     paths = written["trajectories"]
     assert len(paths) == 4 and paths[0]["episode"] == 0
     assert len(paths[0]["robot_xy"]) == written["episodes"][0]["steps"] + 1
-    # where the time went: the five parts, the simulator's share from TorchRL's Timer
-    share = summary["time_share"]
-    assert set(share) == {"env", "policy", "replay", "learner", "other"}
-    assert abs(sum(share.values()) - 1) < 1e-6 and all(v >= 0 for v in share.values())
-    assert 0 < summary["time_s"]["env"] < summary["train_seconds"]
+    # where the time went: the five parts; the simulator's seconds (TorchRL's Timer) are moved
+    # out of the collector's, which leaves the policy's, so neither may be negative
+    seconds = summary["time_s"]
+    assert (
+        set(seconds)
+        == set(summary["time_share"])
+        == {"env", "policy", "replay", "learner", "other"}
+    )
+    assert all(v >= 0 for v in seconds.values()) and seconds["env"] > 0
     ckpt = load_checkpoint(tmp_path / "checkpoint.pt")
     assert ckpt["state"]["frames"] == 1024 and ckpt["state"]["updates"] > 0
 
@@ -128,24 +146,45 @@ def test_tiny_run_with_rate_turns_gives_its_pinned_summary(tmp_path):
     assert pinned == pytest.approx(PINNED_RATE, rel=1e-5), pinned
 
 
+# debug=tiny at seed 0 on the defaults, with nearer goals among fewer obstacles: its 16 held-out
+# episodes reach goals, hit walls, hurt the follower and time out
+PINNED_DEFAULT_RUN = (
+    "eval.episodes=16",
+    "eval.max_steps=80",
+    "env.random.min_goal_distance=3.0",
+    "env.random.num_obstacles=[4,8]",
+)
 PINNED_DEFAULT = {
-    "success_rate": 0.0,
-    "robot_collision_rate": 0.0,
-    "follower_collision_rate": 0.0,
-    "mean_return": 5.4814746379852295,
-    "mean_steps": 40.0,
-    "mean_path_length_m": 7.140000224113464,
-    "min_robot_clearance_m": 1.4088480770587921,
-    "min_follower_clearance_m": 1.0742640644311905,
+    "success_rate": 0.3125,
+    "safe_success_rate": 0.3125,
+    "robot_collision_rate": 0.375,
+    "follower_collision_rate": 0.0625,
+    "cane_collision_rate": 0.0,
+    "jackknife_rate": 0.0,
+    "timeout_rate": 0.25,
+    "mean_return": 3.2419275222346187,
+    "mean_steps": 53.25,
+    "mean_path_length_m": 9.524623602628708,
+    "spl": 0.3125,
+    "mean_time_to_goal_s": 14.5,
+    "min_robot_clearance_m": 0.5759979323484004,
+    "min_follower_clearance_m": 1.1262901443988085,
 }
+PINNED_OUTCOMES = [
+    "goal", "goal", "robot collision", "follower collision", "timeout", "robot collision",
+    "robot collision", "goal", "timeout", "robot collision", "timeout", "robot collision",
+    "timeout", "robot collision", "goal", "goal",
+]  # fmt: skip
 
 
 def test_tiny_run_on_the_defaults_gives_its_pinned_summary(tmp_path):
-    """``debug=tiny`` at seed 0 on the defaults (rate turns, ``margin`` starts): a regression
-    pin of the default config. Its 4 episodes all run to the 40-step limit, clear of walls."""
-    summary = train(composed(*TINY), tmp_path)
+    """A regression pin of the default config (rate turns, ``margin`` starts): the held-out
+    summary and each episode's outcome are a pure function of the config and seed."""
+    summary = train(composed(*TINY, *PINNED_DEFAULT_RUN), tmp_path)
     pinned = {k: summary[k] for k in PINNED_DEFAULT}
     assert pinned == pytest.approx(PINNED_DEFAULT, rel=1e-5), pinned
+    rows = json.loads((tmp_path / "eval.json").read_text())["episodes"]
+    assert [r["outcome"] for r in rows] == PINNED_OUTCOMES
 
 
 def test_n_step_targets_run(tmp_path):
@@ -267,8 +306,20 @@ def test_bad_config_stops_before_training(tmp_path, override, error, message):
 
 
 def test_the_vector_network_reads_a_vector_kind_that_extends_it(tmp_path):
-    summary = train(composed(*TINY, "env.observation=vector_clearance"), tmp_path)
-    assert 0.0 <= summary["success_rate"] <= 1.0 and (tmp_path / "checkpoint.pt").exists()
+    """A kind registered on top of ``vector`` (longer observations) trains the same network,
+    built for its own size."""
+    from gdrl.envs.factory import make_env
+    from gdrl.loading import load_trained
+
+    train(composed(*TINY, "env.observation=vector_clearance"), tmp_path)
+    trained = load_trained(tmp_path / "checkpoint.pt")
+    env = make_env(trained.config, batch_size=[2], pool_size=2)
+    plain = make_env(trained.config, batch_size=[2], pool_size=2, observation="vector")
+    size = env.observation_spec["observation"].shape[-1]
+    assert size > plain.observation_spec["observation"].shape[-1]
+    first = next(m for m in trained.actor.modules() if isinstance(m, torch.nn.Linear))
+    assert first.in_features == size
+    assert trained.actor(env.reset())["action_value"].shape == (2, env.n_actions)
 
 
 def test_the_cosine_schedule_ends_at_lr_final_and_is_checkpointed(tmp_path):

@@ -188,3 +188,40 @@ def test_arcs_that_would_jackknife_or_not_be_arcs_are_refused():
             actions={"turn_model": "arc"},
             robot={"max_angular_accel": 0.5},
         )
+
+
+def spin_hitch_angle(t: float, omega: float, h: float) -> float:
+    """The hitch angle after spinning on the spot at ``omega`` for ``t`` seconds from straight:
+    ``phi' = omega (1 + e cos phi)``, ``e = h / L``, integrates to
+    ``omega t = 2 / sqrt(1 - e^2) atan(sqrt((1 - e) / (1 + e)) tan(phi / 2))``."""
+    e = h / L
+    half = math.atan(math.tan(omega * t * math.sqrt(1 - e * e) / 2) / math.sqrt((1 - e) / (1 + e)))
+    return 2 * half
+
+
+@pytest.mark.parametrize("turn_at_rest", [True, False])
+def test_a_guide_can_stop_and_a_stopped_guide_holds_still(turn_at_rest):
+    """``env/actions=stop``: SLOWER from 0.12 m/s stops the pair at once; held LEFT at rest
+    spins the robot on the spot (the hitch angle as in closed form, a jackknife in 2 s) unless
+    ``turn_at_rest`` is off, when the pair stands as it stood."""
+    from tests.conftest import composed
+
+    actions = dict(composed("env/actions=stop").env.actions, turn_at_rest=turn_at_rest)
+    env = gdrl.GuideDogEnv(
+        batch_size=[1], pool_size=1, actions=actions, lidar={"compile": False},
+        reward={"terminate_on_jackknife": False},
+    )  # fmt: skip
+    td = env.reset()
+    td["action"] = torch.tensor([4])  # SLOWER
+    td = env.step(td)["next"]
+    assert float(td["speed"]) == 0.0 and float(td["hitch_angle"]) == 0.0
+    standing = td["robot_pose"].clone()
+    for k in range(1, 5):
+        td["action"] = torch.tensor([0])  # LEFT
+        td = env.step(td)["next"]
+        assert torch.equal(td["robot_pose"][:, :2], standing[:, :2])  # on the spot
+        want = spin_hitch_angle(0.5 * k, 0.6, 0.35) if turn_at_rest else 0.0
+        assert float(td["hitch_angle"]) == pytest.approx(want, abs=2e-4), k
+    assert bool(td["collision", "jackknife"]) == turn_at_rest  # 1.39 rad at 2 s
+    if not turn_at_rest:
+        assert torch.equal(td["robot_pose"], standing)

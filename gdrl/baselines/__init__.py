@@ -8,9 +8,17 @@ Each documents what it knows that a learned agent does not (``knows``). A policy
 
 from __future__ import annotations
 
+from gdrl.baselines.crowd_lookahead import CrowdLookaheadPolicy
 from gdrl.baselines.lattice import LatticePlanner, Plan
 from gdrl.baselines.lattice_policy import LatticePolicy
 from gdrl.baselines.lookahead import LookaheadPolicy
 from gdrl.baselines.pursuit import PursuitPolicy
 
-__all__ = ["LatticePlanner", "LatticePolicy", "LookaheadPolicy", "Plan", "PursuitPolicy"]
+__all__ = [
+    "CrowdLookaheadPolicy",
+    "LatticePlanner",
+    "LatticePolicy",
+    "LookaheadPolicy",
+    "Plan",
+    "PursuitPolicy",
+]

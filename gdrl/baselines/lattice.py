@@ -7,9 +7,10 @@ speed level; the first node to reach a key claims it (hybrid A*). A motion primi
 action held for ``steps_per_primitive`` decision steps, rolled out with the env's own dynamics
 (:func:`gdrl.baselines.model.model_step`), so every plan is one the env executes exactly.
 
-* A primitive in which the robot or the follower (and the cane, with ``env.collide_cane``)
-  touches an obstacle, or the hitch angle passes the jackknife limit, is rejected.
-* The cost is time [s] plus ``margin_weight`` per second a body spends within the safety margin;
+* A primitive in which the robot, the follower or the cane touches an obstacle, or the hitch
+  angle passes the jackknife limit, is rejected (:func:`gdrl.baselines.model.unsafe`).
+* The cost is time [s] plus ``margin_weight`` per second a body (the cane counting with the
+  follower) spends within the safety margin;
   the heuristic is the geodesic distance from the robot to the goal over the top speed, weighted
   by ``heuristic_weight`` (weighted A*: at most that factor from the cheapest plan).
 * The goal test is the env's: the last local target reached, the targets passed in order.
@@ -34,7 +35,7 @@ from tensordict import TensorDict
 from torch import Tensor
 
 from gdrl.baselines.fields import UNREACHABLE, goal_distance_fields
-from gdrl.baselines.model import model_step
+from gdrl.baselines.model import model_step, unsafe
 from gdrl.sim import kinematics
 
 __all__ = ["LatticePlanner", "Plan"]
@@ -228,7 +229,7 @@ class LatticePlanner:
         for _ in range(self.m):  # the primitive's few steps, for all worlds and nodes at once
             nxt, contact, progress = model_step(env, current, action, world_episode)
             moving = ~done
-            blocked |= (contact["robot"] | contact["follower"] | contact["jackknife"]) & moving
+            blocked |= unsafe(contact) & moving
             current = torch.where(moving, nxt, current)
             steps += moving.float()
             margin = contact["robot_in_margin"].float() + contact["follower_in_margin"].float()

@@ -19,9 +19,10 @@ import itertools
 
 import torch
 from tensordict import TensorDictBase
+from torch import Tensor
 
 from gdrl.baselines.fields import UNREACHABLE, goal_distance_fields
-from gdrl.baselines.model import model_state, model_step
+from gdrl.baselines.model import model_state, model_step, unsafe
 from gdrl.sim import kinematics
 
 __all__ = ["LookaheadPolicy"]
@@ -66,18 +67,26 @@ class LookaheadPolicy:
         current = current.unsqueeze(1).expand(b, k).reshape(-1).clone()  # (B * K,) rollouts
         episode = tile(td["episode_index"][:, 0])
         blocked = torch.zeros(b * k, dtype=torch.bool, device=env.device)
+        extra = torch.zeros(b * k, device=env.device)
         for step in range(self.horizon):  # a few model steps for all worlds and sequences at once
             action = seqs[:, step].repeat(b)
             current, contact, _ = model_step(env, current, action, episode, margins=False)
-            blocked |= contact["robot"] | contact["follower"] | contact["jackknife"]
+            blocked |= unsafe(contact)
+            extra = extra + self.step_cost(step, current["state"], td, k)
         state = current["state"]
         # the episode indexes the cost fields as a map index would the grids (same cells)
         to_go = env.pool.grids.lookup(self.cost_to_go, episode, state[:, None, :2], UNREACHABLE)
         to_go = to_go[:, 0]
-        cost = to_go + self.hitch_weight * kinematics.hitch_angle(state).abs()
+        cost = to_go + self.hitch_weight * kinematics.hitch_angle(state).abs() + extra
         cost = torch.where(blocked, cost + _BLOCKED, cost).reshape(b, k)
         td.set("action", seqs[cost.argmin(dim=-1), 0])
         return td
+
+    def step_cost(self, step: int, state: Tensor, td: TensorDictBase, k: int) -> Tensor | float:
+        """A cost added to each rollout ``(B * K,)`` after model step ``step`` (from 0), its
+        pair states ``state`` ``(B * K, 4)``, the ``K`` rollouts of each world of ``td`` side by
+        side: none here; a subclass prices what the map does not hold (people, say)."""
+        return 0.0
 
 
 _BLOCKED = 1e6  # added to a sequence that collides or jackknifes: chosen only if all do

@@ -1,7 +1,9 @@
 """The env's own dynamics as a model a planner rolls out: one decision step of any batch of
 robot-cane-follower pairs, with the same functions the env steps its worlds with
 (:meth:`GuideDogEnv.commands`, :func:`gdrl.sim.kinematics.step`, :meth:`GuideDogEnv.contacts`,
-:func:`gdrl.envs.targets.advance_targets`), so a plan made on it is what the env will do."""
+:func:`gdrl.envs.targets.advance_targets`), so a plan made on it is what the env will do. Its
+contacts count the cane as the follower's, as the safety rule does whether or not the env checks
+it (``env.collide_cane``): :func:`unsafe` is what a planner must avoid."""
 
 from __future__ import annotations
 
@@ -12,7 +14,7 @@ from torch import Tensor
 from gdrl.envs.targets import TargetProgress, advance_targets
 from gdrl.sim import kinematics
 
-__all__ = ["model_state", "model_step"]
+__all__ = ["model_state", "model_step", "unsafe"]
 
 
 def model_state(td: TensorDictBase, env) -> TensorDict:
@@ -39,9 +41,9 @@ def model_step(
     env, current: TensorDict, action: Tensor, episode: Tensor, *, margins: bool = True
 ) -> tuple[TensorDict, dict[str, Tensor], TargetProgress]:
     """One ``env.dt`` of the pairs ``current`` ``(B,)`` under ``action`` ``(B,)`` in pool episodes
-    ``episode`` ``(B,)``: the next model state, the contacts (``robot``, ``follower``,
-    ``jackknife`` and, with ``margins``, ``*_in_margin``) and the progress along the local
-    targets."""
+    ``episode`` ``(B,)``: the next model state, the contacts (``robot``, ``follower`` with the
+    cane, ``jackknife`` and, with ``margins``, ``*_in_margin``) and the progress along the
+    local targets."""
     level, speed, turn_rate = env.commands(
         current["level"], current["speed"], current["turn_rate"], action
     )
@@ -55,7 +57,7 @@ def model_step(
         substeps=env.config.substeps,
         backend=env.config.backend,  # the env's own path, so that plans replay exactly
     )
-    contact = env.contacts(state, env.pool.map_index[episode], margins=margins)
+    contact = env.contacts(state, env.pool.map_index[episode], margins=margins, cane=True)
     progress = advance_targets(
         env.pool,
         episode,
@@ -77,3 +79,9 @@ def model_step(
         device=current.device,
     )
     return nxt, contact, progress
+
+
+def unsafe(contact: dict[str, Tensor]) -> Tensor:
+    """``(B,)``: whether a model step's ``contact`` breaks the safety rule on the map: the robot,
+    the follower or the cane touched an obstacle, or the pair jackknifed."""
+    return contact["robot"] | contact["follower"] | contact["jackknife"]

@@ -36,6 +36,7 @@ class Commander:
         self.max_change = float(acts["max_accel_m_s2"]) * float(acts["dt_s"])
         self.max_turn_change = float(acts["max_angular_accel_rad_s2"]) * float(acts["dt_s"])
         self.initial_level = int(acts["initial_speed_level"])
+        self.turn_at_rest = bool(acts.get("turn_at_rest", True))  # older sidecars: True
         self.level = self.initial_level
 
     def reset(self) -> None:
@@ -52,6 +53,8 @@ class Commander:
         step = np.clip(self.speeds[self.level] - speed, -self.max_change, self.max_change)
         new_speed = float(speed + step)
         turn = self.turn[action]
+        if not self.turn_at_rest and self.speeds[self.level] <= 0:
+            turn = 0.0  # a pair at rest holds still (ActionConfig.turn_at_rest)
         wanted = (
             turn * new_speed / self.turn_radius
             if self.turn_model == "arc"

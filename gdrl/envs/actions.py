@@ -61,6 +61,11 @@ class ActionConfig:
     turn_rate: float = 0.6
     turn_radius: float = 2.0  # [m] arc turns: the path radius of LEFT/RIGHT
     initial_speed_level: int = 0  # index into target_speeds at reset
+    # rate turns at a level whose target speed is 0 (a guide that can stop): True spins the
+    # robot on the spot, which swings the cane round (phi' = omega (1 + h cos phi / L)) until it
+    # jackknifes; False commands no turn there, and the turn rate falls to 0 within
+    # robot.max_angular_accel (within the step at the defaults: 2 rad/s^2 x 0.5 s >= 0.6 rad/s)
+    turn_at_rest: bool = True
 
     def validate(self, prefix: str = "env.actions", *, robot: RobotConfig) -> None:
         if self.kind not in ACTION_SETS:
@@ -122,11 +127,14 @@ class ActionConfig:
             return max(self.target_speeds) / self.turn_radius
         return self.turn_rate
 
-    def commanded_turn_rate(self, turn: Tensor, speed: Tensor) -> Tensor:
+    def commanded_turn_rate(self, turn: Tensor, speed: Tensor, target: Tensor | None = None):
         """The turn rate [rad/s] a turn direction ``turn`` (+1 left, 0, -1 right) commands at
-        ``speed`` [m/s], both ``(B,)``."""
+        ``speed`` [m/s], both ``(B,)``; ``target``, the level's target speed, holds a pair at
+        rest still when ``turn_at_rest`` is off."""
         if self.turn_model == "arc":
             return turn * speed / self.turn_radius
+        if not self.turn_at_rest and target is not None:
+            turn = torch.where(target > 0, turn, 0.0)
         return turn * self.turn_rate
 
 

@@ -18,14 +18,18 @@ from gdrl.sim.crowd import (
     ray_disc_ranges,
     social_forces,
 )
+from gdrl.sim.people import PairBodies, hfv_integrate, orca_integrate, powerlaw_integrate
 from gdrl.world.scenarios import ScenarioPool
 
 __all__ = ["Crowd"]
 
 _CANDIDATES = 16  # spawn or goal points drawn per pedestrian; the first acceptable is taken
 _CLEAR_OF_PAIR = 1.0  # [m] pedestrians start at least this far from the robot and follower
+_APART = 0.1  # [m] between two pedestrians' discs at the start
 _MAX_COVER = 0.2  # the share of a map's free space the pedestrians' discs may cover
 _GOAL_TIMEOUT = 40.0  # [s] a pedestrian that has not reached its goal by then draws another
+# the models that see the pair as bodies (gdrl.sim.people), and walk with them
+_BODY_MODELS = {"hfv": hfv_integrate, "powerlaw": powerlaw_integrate, "orca": orca_integrate}
 
 
 class Crowd:
@@ -80,7 +84,12 @@ class Crowd:
         # on the CPU (42 ms against 18 ms for 1024 worlds of 8), the gathers not fusing.
         self._kernel = kernels.on_cpu(backend, device)
         self._integrate = functools.partial(_integrate, cfg=cfg, grids=grids, normal=self.normal)
-        if self._kernel:
+        if cfg.model in _BODY_MODELS:  # tensor code on every device
+            read = functools.partial(_lookup, grids)
+            self._integrate = functools.partial(
+                _BODY_MODELS[cfg.model], cfg=cfg, grids=grids, lookup=read, normal=self.normal
+            )
+        elif self._kernel:
             fields = kernels.walk_fields(grids, self.normal)
             self._integrate = functools.partial(
                 kernels.walk, cfg=cfg, grids=grids, normal=self.normal, fields=fields
@@ -137,7 +146,8 @@ class Crowd:
     def _draw_points(self, map_index: Tensor, rng, away_from=None, radius=None) -> Tensor:
         """``(B', N, 2)`` free points of the maps ``map_index`` ``(B',)``; with ``away_from``
         (discs: centres ``(B', M, 2)``, radii ``(M,)``), the first of ``_CANDIDATES`` draws at
-        least ``_CLEAR_OF_PAIR`` plus the pedestrian's ``radius`` ``(B', N)`` from those discs."""
+        least ``_CLEAR_OF_PAIR`` plus the pedestrian's ``radius`` ``(B', N)`` from those discs
+        and ``_APART`` from the pedestrians placed before it (the first draw where none is)."""
         b, n = map_index.shape[0], self.speed.shape[1]
         count = self.point_count[map_index].view(b, 1, 1)
         tries = 1 if away_from is None else _CANDIDATES
@@ -149,12 +159,19 @@ class Crowd:
         centres, radii = away_from
         gap = torch.cdist(candidates.flatten(1, 2), centres) - radii  # (B', N * C, M)
         gap = gap.amin(-1).view(b, n, _CANDIDATES)
-        first = (gap >= _CLEAR_OF_PAIR + radius.unsqueeze(-1)).float().argmax(-1)
-        return candidates.gather(2, first.view(b, n, 1, 1).expand(b, n, 1, 2))[:, :, 0]
+        clear = gap >= _CLEAR_OF_PAIR + radius.unsqueeze(-1)  # (B', N, C)
+        chosen = candidates[:, :, 0].clone()
+        for i in range(n):  # people in turn, each clear of those placed before (N is small)
+            apart = (candidates[:, i].unsqueeze(2) - chosen[:, :i].unsqueeze(1)).norm(dim=-1)
+            room = apart - radius[:, i, None, None] - radius[:, None, :i] >= _APART
+            first = (clear[:, i] & room.all(-1)).float().argmax(-1)  # (B',), 0 if none is
+            chosen[:, i] = candidates[:, i].gather(1, first.view(b, 1, 1).expand(b, 1, 2))[:, 0]
+        return chosen
 
-    def step(self, dt: float, map_index: Tensor, others: tuple[Tensor, Tensor] | None, rng):
+    def step(self, dt: float, map_index: Tensor, others, rng):
         """Walks every pedestrian for ``dt`` seconds in ``substeps`` explicit Euler steps.
-        ``others``: the robot's and follower's ``(positions, velocities)`` ``(B, M, 2)``."""
+        ``others``: for ``social_force`` the robot's and follower's ``(positions, velocities)``
+        ``(B, M, 2)``, for ``hfv`` the pair's :class:`~gdrl.sim.people.PairBodies`."""
         cfg = self.cfg
         others = others if cfg.react_to_robot else None
         self.position, self.velocity = self._integrate(
@@ -206,7 +223,11 @@ class Crowd:
 
     def walk(self, dt: float, pair, before: Tensor, after: Tensor, map_index: Tensor, rng) -> None:
         """The pedestrians' step while the pair moved from states ``before`` to ``after``
-        ``(B, 4)``: the robot and follower repel them as agents moving at their mean velocity."""
+        ``(B, 4)``: the robot and follower repel them as agents moving at their mean velocity
+        (``hfv``: the robot's rectangle, the cane and the follower's disc, as bodies)."""
+        if self.cfg.model in _BODY_MODELS:
+            self.step(dt, map_index, PairBodies.between(pair, before, after, dt), rng)
+            return
         old, new = pair.follower_pose(torch.stack((before, after))).unbind(0)
         positions = torch.stack((after[:, :2], new[:, :2]), dim=1)
         moved = torch.stack((after[:, :2] - before[:, :2], (new - old)[:, :2]), dim=1)

@@ -387,7 +387,8 @@ class GuideDogEnv(StepContinuingResets, StateViews, EnvBase):
         level = (level + acts.speed_change[action]).clamp(0, len(self.target_speeds) - 1)
         max_change = self.robot.max_accel * self.dt
         speed = speed + (self.target_speeds[level] - speed).clamp(-max_change, max_change)
-        command = self.action_config.commanded_turn_rate(acts.turn[action], speed)
+        target = self.target_speeds[level]
+        command = self.action_config.commanded_turn_rate(acts.turn[action], speed, target)
         max_turn_change = self.robot.angular_accel_limit * self.dt
         # clamp, not an addition: a command within reach is met exactly (arcs stay exact arcs)
         return level, speed, command.clamp(turn_rate - max_turn_change, turn_rate + max_turn_change)
@@ -418,18 +419,20 @@ class GuideDogEnv(StepContinuingResets, StateViews, EnvBase):
             contact.update(self.crowd.contacts(self.pair, self._state))
         return contact
 
-    def contacts(self, state: Tensor, map_index: Tensor, *, margins: bool = True):
+    def contacts(
+        self, state: Tensor, map_index: Tensor, *, margins: bool = True, cane: bool = False
+    ):
         """Collisions (``robot``, ``follower``) and, with ``margins``, margin-zone entries
         (``*_in_margin``) of the bodies, and the ``jackknife`` (the hitch angle past
         ``robot.max_hitch_angle``), ``(B,)`` bool each, for pair states ``(B, 4)`` on maps
         ``map_index`` ``(B,)``: a pure function, for a planner's rollouts (the env's step reads
-        the same, with what it already knows of its state)."""
+        the same, with what it already knows of its state). With ``cane`` the cane counts as
+        the follower's whatever ``collide_cane``, as the safety rule counts it."""
+        pair = self.pair.with_cane() if cane else self.pair
         if margins:
-            contact = self.pair.contacts(
-                self.pool.grids, map_index, state, backend=self.config.backend
-            )
+            contact = pair.contacts(self.pool.grids, map_index, state, backend=self.config.backend)
         else:
-            robot, follower = self.pair.collisions(self.pool.grids, map_index, state)
+            robot, follower = pair.collisions(self.pool.grids, map_index, state)
             contact = {"robot": robot, "follower": follower}
         contact["jackknife"] = kinematics.hitch_angle(state).abs() > self.robot.max_hitch_angle
         return contact

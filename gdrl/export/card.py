@@ -101,6 +101,7 @@ def action_card(env) -> dict[str, Any]:
         "turn_radius_m": cfg.turn_radius,
         "target_speeds_m_s": [float(s) for s in cfg.target_speeds],
         "initial_speed_level": cfg.initial_speed_level,
+        "turn_at_rest": cfg.turn_at_rest,
         "max_accel_m_s2": env.robot.max_accel,
         "max_angular_accel_rad_s2": env.robot.angular_accel_limit,
         "dt_s": env.dt,

@@ -20,14 +20,19 @@ written here as tensor code.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import torch
 from torch import Tensor
 
+from gdrl.sim.people.hfv import HFVConfig
+from gdrl.sim.people.orca import ORCAConfig
+from gdrl.sim.people.powerlaw import PowerLawConfig
+
 __all__ = [
     "PedestrianConfig",
     "box_clearance",
+    "box_gaps",
     "disc_clearance",
     "ray_disc_ranges",
     "social_forces",
@@ -35,6 +40,11 @@ __all__ = [
 
 
 ROUTES = ("auto", "free", "path")
+# social_force: Helbing & Molnár (1995), the pair two moving points; hfv: Helbing, Farkas &
+# Vicsek (2000), bodies with contact forces, the pair's rectangle, cane and disc as obstacles;
+# powerlaw: Karamouzas, Skinner & Guy (2014), anticipating collisions, with HFV's contact;
+# orca: van den Berg et al. (2011), velocities out of every body's velocity obstacle
+MODELS = ("social_force", "hfv", "powerlaw", "orca")
 # The wall force's exponent is clamped at -DECAY_FLOOR: e^-50 is 2e-22, so a clamped force is
 # below 1e-20 m/s^2, and float32 stays out of subnormal numbers (from 17 m off a wall), which cost
 # a CPU about a hundred cycles an operation: far pairs, before their cutoff
@@ -49,7 +59,7 @@ class PedestrianConfig:
     count: int = 0  # [pedestrians] per world; 0: a static world, as without this block
     speed: tuple[float, float] = (0.5, 1.4)  # [m/s] preferred speeds, drawn per pedestrian
     radius: tuple[float, float] = (0.25, 0.3)  # [m] body discs, drawn per pedestrian
-    model: str = "social_force"
+    model: str = "social_force"  # one of MODELS
     react_to_robot: bool = True  # the robot and follower repel them (False: an invisible robot)
     relaxation_time: float = 0.5  # [s] tau (Helbing & Molnár 1995)
     repulsion: float = 2.1  # [m^2/s^2] V0 between pedestrians (ibid.)
@@ -70,12 +80,18 @@ class PedestrianConfig:
     # where they walk: free (goals anywhere free), path (to and fro along the map's route, a
     # corridor's centre line), auto (path in corridors, free elsewhere)
     routes: str = "auto"
+    hfv: HFVConfig = field(default_factory=HFVConfig)  # hfv, and powerlaw's contact forces
+    powerlaw: PowerLawConfig = field(default_factory=PowerLawConfig)  # model=powerlaw
+    orca: ORCAConfig = field(default_factory=ORCAConfig)  # model=orca
 
     def validate(self, prefix: str = "env.pedestrians") -> None:
         if self.count < 0:
             raise ValueError(f"{prefix}.count must be >= 0, got {self.count}")
-        if self.model != "social_force":
-            raise ValueError(f"{prefix}.model: unknown model {self.model!r}; choose social_force")
+        if self.model not in MODELS:
+            raise ValueError(f"{prefix}.model: unknown model {self.model!r}; choose one of {MODELS}")
+        self.hfv.validate(f"{prefix}.hfv")
+        self.powerlaw.validate(f"{prefix}.powerlaw")
+        self.orca.validate(f"{prefix}.orca")
         for name, low in (("speed", 0.0), ("radius", 0.0)):
             a, b = getattr(self, name)
             if not low < a <= b:
@@ -184,13 +200,20 @@ def box_clearance(
     centre minus the radius, negative in contact; ``inf`` with no discs."""
     if centres.shape[1] == 0:
         return torch.full(poses.shape[:1], math.inf, device=poses.device)
+    return box_gaps(poses, half_length, half_width, centres, radii).amin(dim=-1)
+
+
+def box_gaps(
+    poses: Tensor, half_length: float, half_width: float, centres: Tensor, radii: Tensor
+) -> Tensor:
+    """``(B, N)`` [m]: the gap from the rectangle of :func:`box_clearance` to each disc's rim."""
     cos, sin = torch.cos(poses[:, 2:3]), torch.sin(poses[:, 2:3])
     offset = centres - poses[:, None, :2]  # (B, N, 2)
     ahead = (cos * offset[..., 0] + sin * offset[..., 1]).abs() - half_length
     aside = (-sin * offset[..., 0] + cos * offset[..., 1]).abs() - half_width
     outside = torch.hypot(ahead.clamp_min(0), aside.clamp_min(0))
     inside = torch.maximum(ahead, aside).clamp_max(0)
-    return (outside + inside - radii).amin(dim=-1)
+    return outside + inside - radii
 
 
 def disc_clearance(points: Tensor, centres: Tensor, radii: Tensor) -> Tensor:

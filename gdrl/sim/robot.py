@@ -182,13 +182,26 @@ class GuidePair:
             follower_pose = self.follower_pose(state)
         cane_points, cane_pose = self.cane_points[:0], state[:, :3]
         if self.collide_cane:
-            hitch = kinematics.hitch_position(state, hitch_offset=self.robot.hitch)
-            cane_points, cane_pose = self.cane_points, torch.cat((hitch, state[:, 3:4]), dim=-1)
+            cane_points, cane_pose = self.cane_points, self.cane_pose(state)
         return (
             (self.robot_points, state[:, :3]),
             (self.follower_points, follower_pose),
             (cane_points, cane_pose),
         )
+
+    def cane_pose(self, state: Tensor) -> Tensor:
+        """``(B, 3)``: the cane's frame, at the hitch and along the cane heading ``theta2``, in
+        which :attr:`cane_points` lie."""
+        hitch = kinematics.hitch_position(state, hitch_offset=self.robot.hitch)
+        return torch.cat((hitch, state[:, 3:4]), dim=-1)
+
+    def with_cane(self) -> GuidePair:
+        """The same pair with the cane checked as part of the follower (``self`` if it is)."""
+        if self.collide_cane:
+            return self
+        checked = copy.copy(self)
+        checked.collide_cane = True
+        return checked
 
     def straight_state(self, pose: Tensor) -> Tensor:
         """The state ``(B, 4)`` of robot ``pose`` ``(B, 3)`` with the follower straight behind."""

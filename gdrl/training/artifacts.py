@@ -68,6 +68,7 @@ def summary_table(summary: dict, wall_seconds: float) -> str:
         ("safe success", rate("safe_success_rate")),
         ("robot collisions", rate("robot_collision_rate")),
         ("follower collisions", rate("follower_collision_rate")),
+        ("cane collisions", rate("cane_collision_rate")),
         ("jackknifes", rate("jackknife_rate")),
         ("SPL", number("spl", ".3f")),
         ("time to goal", number("mean_time_to_goal_s", ".1f", " s")),
