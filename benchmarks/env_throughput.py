@@ -4,6 +4,8 @@
     python benchmarks/env_throughput.py --observation vector --batch-sizes 1024 --compile
     python benchmarks/env_throughput.py --observation vector --batch-sizes 1024 --pedestrians 0 8
     python benchmarks/env_throughput.py --backends auto torch   # numba's kernels vs tensor code
+    python benchmarks/env_throughput.py --observation vector --batch-sizes 1024 --pedestrians 0 8 \
+        --models social_force hfv powerlaw orca                 # the crowd models' costs
 
 Each record is ``{"observation", "batch_size", "world_steps_per_s", ...}``; the rate is the median
 over ``--repeats`` timed blocks of ``--steps`` steps (``step_and_maybe_reset``, so finished worlds
@@ -11,7 +13,8 @@ reset as in training). Frames are timed with the ``CatFrames`` stack of ``make_e
 ``--pedestrians 0 8`` each batch size is measured static and with 8 pedestrians per world, and
 the table gives the ratio to the static world. With ``--backends auto torch`` each setting is
 measured with the fused kernels (``env.backend=auto``) and with the tensor reference, and the
-table gives the kernels' speed-up. The settings of a batch size take their timed blocks in turn
+table gives the kernels' speed-up. With ``--models`` each pedestrian count is measured with each
+crowd model (``env.pedestrians.model``). The settings of a batch size take their timed blocks in turn
 (in reverse order every other repeat), so each repeat meets the machine in about the same state;
 a ratio is the median of the repeats' ratios.
 """
@@ -27,6 +30,7 @@ import torch
 from _records import write_records  # benchmarks/ is on sys.path when run as a script
 
 import gdrl
+from gdrl.sim.crowd import MODELS
 
 
 class Stepper:
@@ -53,6 +57,7 @@ class Stepper:
             "compile": compile,
             "device": device,
             "pedestrians": int(env_kwargs.get("pedestrians", {}).get("count", 0)),
+            "model": env_kwargs.get("pedestrians", {}).get("model", "social_force"),
             "backend": env_kwargs.get("backend", "auto"),
         }
 
@@ -146,6 +151,13 @@ def main(argv=None) -> list[dict]:
         choices=["auto", "kernel", "torch"],
         help="env.backend values, measured side by side (the first is the one compared)",
     )
+    parser.add_argument(
+        "--models",
+        nargs="+",
+        default=["social_force"],
+        choices=MODELS,
+        help="env.pedestrians.model values, measured side by side where pedestrians walk",
+    )
     args = parser.parse_args(argv)
     if min(args.pedestrians) < 0:
         parser.error("--pedestrians must all be >= 0")
@@ -166,10 +178,11 @@ def main(argv=None) -> list[dict]:
             [1, 16, 64, 256, 1024] if kind == "vector" else [1, 16, 64, 256]
         )
         for batch in sizes:
+            groups = [(c, m) for c in args.pedestrians for m in (args.models if c else [None])]
             settings = [
-                {"pedestrians": {"count": count}, "backend": backend}
-                for count in args.pedestrians
-                for backend in args.backends
+                {"pedestrians": {"count": count, **({"model": m} if m else {})}, "backend": b}
+                for count, m in groups
+                for b in args.backends
             ]
             recs = measure_side_by_side(
                 kind,
@@ -183,7 +196,7 @@ def main(argv=None) -> list[dict]:
             )
             _compare(recs, args.backends)
             records.extend(recs)
-            for k, count in enumerate(args.pedestrians):
+            for k, (count, _) in enumerate(groups):
                 group = recs[k * len(args.backends) : (k + 1) * len(args.backends)]
                 _print(kind, batch, count, group)
     if args.json:
@@ -212,7 +225,7 @@ def _compare(recs: list[dict], backends: list[str]) -> None:
 
 def _print(kind: str, batch: int, count: int, recs: list[dict]) -> None:
     for i, rec in enumerate(recs):
-        notes = f"  {count} pedestrians" if count else ""
+        notes = f"  {count} pedestrians ({rec['model']})" if count else ""
         if i == 0 and "vs_static" in rec:
             notes += f"  x{rec['vs_static']:.2f} of static"
         if i == 0 and len(recs) > 1:

@@ -17,6 +17,8 @@ BENCH = Path(__file__).resolve().parents[1] / "benchmarks"
         ("env_throughput.py", ["--batch-sizes", "0"], "--batch-sizes must all be >= 1"),
         ("env_throughput.py", ["--beams", "0"], "--beams must be >= 1"),
         ("env_throughput.py", ["--pedestrians", "-1"], "--pedestrians must all be >= 0"),
+        ("env_throughput.py", ["--models", "vicsek"], "invalid choice: 'vicsek'"),
+        ("crowd_models.py", ["--worlds", "0"], "--worlds and --steps must be >= 1"),
         ("vs_highway.py", ["--batch-vector", "-3"], "--batch-vector must be >= 1"),
         ("scaling.py", ["--batch", "0"], "--batch must be >= 1"),
         ("vs_sb3.py", ["--frames", "10"], "--frames must be >= 4096"),

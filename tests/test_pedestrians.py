@@ -199,7 +199,7 @@ def room_env(tmp_path, count=4, env_kwargs=None, **extra):
     )
 
 
-def test_pedestrians_never_enter_walls_and_start_clear_of_the_pair(tmp_path):
+def test_pedestrians_never_enter_walls_and_start_clear_of_the_pair_and_apart(tmp_path):
     from gdrl.sim.collision import disc_points
 
     env = room_env(tmp_path)
@@ -210,9 +210,12 @@ def test_pedestrians_never_enter_walls_and_start_clear_of_the_pair(tmp_path):
     pair = torch.cat((robot, follower), 1)
     start = td["pedestrian_pose"][..., :2]
     assert (torch.cdist(start, pair).amin(-1) >= 1.0).all()
+    # and 0.1 m apart from each other, disc to disc
+    radius = env.crowd.radius  # (B, N)
+    apart = torch.cdist(start, start) - radius.unsqueeze(2) - radius.unsqueeze(1)
+    assert (apart + torch.eye(start.shape[1]) * 1e9 >= 0.1 - 1e-5).all()
     rollout = env.rollout(200, break_when_any_done=False, auto_reset=False, tensordict=td)
     pose = rollout["next", "pedestrian_pose"]  # (B, T, N, 3)
-    radius = env.crowd.radius  # (B, N)
     rim = disc_points(1.0, 0.05)  # unit disc points, scaled per pedestrian
     points = pose[..., None, :2] + radius[:, None, :, None, None] * rim  # (B, T, N, P, 2)
     b = points.shape[0]

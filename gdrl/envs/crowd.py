@@ -84,7 +84,12 @@ class Crowd:
         # on the CPU (42 ms against 18 ms for 1024 worlds of 8), the gathers not fusing.
         self._kernel = kernels.on_cpu(backend, device)
         self._integrate = functools.partial(_integrate, cfg=cfg, grids=grids, normal=self.normal)
-        if cfg.model in _BODY_MODELS:  # tensor code on every device
+        if cfg.model == "orca" and self._kernel:  # ORCA's kernel, its tensor code 17x slower
+            fields = kernels.walk_fields(grids, self.normal)
+            self._integrate = functools.partial(
+                kernels.orca_walk, cfg=cfg, grids=grids, normal=self.normal, fields=fields
+            )
+        elif cfg.model in _BODY_MODELS:  # tensor code on every device
             read = functools.partial(_lookup, grids)
             self._integrate = functools.partial(
                 _BODY_MODELS[cfg.model], cfg=cfg, grids=grids, lookup=read, normal=self.normal

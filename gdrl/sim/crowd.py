@@ -88,7 +88,9 @@ class PedestrianConfig:
         if self.count < 0:
             raise ValueError(f"{prefix}.count must be >= 0, got {self.count}")
         if self.model not in MODELS:
-            raise ValueError(f"{prefix}.model: unknown model {self.model!r}; choose one of {MODELS}")
+            raise ValueError(
+                f"{prefix}.model: unknown model {self.model!r}; choose one of {MODELS}"
+            )
         self.hfv.validate(f"{prefix}.hfv")
         self.powerlaw.validate(f"{prefix}.powerlaw")
         self.orca.validate(f"{prefix}.orca")

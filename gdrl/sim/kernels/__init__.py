@@ -235,6 +235,63 @@ def crowd_parameters(cfg) -> np.ndarray:
     )  # fmt: skip
 
 
+def orca_parameters(cfg, step: float, resolution: float) -> np.ndarray:
+    """ORCA's constants of a :class:`~gdrl.sim.crowd.PedestrianConfig` for a substep of ``step``
+    seconds on a grid of ``resolution`` metres, in the order :mod:`gdrl.sim.kernels.orca` reads
+    them."""
+    o = cfg.orca
+    return np.array(
+        [
+            o.time_horizon, o.obstacle_horizon, o.wall_horizon, o.neighbour_distance,
+            o.body_margin, o.horizon_distance, o.reaction_time, cfg.max_speed_factor, step,
+            2**0.5 * resolution,
+        ],
+        dtype=np.float32,
+    )  # fmt: skip
+
+
+def orca_walk(
+    position, velocity, goal, speed, radius, map_index, bodies, dt, *, cfg, grids, normal,
+    fields=None,
+):  # fmt: skip
+    """The kernel twin of :func:`gdrl.sim.people.orca.orca_integrate` (same arguments; ``bodies``
+    a :class:`~gdrl.sim.people.PairBodies` or None): the new ``(position, velocity)``."""
+    import math
+
+    from gdrl.sim.people.powerlaw import pair_discs
+
+    batch, n = speed.shape
+    h, w = grids.shape
+    f32 = torch.float32
+    position = position.to(f32).contiguous().clone()
+    velocity = velocity.to(f32).contiguous().clone()
+    if bodies is None:
+        discs, placed = position.new_zeros(batch, 0, 5), position.new_zeros(batch, 0)
+        geometry = np.zeros(3, dtype=np.float32)
+    else:
+        centres, radii, moving, _ = pair_discs(bodies)
+        discs = torch.cat((centres, radii.expand(batch, -1).unsqueeze(-1), moving), dim=-1)
+        pose = bodies.pose
+        placed = torch.cat((pose[:, :2], torch.cos(pose[:, 2:3]), torch.sin(pose[:, 2:3]),
+                            bodies.hitch, bodies.follower), dim=-1)  # fmt: skip
+        geometry = np.array([*bodies.half, bodies.follower_radius], dtype=np.float32)
+    fields = walk_fields(grids, normal) if fields is None else fields
+    half = math.radians(cfg.orca.field_of_view / 2)
+    turns = torch.linspace(-half, half, cfg.orca.directions)
+    turns = turns[turns.abs().argsort(stable=True)]  # straightest first, the right of equals
+    tensors = (position, velocity, goal, speed, radius, discs, placed, fields, turns)
+    arrays = [t.to(f32).contiguous().numpy() for t in tensors]
+    lines = np.empty((batch, 1 + discs.shape[1] + n, 4), dtype=np.float32)
+    args = (
+        *arrays[:7], geometry, arrays[7], (map_index.to(torch.int64) * (h * w)).numpy(), w, h,
+        np.array([grids.origin[0], grids.origin[1], grids.resolution], dtype=np.float32),
+        int(cfg.substeps), arrays[8], orca_parameters(cfg, dt / cfg.substeps, grids.resolution),
+        lines, np.empty((batch, n, 12), dtype=np.float32),
+    )  # fmt: skip
+    _launch("orca", batch * n, args, threshold=64)
+    return position, velocity
+
+
 def walk_fields(grids, normal: Tensor) -> Tensor:
     """``(K H W, 4)`` float32: each cell's distance to the walls, wall normal ``(K, H, W, 2)``
     and clearance side by side, as :func:`walk` reads them."""

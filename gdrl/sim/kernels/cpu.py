@@ -22,6 +22,7 @@ from numba.extending import register_jitable
 
 from gdrl.sim.kernels.bodies import body_contact
 from gdrl.sim.kernels.crowd import pair_gaps, walk_world
+from gdrl.sim.kernels.orca import orca_world
 from gdrl.sim.kernels.pair import pair_step
 from gdrl.sim.kernels.raster import draw_pixels, draw_stamps
 from gdrl.sim.kernels.rays import advance, disc_hit, inverse, locate
@@ -224,6 +225,20 @@ def _walk(
 
 
 walk_parallel, walk_serial = _builds(_walk)
+
+
+def _orca(
+    position, velocity, goal, speed, radius, discs, bodies, geometry, fields, bases, width,
+    height, origin, substeps, turns, p, lines, work,
+):  # fmt: skip
+    for b in prange(position.shape[0]):
+        orca_world(
+            b, position, velocity, goal, speed, radius, discs, bodies, geometry, fields, bases[b],
+            width, height, origin, substeps, turns, p, lines[b], work[b],
+        )  # fmt: skip
+
+
+orca_parallel, orca_serial = _builds(_orca)
 
 
 def _gaps(robot, half_length, half_width, follower, centres, radii, out):

@@ -23,37 +23,38 @@ import math
 import torch
 from torch import Tensor
 
-from gdrl.sim.people.powerlaw import time_to_collision
-
 __all__ = ["way_round"]
 
 
 def way_round(
-    position: Tensor, goal: Tensor, speed: Tensor, radius: Tensor, discs, cfg
+    position: Tensor, goal: Tensor, speed: Tensor, radius: Tensor, discs, cfg, velocity=None
 ) -> Tensor:  # fmt: skip
     """The preferred velocity ``(B, N, 2)`` of people at ``position`` walking to ``goal``
     ``(B, N, 2)`` at ``speed`` ``(B, N)`` with body ``radius`` ``(B, N)``, round the pair's
-    ``discs`` (centres ``(B, P, 2)``, radii ``(P,)``, velocities ``(B, P, 2)``) kept at
-    ``cfg.body_margin`` (``cfg`` an :class:`~gdrl.sim.people.orca.ORCAConfig`)."""
-    centres, radii, velocities = discs
+    ``discs`` (centres ``(B, P, 2)``, radii ``(P,)``, velocities ``(B, P, 2)``; or None) kept at
+    ``cfg.body_margin`` (``cfg`` an :class:`~gdrl.sim.people.orca.ORCAConfig`) and, given their
+    ``velocity`` ``(B, N, 2)``, round each other, as the heuristic's people do (no margin)."""
     to_goal = goal - position
     distance = to_goal.norm(dim=-1)
     alpha0 = torch.atan2(to_goal[..., 1], to_goal[..., 0])  # (B, N)
     half = math.radians(cfg.field_of_view / 2)
     turn = torch.linspace(-half, half, cfg.directions, device=position.device)  # (D,)
-    # nearest the goal's direction first, so that of equally good ways the straightest is taken
+    # nearest the goal's direction first, so that of equally good ways the straightest is taken,
+    # and of two as straight the one to the right (-turn): people meeting head-on pass so
     turn = turn[turn.abs().argsort(stable=True)]
     alpha = alpha0.unsqueeze(-1) + turn  # (B, N, D)
     heading = torch.stack((torch.cos(alpha), torch.sin(alpha)), dim=-1)  # (B, N, D, 2)
     walk = speed[..., None, None] * heading
-    # walking each way at the preferred speed, how soon each disc is met (x_i - x_j, v_i - v_j)
-    offset = (position.unsqueeze(2) - centres.unsqueeze(1)).unsqueeze(2)  # (B, N, 1, P, 2)
-    relative = walk.unsqueeze(3) - velocities[:, None, None]  # (B, N, D, P, 2)
-    reach = radius[..., None, None] + radii + cfg.body_margin  # (B, N, 1, P)
-    tau = time_to_collision(offset, relative, reach)[0].amin(-1)  # (B, N, D)
-    # inside a margin already: ways that close on a disc are met at once, the others are free
-    closing = ((offset.square().sum(-1) < reach.square()) & ((offset * relative).sum(-1) < 0)).any(-1)
-    tau = torch.where(closing, 0.0, tau)
+    tau = torch.full_like(alpha, math.inf)
+    if discs is not None:
+        centres, radii, velocities = discs
+        reach = radius[..., None] + radii + cfg.body_margin  # (B, N, P)
+        tau = _meeting(position, walk, centres.unsqueeze(1), velocities.unsqueeze(1), reach)
+    if velocity is not None:  # the others as they walk now, not oneself
+        reach = radius.unsqueeze(-1) + radius.unsqueeze(-2)  # (B, N, N)
+        itself = torch.eye(radius.shape[-1], dtype=torch.bool, device=position.device)
+        met = _meeting(position, walk, position.unsqueeze(1), velocity.unsqueeze(1), reach, itself)
+        tau = tau.minimum(met)
     horizon = torch.minimum(distance, torch.full_like(distance, cfg.horizon_distance))
     free = (speed.unsqueeze(-1) * tau).minimum(horizon.unsqueeze(-1))  # f(alpha), (B, N, D)
     d_max = horizon.unsqueeze(-1)
@@ -63,3 +64,29 @@ def way_round(
     room = free.gather(2, best).squeeze(2)
     pace = torch.minimum(speed, room / cfg.reaction_time)
     return chosen * pace.unsqueeze(-1)
+
+
+def _meeting(position, walk, centres, velocities, reach, ignore=None) -> Tensor:
+    """``(B, N, D)``: how soon each person walking each way ``walk`` ``(B, N, D, 2)`` meets the
+    first of the discs at ``centres`` moving at ``velocities`` ``(B, 1, M, 2)``, radii plus the
+    person's ``reach`` ``(B, N, M)``; ``ignore`` ``(N, M)`` masks pairs out. A way that closes on
+    a disc already within reach is met at once; the others are free of it.
+
+    :func:`~gdrl.sim.people.powerlaw.time_to_collision`'s quadratic, its terms expanded so that
+    the ``(B, N, D, M)`` products are two matrix products, not ``(B, N, D, M, 2)`` tensors (1.4x
+    faster for 1024 worlds of 8 people and 31 ways, in cProfile's time)."""
+    offset = position.unsqueeze(2) - centres  # (B, N, M, 2): x_i - x_j
+    velocities = velocities.expand_as(offset)
+    # relative = walk - v_j: a = |walk|^2 - 2 walk.v_j + |v_j|^2, b = walk.offset - v_j.offset
+    walk_v = walk @ velocities.transpose(-1, -2)  # (B, N, D, M)
+    walk_o = walk @ offset.transpose(-1, -2)
+    a = walk.square().sum(-1, keepdim=True) - 2 * walk_v + velocities.square().sum(-1).unsqueeze(2)
+    b = walk_o - (velocities * offset).sum(-1).unsqueeze(2)
+    c = (offset.square().sum(-1) - reach.square()).unsqueeze(2)  # (B, N, 1, M)
+    d = b.square() - a * c
+    tau = (-b - d.clamp_min(0).sqrt()) / a.clamp_min(1e-12)
+    tau = torch.where((d > 0) & (b < 0) & (c > 0) & (a > 1e-12), tau, math.inf)
+    tau = torch.where((c < 0) & (b < 0), 0.0, tau)  # inside already and closing: met at once
+    if ignore is not None:
+        tau = tau.masked_fill(ignore.unsqueeze(-2), math.inf)
+    return tau.amin(-1)

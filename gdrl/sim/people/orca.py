@@ -9,10 +9,12 @@ times it) that keeps them out of every other body's velocity obstacle for ``time
 seconds: a half-plane per body, found by RVO2's incremental linear program. Another person takes
 half the avoiding (reciprocity); the pair's bodies, which do not run ORCA, none: a person keeps
 clear of them alone, within ``obstacle_horizon``. The nearest wall (from the map's distance
-field) is a half-plane too: a person does not reach it within ``obstacle_horizon``.
+field) is a half-plane too: a person does not reach it within ``wall_horizon``.
 
 gdrl writes the program as tensor code, every person at once and a loop over the constraints
-(never over worlds or people), so the model runs on any device. Two simplifications, both
+(never over worlds or people), so the model runs on any device; on the CPU numba's twin
+(:mod:`gdrl.sim.kernels.orca`, ``env.backend=auto``) walks each world in registers, 17x faster
+for 1024 worlds of 8. Two simplifications, both
 named: the pair is a few discs (:func:`gdrl.sim.people.powerlaw.pair_discs`: two cover the
 robot's rectangle, the cane is points closer than a person is wide, and the follower's disc);
 and where no velocity meets every half-plane (a crowd denser than gdrl's worlds), RVO2's
@@ -45,6 +47,7 @@ __all__ = [
 ]
 
 EPSILON = 1e-5  # RVO_EPSILON: lines closer to parallel than this are parallel
+_DIAGONAL = 2**0.5  # a cell's diagonal, in cells
 
 
 @dataclass
@@ -52,7 +55,11 @@ class ORCAConfig:
     """``env.pedestrians.orca``: ORCA's horizons and reach (CrowdNav's ORCA people's values)."""
 
     time_horizon: float = 5.0  # [s] avoid other people's velocity obstacles this far ahead
-    obstacle_horizon: float = 5.0  # [s] the same for the pair's bodies and the walls
+    obstacle_horizon: float = 5.0  # [s] the same for the pair's bodies
+    # [s] the nearest wall is a half-plane: approach it no faster than its gap over this. RVO2
+    # cuts a truncated cone per wall segment; one half-plane for the nearest wall point at 5 s
+    # held people walking past a corner to a fifth of its gap per second (0.15 m/s at 0.75 m)
+    wall_horizon: float = 1.0
     neighbour_distance: float = 10.0  # [m] bodies farther than this are ignored
     # the way round the pair (gdrl.sim.people.heading; Moussaïd, Helbing & Theraulaz 2011)
     body_margin: float = 0.3  # [m] kept from the pair's bodies beyond touching
@@ -65,10 +72,12 @@ class ORCAConfig:
         if self.body_margin < 0:
             raise ValueError(f"{prefix}.body_margin must be >= 0, got {self.body_margin}")
         if not 0 < self.field_of_view <= 360:
-            raise ValueError(f"{prefix}.field_of_view must be in (0, 360], got {self.field_of_view}")
+            raise ValueError(
+                f"{prefix}.field_of_view must be in (0, 360], got {self.field_of_view}"
+            )
         if self.directions < 1:
             raise ValueError(f"{prefix}.directions must be >= 1, got {self.directions}")
-        for name in ("time_horizon", "obstacle_horizon", "neighbour_distance",
+        for name in ("time_horizon", "obstacle_horizon", "wall_horizon", "neighbour_distance",
                      "horizon_distance", "reaction_time"):  # fmt: skip
             if not getattr(self, name) > 0:
                 raise ValueError(f"{prefix}.{name} must be > 0, got {getattr(self, name)}")
@@ -183,14 +192,16 @@ def orca_velocities(position, velocity, goal, speed, radius, bodies, walls, *, c
     # at the preferred speed, slower in the last step before the goal (RVO2's examples)
     preferred = to_goal / distance * torch.minimum(speed.unsqueeze(-1), distance / step)
     discs = None if bodies is None else pair_discs(bodies)
-    if discs is not None:  # the way round the pair's bodies, no faster than that
-        aside = way_round(position, goal, speed, radius, discs[:3], orca)
-        pace = torch.minimum(aside.norm(dim=-1, keepdim=True), preferred.norm(dim=-1, keepdim=True))
-        preferred = aside / aside.norm(dim=-1, keepdim=True).clamp_min(1e-9) * pace
+    # the way round the pair's bodies and the others, no faster than that
+    aside = way_round(position, goal, speed, radius, None if discs is None else discs[:3], orca,
+                      velocity)  # fmt: skip
+    pace = torch.minimum(aside.norm(dim=-1, keepdim=True), preferred.norm(dim=-1, keepdim=True))
+    preferred = aside / aside.norm(dim=-1, keepdim=True).clamp_min(1e-9) * pace
     n = position.shape[1]
     gap, normal = walls
-    points, directions = wall_line(gap, normal, orca.obstacle_horizon)
-    lines = [(points.unsqueeze(2), directions.unsqueeze(2), (gap < cap * orca.obstacle_horizon)[..., None])]
+    points, directions = wall_line(gap, normal, orca.wall_horizon)
+    near = (gap < cap * orca.wall_horizon)[..., None]
+    lines = [(points.unsqueeze(2), directions.unsqueeze(2), near)]
     if discs is not None:  # the pair's bodies, which do not avoid: the person does it all
         centres, radii, body_velocity, _ = discs
         offset = centres.unsqueeze(1) - position.unsqueeze(2)  # (B, N, P, 2)
@@ -204,7 +215,7 @@ def orca_velocities(position, velocity, goal, speed, radius, bodies, walls, *, c
                       orca.time_horizon, step, 0.5)  # fmt: skip
     others = ~torch.eye(n, dtype=torch.bool, device=position.device)
     lines.append((*line, others & (offset.norm(dim=-1) < orca.neighbour_distance + reach)))
-    point, direction, active = (torch.cat(parts, dim=2) for parts in zip(*lines))
+    point, direction, active = (torch.cat(parts, dim=2) for parts in zip(*lines, strict=False))
     return linear_program(point, direction, active, cap, preferred)
 
 
@@ -218,14 +229,28 @@ def orca_integrate(
     refuses them."""
     h = dt / cfg.substeps
     for _ in range(cfg.substeps):  # a few steps for all worlds at once
-        # the distance field runs between cell centres: the wall's face is half a cell nearer
-        gap = lookup(grids.distance, map_index, position) - grids.resolution / 2 - radius
-        walls = (gap.clamp_min(0), lookup(normal, map_index, position))
-        velocity = orca_velocities(position, velocity, goal, speed, radius, bodies, walls,
+        # the gap the moves are refused by: the clearance, which bounds every point of a cell,
+        # less a cell's diagonal, by which it may drop one cell on (negative: step back out)
+        gap = lookup(grids.clearance, map_index, position) - radius - _DIAGONAL * grids.resolution
+        away = lookup(normal, map_index, position)
+        velocity = orca_velocities(position, velocity, goal, speed, radius, bodies, (gap, away),
                                    cfg=cfg, step=h)  # fmt: skip
-        moved = position + h * velocity
-        blocked = lookup(grids.clearance, map_index, moved) < radius
-        blocked = blocked | deepens_overlap(position, moved, radius, bodies)
-        position = torch.where(blocked.unsqueeze(-1), position, moved)
-        velocity = torch.where(blocked.unsqueeze(-1), 0.0, velocity)
+        # a move into a wall slides along it (its part towards the wall taken out), as RVO2's
+        # agents slide along an obstacle's edge; a move refused both ways is not made
+        inward = (velocity * away).sum(-1, keepdim=True).clamp(max=0)
+        slide = velocity - inward * away
+        ahead, aside = position + h * velocity, position + h * slide
+        ok = _free(position, ahead, aside, radius, map_index, bodies, grids, lookup)
+        ok_slide = _free(position, aside, ahead, radius, map_index, bodies, grids, lookup)
+        velocity = torch.where(ok.unsqueeze(-1), velocity,
+                               torch.where(ok_slide.unsqueeze(-1), slide, 0.0))  # fmt: skip
+        position = position + h * velocity
     return position, velocity
+
+
+def _free(old, new, other, radius, map_index, bodies, grids, lookup) -> Tensor:
+    """``(B, N)``: whether a move from ``old`` to ``new`` keeps a disc out of every obstacle's
+    clearance and deepens no overlap (:func:`~gdrl.sim.people.walk.deepens_overlap`) with the
+    others wherever they end: where they stood, ``new`` or their ``other`` move."""
+    clear = lookup(grids.clearance, map_index, new) >= radius
+    return clear & ~deepens_overlap(old, new, radius, bodies, (other,))

@@ -158,9 +158,10 @@ def _from_bodies(position, velocity, radius, bodies, cfg, contact) -> Tensor:
     total = torch.zeros_like(position)
     for group in groups:  # the robot, the cane, the follower
         first = tau[..., group].argmin(dim=-1, keepdim=True)  # (B, N, 1)
-        total = total + force[..., group, :].gather(2, first.unsqueeze(-1).expand(-1, -1, 1, 2))[
-            :, :, 0
-        ]
+        total = (
+            total
+            + force[..., group, :].gather(2, first.unsqueeze(-1).expand(-1, -1, 1, 2))[:, :, 0]
+        )
     gap, normal, at = nearest(bodies, position, radius)
     touch = contact_force(normal, -gap, at - velocity.unsqueeze(2), _touch_only(contact))
     return total + touch.sum(dim=2)

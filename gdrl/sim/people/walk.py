@@ -35,18 +35,20 @@ def euler_walk(position, velocity, speed, radius, map_index, bodies, dt, *, cfg,
     return position, velocity
 
 
-def deepens_overlap(old: Tensor, new: Tensor, radius: Tensor, bodies: PairBodies | None) -> Tensor:
+def deepens_overlap(
+    old: Tensor, new: Tensor, radius: Tensor, bodies: PairBodies | None, others=()
+) -> Tensor:  # fmt: skip
     """``(B, N)``: whether moving from ``old`` to ``new`` ``(B, N, 2)`` would put a person's disc
-    into another's (at the other's old or new position) or into a body of the pair, deeper than
-    it is now. Moves so checked keep apart whatever the others do: each is clear of where they
-    stood and of where they went."""
+    into another's (at the other's old or new position, or any of ``others`` ``(B, N, 2)``) or
+    into a body of the pair, deeper than it is now. Moves so checked keep apart whatever the
+    others do: each is clear of where they stood and of every place they may go."""
     reach = radius.unsqueeze(2) + radius.unsqueeze(1)
     now = (old.unsqueeze(2) - old.unsqueeze(1)).norm(dim=-1) - reach
     n = old.shape[1]
     itself = torch.eye(n, dtype=torch.bool, device=old.device)
     deeper = torch.zeros_like(radius, dtype=torch.bool)
-    for others in (old, new):
-        gap = (new.unsqueeze(2) - others.unsqueeze(1)).norm(dim=-1) - reach
+    for there in (old, new, *others):
+        gap = (new.unsqueeze(2) - there.unsqueeze(1)).norm(dim=-1) - reach
         deeper = deeper | ((gap < 0) & (gap < now) & ~itself).any(dim=-1)
     if bodies is not None:
         before, after = nearest(bodies, old, radius)[0], nearest(bodies, new, radius)[0]
