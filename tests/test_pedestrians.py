@@ -275,6 +275,8 @@ def test_a_static_world_has_no_pedestrian_keys():
         ({"count": 2, "radius": [0.3, 0.2]}, "env.pedestrians.radius"),
         ({"count": 2, "radius": [5.0, 5.0]}, "no free cell"),
         ({"count": 2, "model": "vicsek"}, "env.pedestrians.model"),
+        ({"count": 2, "layout": "ring"}, "env.pedestrians.layout"),
+        ({"count": 2, "layout": "circle", "circle_radius": 0.0}, "env.pedestrians.circle_radius"),
         ({"count": 2000}, "do not fit"),
     ],
 )

@@ -268,3 +268,58 @@ def test_the_orca_kernel_walks_as_the_tensor_code(tmp_path, react):
     for w, g in zip(want, got, strict=True):
         torch.testing.assert_close(g, w, atol=1e-4, rtol=0)
     assert (want[1].norm(dim=-1) > 0.3).float().mean() > 0.5  # most of them walk
+
+
+# ------------------------------------------------------------------------------------ suites
+def _suite(name, worlds=16):
+    from tests.conftest import composed
+
+    cfg = composed(f"env/crowd={name}", config_name="evaluate")
+    env = gdrl.make_env(cfg.env, batch_size=[worlds], pool_size=worlds, lidar={"compile": False})
+    env.reset()
+    start, goal = env._state[:, :2], env.pool.goal[env._episode]
+    return env, start, goal, (start + goal) / 2
+
+
+def test_circle_crossing_puts_people_on_a_circle_round_the_route_walking_across():
+    """CrowdNav's circle crossing: 5 ORCA people a world, each within 0.5 m (per axis) of the
+    4 m circle round the middle of the pair's route, heading for the point opposite, clear of
+    the pair by 1 m and of each other by 0.1 m."""
+    env, _, _, middle = _suite("circle_crossing")
+    crowd = env.crowd
+    assert crowd.position.shape[1] == 5 and crowd.cfg.model == "orca"
+    radius = (crowd.position - middle[:, None]).norm(dim=-1)
+    assert ((radius - 4.0).abs() <= 0.5 * math.sqrt(2) + 1e-4).all()
+    torch.testing.assert_close(
+        crowd.position + crowd.goal, 2 * middle[:, None].expand_as(crowd.goal)
+    )
+    bodies = PairBodies.between(env.pair, env._state, env._state, env.dt)
+    assert (nearest(bodies, crowd.position, crowd.radius)[0] >= 1.0 - 0.3).all()
+    apart = torch.cdist(crowd.position, crowd.position) - 0.6 + torch.eye(5) * 1e9
+    assert (apart >= 0.1 - 1e-4).all()
+    assert (crowd.speed == 1.0).all() and (crowd.radius == 0.3).all()
+
+
+def test_square_crossing_sends_people_across_the_route_and_they_stand_at_their_goals():
+    """CrowdNav's square crossing: 10 people a world start on one side of the route's line and
+    head for the other, within the 10 m square round its middle; on arrival they stay there."""
+    env, start, goal, middle = _suite("square_crossing")
+    crowd = env.crowd
+    along = (goal - start) / (goal - start).norm(dim=-1, keepdim=True)
+
+    def side(points):  # the signed distance from the route's line through its middle
+        offset = points - middle[:, None]
+        return along[:, None, 0] * offset[..., 1] - along[:, None, 1] * offset[..., 0]
+
+    assert (side(crowd.position) * side(crowd.goal) <= 0).all()
+    for points in (crowd.position, crowd.goal):
+        offset = points - middle[:, None]
+        ahead = (offset * along[:, None]).sum(-1)
+        assert (ahead.abs() <= 5.0 + 1e-4).all() and (side(points).abs() <= 5.0 + 1e-4).all()
+    goals = crowd.goal.clone()
+    map_index = env.pool.map_index[env._episode]
+    for _ in range(40):  # 20 s: at 1 m/s across at most 14 m, they arrive
+        crowd.step(env.dt, map_index, None, env.rng)
+    torch.testing.assert_close(crowd.goal, goals)
+    arrived = (crowd.position - goals).norm(dim=-1) < 0.5
+    assert arrived.float().mean() > 0.8

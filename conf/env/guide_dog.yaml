@@ -7,5 +7,6 @@ defaults:
   - sensors: default
   - actions: meta
   - _self_
+  - crowd: null        # env/crowd=NAME: a crowd scenario suite (conf/env/crowd/), over the above
 
 seed: ${seed}          # the run's seed drives the env's generator (episode draws, sensor noise)

@@ -10,6 +10,7 @@ import numpy as np
 import torch
 from torch import Tensor
 
+from gdrl.envs.layouts import layout_candidates
 from gdrl.sim import kernels
 from gdrl.sim.crowd import (
     PedestrianConfig,
@@ -24,6 +25,7 @@ from gdrl.world.scenarios import ScenarioPool
 __all__ = ["Crowd"]
 
 _CANDIDATES = 16  # spawn or goal points drawn per pedestrian; the first acceptable is taken
+_LAYOUT_CANDIDATES = 64  # the same for a layout's, whose circle or square may cross the pair
 _CLEAR_OF_PAIR = 1.0  # [m] pedestrians start at least this far from the robot and follower
 _APART = 0.1  # [m] between two pedestrians' discs at the start
 _MAX_COVER = 0.2  # the share of a map's free space the pedestrians' discs may cover
@@ -84,7 +86,7 @@ class Crowd:
         # on the CPU (42 ms against 18 ms for 1024 worlds of 8), the gathers not fusing.
         self._kernel = kernels.on_cpu(backend, device)
         self._integrate = functools.partial(_integrate, cfg=cfg, grids=grids, normal=self.normal)
-        if cfg.model == "orca" and self._kernel:  # ORCA's kernel, its tensor code 17x slower
+        if cfg.model == "orca" and self._kernel:  # numba's ORCA walk: 28x the tensor code's speed
             fields = kernels.walk_fields(grids, self.normal)
             self._integrate = functools.partial(
                 kernels.orca_walk, cfg=cfg, grids=grids, normal=self.normal, fields=fields
@@ -114,9 +116,10 @@ class Crowd:
         self._gap = self._pose = None
 
     # -------------------------------------------------------------------------------- state
-    def reset(self, mask: Tensor, map_index: Tensor, pair, state: Tensor, rng) -> Tensor:
+    def reset(self, mask: Tensor, map_index: Tensor, pair, state: Tensor, rng, goal=None) -> Tensor:
         """New pedestrians in the worlds of ``mask`` ``(B,)``, clear of discs over the robot and
-        the follower of ``pair`` in states ``(B, 4)``. Returns the worlds it drew for (see
+        the follower of ``pair`` in states ``(B, 4)``, laid out round the route to the pair's
+        ``goal`` ``(B, 2)`` where ``layout`` asks. Returns the worlds it drew for (see
         :func:`_rows`)."""
         rows = _rows(mask)
         keep = mask[rows].view(-1, 1)
@@ -130,10 +133,16 @@ class Crowd:
         self.radius[rows] = radius
         at = state[rows]
         centres = torch.stack((at[:, :2], pair.follower_pose(at)[:, :2]), dim=1)
-        start = self._draw_points(map_index[rows], rng, (centres, self._body_radii), radius)
-        if self.route is None:
+        away = (centres, self._body_radii)
+        if self.cfg.layout != "free":
+            start, goal = self._draw_layout(
+                map_index[rows], at[:, :2], goal[rows], rng, away, radius
+            )
+        elif self.route is None:
+            start = self._draw_points(map_index[rows], rng, away, radius)
             goal = self._draw_points(map_index[rows], rng)
         else:
+            start = self._draw_points(map_index[rows], rng, away, radius)
             goal = self._start_route(rows, keep, map_index[rows], start, rng)
         where = keep.unsqueeze(-1)
         self.position[rows] = torch.where(where, start, self.position[rows])
@@ -161,17 +170,23 @@ class Crowd:
         candidates = self.points[map_index.view(b, 1, 1), index]  # (B', N, C, 2)
         if away_from is None:
             return candidates[:, :, 0]
-        centres, radii = away_from
-        gap = torch.cdist(candidates.flatten(1, 2), centres) - radii  # (B', N * C, M)
-        gap = gap.amin(-1).view(b, n, _CANDIDATES)
-        clear = gap >= _CLEAR_OF_PAIR + radius.unsqueeze(-1)  # (B', N, C)
-        chosen = candidates[:, :, 0].clone()
-        for i in range(n):  # people in turn, each clear of those placed before (N is small)
-            apart = (candidates[:, i].unsqueeze(2) - chosen[:, :i].unsqueeze(1)).norm(dim=-1)
-            room = apart - radius[:, i, None, None] - radius[:, None, :i] >= _APART
-            first = (clear[:, i] & room.all(-1)).float().argmax(-1)  # (B',), 0 if none is
-            chosen[:, i] = candidates[:, i].gather(1, first.view(b, 1, 1).expand(b, 1, 2))[:, 0]
-        return chosen
+        return _first_fit(candidates, _clear_of(candidates, away_from, radius), radius)[0]
+
+    def _draw_layout(self, map_index, start, goal, rng, away_from, radius):
+        """``(B', N, 2)`` starts and goals of :func:`gdrl.envs.layouts.layout_candidates` for
+        pairs from ``start`` to ``goal`` ``(B', 2)``: the first candidate whose start is clear
+        of the pair (as :meth:`_draw_points`) and whose start and goal lie in free space."""
+        n = self.speed.shape[1]
+        starts, goals = layout_candidates(
+            self.cfg.layout, start, goal, n, _LAYOUT_CANDIDATES, self.cfg, rng
+        )
+        free = self._clearance_at(map_index, starts) >= radius.unsqueeze(-1) + 0.05
+        free = free & (self._clearance_at(map_index, goals) >= radius.unsqueeze(-1) + 0.05)
+        chosen, first = _first_fit(starts, free & _clear_of(starts, away_from, radius), radius)
+        return chosen, goals.gather(2, first[..., None, None].expand(-1, -1, 1, 2))[:, :, 0]
+
+    def _clearance_at(self, map_index: Tensor, points: Tensor) -> Tensor:
+        return _lookup(self.pool.grids, self.pool.grids.clearance, map_index, points)
 
     def step(self, dt: float, map_index: Tensor, others, rng):
         """Walks every pedestrian for ``dt`` seconds in ``substeps`` explicit Euler steps.
@@ -184,6 +199,8 @@ class Crowd:
         )
         self._gap = self._pose = None  # they moved: the last contacts and poses are stale
         self.walked = self.walked + dt
+        if cfg.layout != "free":  # CrowdNav's people stand at their goals
+            return
         arrived = (self.goal - self.position).norm(dim=-1) < cfg.goal_radius
         renew = arrived | (self.walked > _GOAL_TIMEOUT)
         if self.route is None:  # new free points, drawn for the worlds that need one
@@ -314,6 +331,32 @@ class Crowd:
         if self._pose is None:
             self._pose = _pose(self.position, self.velocity, self.goal)
         return self._pose
+
+
+def _clear_of(candidates: Tensor, away_from, radius: Tensor) -> Tensor:
+    """``(B', N, C)``: which ``candidates`` ``(B', N, C, 2)`` lie ``_CLEAR_OF_PAIR`` plus the
+    person's ``radius`` ``(B', N)`` from the discs ``away_from`` (centres ``(B', M, 2)``, radii
+    ``(M,)``)."""
+    b, n, c, _ = candidates.shape
+    centres, radii = away_from
+    gap = (torch.cdist(candidates.flatten(1, 2), centres) - radii).amin(-1).view(b, n, c)
+    return gap >= _CLEAR_OF_PAIR + radius.unsqueeze(-1)
+
+
+def _first_fit(candidates: Tensor, ok: Tensor, radius: Tensor) -> tuple[Tensor, Tensor]:
+    """People in turn, each at the first of its ``candidates`` ``(B', N, C, 2)`` that is ``ok``
+    ``(B', N, C)`` and ``_APART`` from those placed before (the first candidate where none is):
+    the points ``(B', N, 2)`` and the candidates' indices ``(B', N)``."""
+    b, n = candidates.shape[:2]
+    chosen = candidates[:, :, 0].clone()
+    index = torch.zeros(b, n, dtype=torch.long, device=candidates.device)
+    for i in range(n):  # N is small
+        apart = (candidates[:, i].unsqueeze(2) - chosen[:, :i].unsqueeze(1)).norm(dim=-1)
+        room = apart - radius[:, i, None, None] - radius[:, None, :i] >= _APART
+        first = (ok[:, i] & room.all(-1)).float().argmax(-1)  # (B',), 0 if none is
+        chosen[:, i] = candidates[:, i].gather(1, first.view(b, 1, 1).expand(b, 1, 2))[:, 0]
+        index[:, i] = first
+    return chosen, index
 
 
 def _pose(position: Tensor, velocity: Tensor, goal: Tensor) -> Tensor:

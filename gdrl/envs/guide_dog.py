@@ -126,6 +126,7 @@ class GuideDogEnv(StepContinuingResets, StateViews, EnvBase):
         if cfg.pedestrians.count:
             routes = cfg.pedestrians.routes
             along = routes == "path" or (routes == "auto" and cfg.scenario == "corridor")
+            along = along and cfg.pedestrians.layout == "free"
             people = (cfg.pedestrians, self.pool, cfg.worlds, self.device, cfg.robot)
             self.crowd = Crowd(*people, along_path=along, backend=cfg.backend)
         self._collision_keys = ("robot", "follower", "jackknife") + ("pedestrian",) * (
@@ -322,9 +323,8 @@ class GuideDogEnv(StepContinuingResets, StateViews, EnvBase):
         scans = self._start_scans[self._episode]
         if self.crowd is not None:
             crowd, reach = self.crowd, self.lidar.max_range
-            placed = crowd.reset(
-                mask, self.pool.map_index[self._episode], self.pair, self._state, self.rng
-            )
+            index, goal = self.pool.map_index[self._episode], self.pool.goal[self._episode]
+            placed = crowd.reset(mask, index, self.pair, self._state, self.rng, goal)
             seen = crowd.occlude(self._state[placed], self.beams, scans[placed], reach, placed)
             scans = scans.index_put((placed,), seen)
         scans = self._add_range_noise(scans)

@@ -30,6 +30,7 @@ from gdrl.sim.people.orca import ORCAConfig
 from gdrl.sim.people.powerlaw import PowerLawConfig
 
 __all__ = [
+    "LAYOUTS",
     "PedestrianConfig",
     "box_clearance",
     "box_gaps",
@@ -40,6 +41,10 @@ __all__ = [
 
 
 ROUTES = ("auto", "free", "path")
+# where people start and head for: free (their routes), or CrowdNav's open-space scenarios
+# (Chen et al., ICRA 2019) round the middle of the pair's route: circle (on a circle, to the
+# point opposite) and square (from one side of the route to the other)
+LAYOUTS = ("free", "circle", "square")
 # social_force: Helbing & Molnár (1995), the pair two moving points; hfv: Helbing, Farkas &
 # Vicsek (2000), bodies with contact forces, the pair's rectangle, cane and disc as obstacles;
 # powerlaw: Karamouzas, Skinner & Guy (2014), anticipating collisions, with HFV's contact;
@@ -80,6 +85,9 @@ class PedestrianConfig:
     # where they walk: free (goals anywhere free), path (to and fro along the map's route, a
     # corridor's centre line), auto (path in corridors, free elsewhere)
     routes: str = "auto"
+    layout: str = "free"  # one of LAYOUTS; circle and square: people stand at their goals
+    circle_radius: float = 4.0  # [m] layout=circle (CrowdNav's circle_radius)
+    square_width: float = 10.0  # [m] layout=square: the square's side (CrowdNav's square_width)
     hfv: HFVConfig = field(default_factory=HFVConfig)  # hfv, and powerlaw's contact forces
     powerlaw: PowerLawConfig = field(default_factory=PowerLawConfig)  # model=powerlaw
     orca: ORCAConfig = field(default_factory=ORCAConfig)  # model=orca
@@ -108,6 +116,11 @@ class PedestrianConfig:
             raise ValueError(f"{prefix}.substeps must be >= 1, got {self.substeps}")
         if self.routes not in ROUTES:
             raise ValueError(f"{prefix}.routes: unknown {self.routes!r}; choose one of {ROUTES}")
+        if self.layout not in LAYOUTS:
+            raise ValueError(f"{prefix}.layout: unknown {self.layout!r}; choose one of {LAYOUTS}")
+        for name in ("circle_radius", "square_width"):
+            if not getattr(self, name) > 0:
+                raise ValueError(f"{prefix}.{name} must be > 0, got {getattr(self, name)}")
 
 
 def social_forces(

@@ -13,14 +13,14 @@ field) is a half-plane too: a person does not reach it within ``wall_horizon``.
 
 gdrl writes the program as tensor code, every person at once and a loop over the constraints
 (never over worlds or people), so the model runs on any device; on the CPU numba's twin
-(:mod:`gdrl.sim.kernels.orca`, ``env.backend=auto``) walks each world in registers, 17x faster
-for 1024 worlds of 8. Two simplifications, both
-named: the pair is a few discs (:func:`gdrl.sim.people.powerlaw.pair_discs`: two cover the
+(:mod:`gdrl.sim.kernels.orca`, ``env.backend=auto``) walks each world in registers: one env
+step of 1024 worlds of 8 in 10.5 ms against the tensor code's 293 ms (28x; 30x in a second
+run). Two simplifications, both named: the pair is a few discs (:func:`gdrl.sim.people.powerlaw.pair_discs`: two cover the
 robot's rectangle, the cane is points closer than a person is wide, and the follower's disc);
 and where no velocity meets every half-plane (a crowd denser than gdrl's worlds), RVO2's
 three-dimensional program (least violation) is not run: the person keeps the velocity that met
 the half-planes before the first one that failed, and the move rule of
-:func:`gdrl.sim.people.walk.euler_walk` keeps bodies apart.
+:func:`gdrl.sim.people.walk.deepens_overlap` keeps bodies apart.
 
 CrowdNav (Chen et al., ICRA 2019) simulates its people with RVO2 at these defaults: a 5 s
 horizon for agents and obstacles and 10 m of neighbourhood.
