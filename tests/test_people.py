@@ -95,6 +95,22 @@ def test_the_way_round_is_straight_when_clear_and_turns_at_a_body_ahead():
     assert miss >= 0.25 + 0.3 + cfg.body_margin - 0.05  # within one direction's 5 degrees
 
 
+def test_the_way_round_of_two_people_head_on_turns_each_to_their_right():
+    """Two people 6 m apart on one line walking at each other at 1.2 m/s: straight on, they meet;
+    each takes the way nearest the goal's that misses the other, and of the two as good (left
+    and right, by symmetry) the right one."""
+    cfg = ORCAConfig()
+    position = torch.tensor([[[0.0, 0.0], [6.0, 0.0]]])
+    goal = torch.tensor([[[10.0, 0.0], [-4.0, 0.0]]])
+    velocity = torch.tensor([[[1.2, 0.0], [-1.2, 0.0]]])
+    speed, radius = torch.full((1, 2), 1.2), torch.full((1, 2), 0.25)
+    way = way_round(position, goal, speed, radius, None, cfg, velocity)[0]
+    assert way[0, 1].item() < -0.05 and way[1, 1].item() > 0.05  # right of +x, right of -x
+    assert way[0, 0].item() > 0.5 and way[1, 0].item() < -0.5  # still on towards the goals
+    alone = way_round(position, goal, speed, radius, None, cfg)[0]  # not seeing each other
+    torch.testing.assert_close(alone, torch.tensor([[1.2, 0.0], [-1.2, 0.0]]))
+
+
 def test_bad_orca_settings_name_the_key():
     for key, value in (("time_horizon", 0.0), ("directions", 0), ("field_of_view", 400.0),
                        ("body_margin", -0.1), ("reaction_time", -1.0)):  # fmt: skip
@@ -173,15 +189,35 @@ def test_two_people_meeting_head_on_in_a_2m_corridor_pass_without_contact(tmp_pa
     env = _env(_corridor(tmp_path), 1, 2, "orca", react_to_robot=False)
     _place(env, [[[2.0, 1.1], [12.0, 1.1 + offset]]], [[[12.0, 1.1], [2.0, 1.1]]], speed=1.2)
     env.crowd.cfg.goal_radius = 0.01  # no new goals on the way
-    people, side = math.inf, []
+    people, closest, below = math.inf, math.inf, None
     for _ in range(16):  # 8 s
         people = min(people, _walk(env, env._state, 1)[0])
         p = env.crowd.position[0]
-        side.append((p[0, 0] - p[1, 0]).abs().item() < 0.7 and (p[0, 1] < p[1, 1]).item())
+        if (p[0, 0] - p[1, 0]).abs().item() < closest:  # the step they are nearest side by side
+            closest = (p[0, 0] - p[1, 0]).abs().item()
+            below = (p[0, 1] < p[1, 1]).item()
     assert people > 0.0
     x = env.crowd.position[0, :, 0]
-    assert x[0].item() > 9.0 and x[1].item() < 5.0  # they passed each other
-    assert any(side)  # each on their right: the one walking +x below the other
+    assert x[0].item() > 11.0 and x[1].item() < 3.0  # they passed each other, to the far ends
+    assert below  # each on their right: the one walking +x below the other as they pass
+
+
+def test_two_people_meeting_exactly_head_on_in_the_open_each_step_to_their_right(tmp_path):
+    """In the open, two people on one line walking at each other pass without contact, each on
+    their right: the one walking +x below the other."""
+    env = _env(_room(tmp_path, pillar=False), 1, 2, "orca", react_to_robot=False)
+    _place(env, [[[2.0, 4.0], [10.0, 4.0]]], [[[10.0, 4.0], [2.0, 4.0]]], speed=1.2)
+    env.crowd.cfg.goal_radius = 0.01
+    lowest = math.inf
+    for _ in range(14):  # 7 s
+        people, _ = _walk(env, env._state, 1)
+        p = env.crowd.position[0]
+        lowest = min(lowest, people)
+        if (p[0, 0] - p[1, 0]).abs().item() < 0.3:
+            assert (p[0, 1] < p[1, 1]).item()
+    assert lowest > 0.0
+    x = env.crowd.position[0, :, 0]
+    assert x[0].item() > 9.0 and x[1].item() < 3.0
 
 
 @pytest.mark.parametrize(("aim", "aside"), [("robot", 0.0), ("cane", 0.1), ("follower", 0.3)])
@@ -244,7 +280,7 @@ def test_no_two_bodies_overlap_in_10000_random_steps(tmp_path, model):
 @pytest.mark.parametrize("react", [True, False])
 def test_the_orca_kernel_walks_as_the_tensor_code(tmp_path, react):
     """numba's ORCA walk (``gdrl.sim.kernels.orca``) against the tensor reference, one env step
-    from the same state of 64 worlds of 8 people round a standing pair (or none)."""
+    from the same state of 64 worlds of 8 people round a moving pair (or none)."""
     import functools
 
     from gdrl.envs.crowd import _lookup
@@ -257,7 +293,10 @@ def test_the_orca_kernel_walks_as_the_tensor_code(tmp_path, react):
     crowd, grids = env.crowd, env.pool.grids
     state = env._state.clone()
     map_index = env.pool.map_index[env._episode]
-    bodies = PairBodies.between(env.pair, state, state, env.dt) if react else None
+    moved = state.clone()  # the pair moving at 0.3 m/s along its heading, the follower after it
+    moved[:, 0] += 0.15 * torch.cos(state[:, 2])
+    moved[:, 1] += 0.15 * torch.sin(state[:, 2])
+    bodies = PairBodies.between(env.pair, state, moved, env.dt) if react else None
     for _ in range(6):  # under way, some close to each other and the pair
         crowd.step(env.dt, map_index, bodies, env.rng)
     args = (crowd.position, crowd.velocity, crowd.goal, crowd.speed, crowd.radius, map_index,
@@ -277,14 +316,36 @@ def _suite(name, worlds=16):
     cfg = composed(f"env/crowd={name}", config_name="evaluate")
     env = gdrl.make_env(cfg.env, batch_size=[worlds], pool_size=worlds, lidar={"compile": False})
     env.reset()
+    from gdrl.envs.layouts import _inside
+
     start, goal = env._state[:, :2], env.pool.goal[env._episode]
-    return env, start, goal, (start + goal) / 2
+    bounds = ((0.0, 0.0), (20.0, 20.0))  # the suites' 20 x 20 m map
+    return (
+        env,
+        start,
+        goal,
+        _inside((start + goal) / 2, env.crowd.cfg.layout, env.crowd.cfg, bounds),
+    )
+
+
+def test_a_layout_lies_round_the_middle_of_the_route_moved_in_from_the_walls():
+    """The circle (4 m, 0.5 m of noise per axis, people of 0.3 m) fits a 20 x 20 m map round
+    middles from 5.007 m to 14.993 m: one at (1, 10) moves to (5.007, 10), (10, 10) stays."""
+    from gdrl.envs.layouts import _inside
+    from gdrl.sim.crowd import PedestrianConfig
+
+    cfg = PedestrianConfig(count=5, layout="circle", radius=(0.3, 0.3))
+    got = _inside(torch.tensor([[1.0, 10.0], [10.0, 10.0]]), "circle", cfg, ((0, 0), (20, 20)))
+    reach = 4.0 + 0.5 * math.sqrt(2) + 0.3
+    torch.testing.assert_close(got, torch.tensor([[reach, 10.0], [10.0, 10.0]]))
+    tight = _inside(torch.tensor([[1.0, 1.0]]), "circle", cfg, ((0, 0), (8, 8)))
+    assert tight.tolist() == [[4.0, 4.0]]  # no room: the map's middle
 
 
 def test_circle_crossing_puts_people_on_a_circle_round_the_route_walking_across():
     """CrowdNav's circle crossing: 5 ORCA people a world, each within 0.5 m (per axis) of the
-    4 m circle round the middle of the pair's route, heading for the point opposite, clear of
-    the pair by 1 m and of each other by 0.1 m."""
+    4 m circle round the middle of the pair's route (moved in from the walls), heading for the
+    point opposite, clear of the pair by 1 m and of each other by 0.1 m."""
     env, _, _, middle = _suite("circle_crossing")
     crowd = env.crowd
     assert crowd.position.shape[1] == 5 and crowd.cfg.model == "orca"
@@ -294,15 +355,17 @@ def test_circle_crossing_puts_people_on_a_circle_round_the_route_walking_across(
         crowd.position + crowd.goal, 2 * middle[:, None].expand_as(crowd.goal)
     )
     bodies = PairBodies.between(env.pair, env._state, env._state, env.dt)
-    assert (nearest(bodies, crowd.position, crowd.radius)[0] >= 1.0 - 0.3).all()
+    gap = nearest(bodies, crowd.position, crowd.radius)[0]  # robot, cane, follower
+    assert (gap[..., [0, 2]] >= 1.0 - 1e-4).all() and (gap[..., 1] >= 0.7).all()
     apart = torch.cdist(crowd.position, crowd.position) - 0.6 + torch.eye(5) * 1e9
     assert (apart >= 0.1 - 1e-4).all()
     assert (crowd.speed == 1.0).all() and (crowd.radius == 0.3).all()
 
 
-def test_square_crossing_sends_people_across_the_route_and_they_stand_at_their_goals():
+def test_square_crossing_sends_people_across_the_route_and_back():
     """CrowdNav's square crossing: 10 people a world start on one side of the route's line and
-    head for the other, within the 10 m square round its middle; on arrival they stay there."""
+    head for the other, within the 10 m square round its middle, their goals apart and clear
+    of the pair's goal; on arrival they head back to where they started."""
     env, start, goal, middle = _suite("square_crossing")
     crowd = env.crowd
     along = (goal - start) / (goal - start).norm(dim=-1, keepdim=True)
@@ -316,10 +379,15 @@ def test_square_crossing_sends_people_across_the_route_and_they_stand_at_their_g
         offset = points - middle[:, None]
         ahead = (offset * along[:, None]).sum(-1)
         assert (ahead.abs() <= 5.0 + 1e-4).all() and (side(points).abs() <= 5.0 + 1e-4).all()
-    goals = crowd.goal.clone()
+    apart = torch.cdist(crowd.goal, crowd.goal) - 0.6 + torch.eye(10) * 1e9
+    assert (apart >= 0.1 - 1e-4).all()
+    assert ((crowd.goal - goal[:, None]).norm(dim=-1) >= 1.3).all()
+    starts, goals = crowd.position.clone(), crowd.goal.clone()
     map_index = env.pool.map_index[env._episode]
-    for _ in range(40):  # 20 s: at 1 m/s across at most 14 m, they arrive
+    turned = torch.zeros_like(crowd.speed, dtype=torch.bool)
+    for _ in range(40):  # 20 s: at 1 m/s across at most 14 m, most arrive and turn back
         crowd.step(env.dt, map_index, None, env.rng)
-    torch.testing.assert_close(crowd.goal, goals)
-    arrived = (crowd.position - goals).norm(dim=-1) < 0.5
-    assert arrived.float().mean() > 0.8
+        back = (crowd.goal - starts).norm(dim=-1) < 1e-5
+        assert (back | ((crowd.goal - goals).norm(dim=-1) < 1e-5)).all()  # to and fro only
+        turned |= back
+    assert turned.float().mean() > 0.8

@@ -107,6 +107,7 @@ class Crowd:
         self.speed = torch.zeros(b, n, device=device)
         self.radius = torch.zeros(b, n, device=device)
         self.walked = torch.zeros(b, n, device=device)  # [s] since the goal was drawn
+        self.home = zeros.clone()  # a layout's start: people walk back to it, and across again
         self.route = None  # along_path: (K, T, 2) the route points of each map, (K,) how many
         if along_path:
             self.route, self.route_length = _routes(pool, device)
@@ -138,6 +139,7 @@ class Crowd:
             start, goal = self._draw_layout(
                 map_index[rows], at[:, :2], goal[rows], rng, away, radius
             )
+            self.home[rows] = torch.where(keep.unsqueeze(-1), start, self.home[rows])
         elif self.route is None:
             start = self._draw_points(map_index[rows], rng, away, radius)
             goal = self._draw_points(map_index[rows], rng)
@@ -175,23 +177,37 @@ class Crowd:
     def _draw_layout(self, map_index, start, goal, rng, away_from, radius):
         """``(B', N, 2)`` starts and goals of :func:`gdrl.envs.layouts.layout_candidates` for
         pairs from ``start`` to ``goal`` ``(B', 2)``: the first candidate whose start is clear
-        of the pair (as :meth:`_draw_points`) and whose start and goal lie in free space."""
+        of the pair (as :meth:`_draw_points`), whose goal is as clear of the pair's goal, both
+        in free space and apart from those of the people placed before. Where no candidate is,
+        a free point clear of the pair and a free goal, as ``layout=free`` draws them."""
         n = self.speed.shape[1]
-        starts, goals = layout_candidates(
-            self.cfg.layout, start, goal, n, _LAYOUT_CANDIDATES, self.cfg, rng
+        grids = self.pool.grids
+        low = grids.origin[:2]
+        high = (
+            low[0] + grids.shape[1] * grids.resolution,
+            low[1] + grids.shape[0] * grids.resolution,
         )
-        free = self._clearance_at(map_index, starts) >= radius.unsqueeze(-1) + 0.05
-        free = free & (self._clearance_at(map_index, goals) >= radius.unsqueeze(-1) + 0.05)
-        chosen, first = _first_fit(starts, free & _clear_of(starts, away_from, radius), radius)
-        return chosen, goals.gather(2, first[..., None, None].expand(-1, -1, 1, 2))[:, :, 0]
+        starts, goals = layout_candidates(
+            self.cfg.layout, start, goal, n, _LAYOUT_CANDIDATES, self.cfg, rng, (low, high)
+        )
+        ok = self._clearance_at(map_index, starts) >= radius.unsqueeze(-1) + 0.05
+        ok = ok & (self._clearance_at(map_index, goals) >= radius.unsqueeze(-1) + 0.05)
+        ok = ok & _clear_of(starts, away_from, radius)
+        ok = ok & _clear_of(goals, (goal.unsqueeze(1), away_from[1][:1]), radius)
+        chosen, first, found = _first_fit(starts, ok, radius, goals)
+        target = goals.gather(2, first[..., None, None].expand(-1, -1, 1, 2))[:, :, 0]
+        lost = ~found.unsqueeze(-1)
+        spare = self._draw_points(map_index, rng, away_from, radius)
+        spare_goal = self._draw_points(map_index, rng)
+        return torch.where(lost, spare, chosen), torch.where(lost, spare_goal, target)
 
     def _clearance_at(self, map_index: Tensor, points: Tensor) -> Tensor:
         return _lookup(self.pool.grids, self.pool.grids.clearance, map_index, points)
 
     def step(self, dt: float, map_index: Tensor, others, rng):
-        """Walks every pedestrian for ``dt`` seconds in ``substeps`` explicit Euler steps.
+        """Walks every pedestrian for ``dt`` seconds in ``substeps`` steps of their model.
         ``others``: for ``social_force`` the robot's and follower's ``(positions, velocities)``
-        ``(B, M, 2)``, for ``hfv`` the pair's :class:`~gdrl.sim.people.PairBodies`."""
+        ``(B, M, 2)``, for the body models the pair's :class:`~gdrl.sim.people.PairBodies`."""
         cfg = self.cfg
         others = others if cfg.react_to_robot else None
         self.position, self.velocity = self._integrate(
@@ -199,7 +215,12 @@ class Crowd:
         )
         self._gap = self._pose = None  # they moved: the last contacts and poses are stale
         self.walked = self.walked + dt
-        if cfg.layout != "free":  # CrowdNav's people stand at their goals
+        if cfg.layout != "free":  # a layout's people walk back where they came from, and again
+            back = ((self.goal - self.position).norm(dim=-1) < cfg.goal_radius).unsqueeze(-1)
+            self.goal, self.home = (
+                torch.where(back, self.home, self.goal),
+                torch.where(back, self.goal, self.home),
+            )
             return
         arrived = (self.goal - self.position).norm(dim=-1) < cfg.goal_radius
         renew = arrived | (self.walked > _GOAL_TIMEOUT)
@@ -246,7 +267,7 @@ class Crowd:
     def walk(self, dt: float, pair, before: Tensor, after: Tensor, map_index: Tensor, rng) -> None:
         """The pedestrians' step while the pair moved from states ``before`` to ``after``
         ``(B, 4)``: the robot and follower repel them as agents moving at their mean velocity
-        (``hfv``: the robot's rectangle, the cane and the follower's disc, as bodies)."""
+        (the body models: the robot's rectangle, the cane and the follower's disc, as bodies)."""
         if self.cfg.model in _BODY_MODELS:
             self.step(dt, map_index, PairBodies.between(pair, before, after, dt), rng)
             return
@@ -343,20 +364,35 @@ def _clear_of(candidates: Tensor, away_from, radius: Tensor) -> Tensor:
     return gap >= _CLEAR_OF_PAIR + radius.unsqueeze(-1)
 
 
-def _first_fit(candidates: Tensor, ok: Tensor, radius: Tensor) -> tuple[Tensor, Tensor]:
+def _first_fit(candidates: Tensor, ok: Tensor, radius: Tensor, paired: Tensor | None = None):
     """People in turn, each at the first of its ``candidates`` ``(B', N, C, 2)`` that is ``ok``
-    ``(B', N, C)`` and ``_APART`` from those placed before (the first candidate where none is):
-    the points ``(B', N, 2)`` and the candidates' indices ``(B', N)``."""
+    ``(B', N, C)`` and ``_APART`` from those placed before, as is its ``paired`` candidate (a
+    goal) from theirs: the points ``(B', N, 2)``, the candidates' indices and whether one was
+    found ``(B', N)`` (else the first candidate)."""
     b, n = candidates.shape[:2]
     chosen = candidates[:, :, 0].clone()
+    partner = None if paired is None else paired[:, :, 0].clone()
     index = torch.zeros(b, n, dtype=torch.long, device=candidates.device)
+    found = torch.zeros(b, n, dtype=torch.bool, device=candidates.device)
     for i in range(n):  # N is small
-        apart = (candidates[:, i].unsqueeze(2) - chosen[:, :i].unsqueeze(1)).norm(dim=-1)
-        room = apart - radius[:, i, None, None] - radius[:, None, :i] >= _APART
-        first = (ok[:, i] & room.all(-1)).float().argmax(-1)  # (B',), 0 if none is
-        chosen[:, i] = candidates[:, i].gather(1, first.view(b, 1, 1).expand(b, 1, 2))[:, 0]
+        fits = ok[:, i] & _apart(candidates[:, i], chosen[:, :i], radius, i)
+        if paired is not None:
+            fits = fits & _apart(paired[:, i], partner[:, :i], radius, i)
+        first = fits.float().argmax(-1)  # (B',), 0 if none is
+        found[:, i] = fits.any(-1)
+        pick = first.view(b, 1, 1).expand(b, 1, 2)
+        chosen[:, i] = candidates[:, i].gather(1, pick)[:, 0]
+        if paired is not None:
+            partner[:, i] = paired[:, i].gather(1, pick)[:, 0]
         index[:, i] = first
-    return chosen, index
+    return chosen, index, found
+
+
+def _apart(points: Tensor, placed: Tensor, radius: Tensor, i: int) -> Tensor:
+    """``(B', C)``: which of person ``i``'s ``points`` ``(B', C, 2)`` lie ``_APART`` from the
+    discs ``placed`` ``(B', i, 2)`` of the people before it (radii from ``radius``)."""
+    gap = (points.unsqueeze(2) - placed.unsqueeze(1)).norm(dim=-1)
+    return (gap - radius[:, i, None, None] - radius[:, None, :i] >= _APART).all(-1)
 
 
 def _pose(position: Tensor, velocity: Tensor, goal: Tensor) -> Tensor:

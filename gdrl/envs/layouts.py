@@ -14,8 +14,13 @@ its direction the +y axis, so a route 8 m long is CrowdNav's.
   anywhere within ``square_width / 2`` along it, and walks to a point drawn the same way on the
   other side.
 
+CrowdNav's people stop at their goals, its robot walking as fast as they do; the pair walks at
+a third of their speed, and would meet them standing, so here people walk back to where they
+started, and across again, as long as the episode lasts.
+
 Each call draws ``C`` candidates per person; :class:`gdrl.envs.crowd.Crowd` takes the first one
-clear of the pair, of the others and of the walls, as CrowdNav redraws a colliding human.
+whose start is clear of the pair and whose goal of the pair's goal, both in free space and apart
+from the others' (CrowdNav redraws a human that collides), else a free point as ``free`` does.
 """
 
 from __future__ import annotations
@@ -29,11 +34,12 @@ __all__ = ["layout_candidates"]
 
 
 def layout_candidates(
-    layout: str, start: Tensor, goal: Tensor, count: int, candidates: int, cfg, rng
+    layout: str, start: Tensor, goal: Tensor, count: int, candidates: int, cfg, rng, bounds
 ) -> tuple[Tensor, Tensor]:  # fmt: skip
     """Start and goal candidates ``(B, N, C, 2)`` [m] for ``count`` people in each world whose
     pair starts at ``start`` ``(B, 2)`` and heads for ``goal`` ``(B, 2)`` (``cfg`` a
-    :class:`~gdrl.sim.crowd.PedestrianConfig`)."""
+    :class:`~gdrl.sim.crowd.PedestrianConfig`), on a map spanning ``bounds`` = (lowest,
+    highest) ``(x, y)`` [m]: the layout's middle moves in where it would leave the map."""
     b = start.shape[0]
     shape = (b, count, candidates)
 
@@ -53,7 +59,7 @@ def layout_candidates(
         target = torch.stack((-side * uniform() * half, (uniform() - 0.5) * 2 * half), dim=-1)
     else:
         raise ValueError(f"env.pedestrians.layout: no candidates for {layout!r}")
-    middle = ((start + goal) / 2)[:, None, None]
+    middle = _inside((start + goal) / 2, layout, cfg, bounds)[:, None, None]
     along = goal - start
     along = along / along.norm(dim=-1, keepdim=True).clamp_min(1e-9)  # the route's +y
     across = torch.stack((along[:, 1], -along[:, 0]), dim=-1)  # its +x, to the right
@@ -66,3 +72,17 @@ def layout_candidates(
         )
 
     return world(local), world(target)
+
+
+def _inside(middle: Tensor, layout: str, cfg, bounds) -> Tensor:
+    """``middle`` ``(B, 2)`` moved in so that the layout, turned any way, fits the map's
+    ``bounds`` with a person's width to spare (the map's middle where it cannot)."""
+    if layout == "circle":
+        reach = cfg.circle_radius + 0.5 * math.sqrt(2)
+    else:
+        reach = cfg.square_width / 2 * math.sqrt(2)
+    reach += cfg.radius[1]
+    low, high = (torch.as_tensor(b, dtype=middle.dtype, device=middle.device) for b in bounds)
+    lo, hi = low + reach, high - reach
+    centre = (low + high) / 2
+    return torch.where(lo <= hi, middle.clamp(min=lo, max=hi), centre)

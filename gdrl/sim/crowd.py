@@ -85,7 +85,7 @@ class PedestrianConfig:
     # where they walk: free (goals anywhere free), path (to and fro along the map's route, a
     # corridor's centre line), auto (path in corridors, free elsewhere)
     routes: str = "auto"
-    layout: str = "free"  # one of LAYOUTS; circle and square: people stand at their goals
+    layout: str = "free"  # one of LAYOUTS; circle and square: people cross, back and forth
     circle_radius: float = 4.0  # [m] layout=circle (CrowdNav's circle_radius)
     square_width: float = 10.0  # [m] layout=square: the square's side (CrowdNav's square_width)
     hfv: HFVConfig = field(default_factory=HFVConfig)  # hfv, and powerlaw's contact forces

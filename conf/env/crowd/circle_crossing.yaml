@@ -1,7 +1,7 @@
 # @package env
 # CrowdNav's circle crossing (Chen et al., ICRA 2019): 5 people on a 4 m circle round the middle
-# of the pair's route, each walking to the point opposite at 1 m/s, 0.3 m in radius, by ORCA;
-# open space (a 20 x 20 m map without obstacles), routes of at least 8 m.
+# of the pair's route, each walking to the point opposite and back at 1 m/s, 0.3 m in radius,
+# by ORCA; open space (a 20 x 20 m map without obstacles), routes of at least 8 m.
 #   python -m gdrl.evaluate policy=crowd_lookahead env/crowd=circle_crossing eval.episodes=256
 scenario: random
 random:

@@ -1,7 +1,7 @@
 # @package env
-# CrowdNav's square crossing (Chen et al., ICRA 2019): 10 people walking from one side of the
-# pair's route to the other, within a 10 m square round its middle, at 1 m/s, 0.3 m in radius,
-# by ORCA; open space (a 20 x 20 m map without obstacles), routes of at least 8 m.
+# CrowdNav's square crossing (Chen et al., ICRA 2019), with 10 people: walking from one side of
+# the pair's route to the other and back, within a 10 m square round its middle, at 1 m/s,
+# 0.3 m in radius, by ORCA; open space (a 20 x 20 m map without obstacles), routes of at least 8 m.
 #   python -m gdrl.evaluate policy=crowd_lookahead env/crowd=square_crossing eval.episodes=256
 scenario: random
 random:

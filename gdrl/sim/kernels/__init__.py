@@ -256,8 +256,7 @@ def orca_walk(
 ):  # fmt: skip
     """The kernel twin of :func:`gdrl.sim.people.orca.orca_integrate` (same arguments; ``bodies``
     a :class:`~gdrl.sim.people.PairBodies` or None): the new ``(position, velocity)``."""
-    import math
-
+    from gdrl.sim.people.heading import turns
     from gdrl.sim.people.powerlaw import pair_discs
 
     batch, n = speed.shape
@@ -276,10 +275,7 @@ def orca_walk(
                             bodies.hitch, bodies.follower), dim=-1)  # fmt: skip
         geometry = np.array([*bodies.half, bodies.follower_radius], dtype=np.float32)
     fields = walk_fields(grids, normal) if fields is None else fields
-    half = math.radians(cfg.orca.field_of_view / 2)
-    turns = torch.linspace(-half, half, cfg.orca.directions)
-    turns = turns[turns.abs().argsort(stable=True)]  # straightest first, the right of equals
-    tensors = (position, velocity, goal, speed, radius, discs, placed, fields, turns)
+    tensors = (position, velocity, goal, speed, radius, discs, placed, fields, turns(cfg.orca))
     arrays = [t.to(f32).contiguous().numpy() for t in tensors]
     lines = np.empty((batch, 1 + discs.shape[1] + n, 4), dtype=np.float32)
     args = (

@@ -19,6 +19,7 @@ from numba.extending import register_jitable
 from gdrl.sim.kernels.crowd import lookup
 
 EPSILON = float32(1e-5)  # RVO_EPSILON
+WALL_REACH = float32(0.99)  # as gdrl.sim.people.orca.WALL_REACH
 # p: time_horizon, obstacle_horizon, wall_horizon, neighbour_distance, body_margin,
 #    horizon_distance, reaction_time, max_speed_factor, step, diagonal (cells) x resolution
 T_HORIZON, T_OBSTACLE, T_WALL, NEIGHBOUR, MARGIN, D_MAX, REACTION, SPEED_FACTOR, STEP, SLACK = (
@@ -33,8 +34,8 @@ def meeting_time(ox, oy, rx, ry, reach):
     a = rx * rx + ry * ry
     b = ox * rx + oy * ry
     c = ox * ox + oy * oy - reach * reach
-    if c < 0:
-        return float32(0.0) if b < 0 else float32(math.inf)
+    if c <= 0:  # within reach: met at once if closing (touching exactly: as never met)
+        return float32(0.0) if c < 0 and b < 0 else float32(math.inf)
     d = b * b - a * c
     if d > 0 and b < 0 and a > 1e-12:
         return (-b - math.sqrt(d)) / a
@@ -222,6 +223,7 @@ def new_velocity(b, i, position, velocity, goal, speed, radius, discs, wall, tur
     cap = p[SPEED_FACTOR] * speed[b, i]
     vx, vy = velocity[b, i, 0], velocity[b, i, 1]
     gap, wx, wy = wall
+    gap = max(gap, -WALL_REACH * cap * p[T_WALL])  # a half-plane the speed circle reaches
     m = 0
     if gap < cap * p[T_WALL]:
         lines[m, 0], lines[m, 1] = -(gap / p[T_WALL]) * wx, -(gap / p[T_WALL]) * wy

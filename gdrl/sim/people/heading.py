@@ -23,7 +23,18 @@ import math
 import torch
 from torch import Tensor
 
-__all__ = ["way_round"]
+__all__ = ["turns", "way_round"]
+
+
+def turns(cfg, device=None) -> Tensor:
+    """``(D,)`` [rad]: the ``cfg.directions`` turns from the goal's direction a person looks at,
+    over ``cfg.field_of_view``, nearest the goal's first and of two as near the right one (the
+    negative turn) first; one direction is the goal's own."""
+    if cfg.directions == 1:
+        return torch.zeros(1, device=device)
+    half = math.radians(cfg.field_of_view / 2)
+    turn = torch.linspace(-half, half, cfg.directions, device=device)
+    return turn[turn.abs().argsort(stable=True)]
 
 
 def way_round(
@@ -37,11 +48,9 @@ def way_round(
     to_goal = goal - position
     distance = to_goal.norm(dim=-1)
     alpha0 = torch.atan2(to_goal[..., 1], to_goal[..., 0])  # (B, N)
-    half = math.radians(cfg.field_of_view / 2)
-    turn = torch.linspace(-half, half, cfg.directions, device=position.device)  # (D,)
     # nearest the goal's direction first, so that of equally good ways the straightest is taken,
     # and of two as straight the one to the right (-turn): people meeting head-on pass so
-    turn = turn[turn.abs().argsort(stable=True)]
+    turn = turns(cfg, position.device)  # (D,)
     alpha = alpha0.unsqueeze(-1) + turn  # (B, N, D)
     heading = torch.stack((torch.cos(alpha), torch.sin(alpha)), dim=-1)  # (B, N, D, 2)
     walk = speed[..., None, None] * heading

@@ -48,11 +48,13 @@ __all__ = [
 
 EPSILON = 1e-5  # RVO_EPSILON: lines closer to parallel than this are parallel
 _DIAGONAL = 2**0.5  # a cell's diagonal, in cells
+WALL_REACH = 0.99  # the share of the speed cap a person may step back from a wall at
 
 
 @dataclass
 class ORCAConfig:
-    """``env.pedestrians.orca``: ORCA's horizons and reach (CrowdNav's ORCA people's values)."""
+    """``env.pedestrians.orca``: ORCA's horizons and reach (CrowdNav's ORCA people's: 5 s and
+    10 m, no cap on the neighbours' count), the wall's horizon and the way round (gdrl's)."""
 
     time_horizon: float = 5.0  # [s] avoid other people's velocity obstacles this far ahead
     obstacle_horizon: float = 5.0  # [s] the same for the pair's bodies
@@ -103,7 +105,7 @@ def orca_lines(
     w = relative - offset / horizon  # from the cut-off circle's centre to the relative velocity
     w_sq = w.square().sum(-1)
     along = (w * offset).sum(-1)
-    w_len = w_sq.clamp_min(1e-12).sqrt()
+    w_len = w_sq.sqrt().clamp_min(1e-12)
     unit_w = w / w_len.unsqueeze(-1)
     # the cut-off circle is the nearest part of the obstacle's boundary
     circle_dir = torch.stack((unit_w[..., 1], -unit_w[..., 0]), dim=-1)
@@ -199,6 +201,9 @@ def orca_velocities(position, velocity, goal, speed, radius, bodies, walls, *, c
     preferred = aside / aside.norm(dim=-1, keepdim=True).clamp_min(1e-9) * pace
     n = position.shape[1]
     gap, normal = walls
+    # stepping back out of the slack no faster than the speed cap: a half-plane the speed
+    # circle reaches, so that the program does not fail at its first line and drop the rest
+    gap = gap.maximum(-WALL_REACH * cap * orca.wall_horizon)
     points, directions = wall_line(gap, normal, orca.wall_horizon)
     near = (gap < cap * orca.wall_horizon)[..., None]
     lines = [(points.unsqueeze(2), directions.unsqueeze(2), near)]
