@@ -20,6 +20,7 @@ from gdrl.envs.observations import OBSERVATION_TYPES
 from gdrl.sim.crowd import PedestrianConfig
 from gdrl.sim.kernels import BACKENDS
 from gdrl.sim.robot import RobotConfig
+from gdrl.world.passages import DoorwayConfig, JunctionConfig
 from gdrl.world.scenarios import SCENARIOS, START_CLEARANCES, CorridorConfig, RandomConfig
 
 __all__ = [
@@ -84,7 +85,7 @@ class GuideDogConfig:
     batch_size: list[int] = field(default_factory=lambda: [64])  # [worlds] stepped together
     device: str = "cpu"  # cpu | cuda | cuda:N
     seed: int = 0  # the env's torch.Generator: episode draws and sensor noise
-    scenario: str = "random"  # random | corridor | map | mixed
+    scenario: str = "random"  # random | corridor | junction | doorway | map | mixed
     scenario_seed: int | None = None  # seed of the set of maps; None: seed
     pool_size: int = 256  # [episodes] built once (maps, for random/corridor); worlds draw from them
     map_size: list[int] = field(default_factory=lambda: [100, 100])  # [cells] rows, cols
@@ -95,6 +96,8 @@ class GuideDogConfig:
     start_clearance: str = "margin"
     random: RandomConfig = field(default_factory=RandomConfig)
     corridor: CorridorConfig = field(default_factory=CorridorConfig)
+    junction: JunctionConfig = field(default_factory=JunctionConfig)  # gdrl.world.passages
+    doorway: DoorwayConfig = field(default_factory=DoorwayConfig)  # gdrl.world.passages
     # scenario=mixed: the share of each generated scenario in the pool (weights, normalised)
     mixture: dict[str, float] = field(default_factory=lambda: {"random": 1.0, "corridor": 1.0})
     map_file: str | None = None  # scenario=map: a ROS map_server YAML (PGM/PNG image)
@@ -163,6 +166,8 @@ class GuideDogConfig:
         self.actions.validate(f"{prefix}.actions", robot=self.robot)
         self.random.validate(f"{prefix}.random")
         self.corridor.validate(f"{prefix}.corridor")
+        self.junction.validate(f"{prefix}.junction")
+        self.doorway.validate(f"{prefix}.doorway")
         self.pedestrians.validate(f"{prefix}.pedestrians")
         step = self.robot.max_speed * self.dt
         if step > self.robot.min_extent / 2:

@@ -10,7 +10,7 @@ import numpy as np
 import torch
 from torch import Tensor
 
-from gdrl.envs.layouts import layout_candidates
+from gdrl.envs.layouts import layout_candidates, map_walkways
 from gdrl.sim import kernels
 from gdrl.sim.crowd import (
     PedestrianConfig,
@@ -108,6 +108,7 @@ class Crowd:
         self.radius = torch.zeros(b, n, device=device)
         self.walked = torch.zeros(b, n, device=device)  # [s] since the goal was drawn
         self.home = zeros.clone()  # a layout's start: people walk back to it, and across again
+        self.ways = map_walkways(pool, device) if cfg.layout == "walkway" else None
         self.route = None  # along_path: (K, T, 2) the route points of each map, (K,) how many
         if along_path:
             self.route, self.route_length = _routes(pool, device)
@@ -136,10 +137,10 @@ class Crowd:
         centres = torch.stack((at[:, :2], pair.follower_pose(at)[:, :2]), dim=1)
         away = (centres, self._body_radii)
         if self.cfg.layout != "free":
-            start, goal = self._draw_layout(
+            start, goal, home = self._draw_layout(
                 map_index[rows], at[:, :2], goal[rows], rng, away, radius
             )
-            self.home[rows] = torch.where(keep.unsqueeze(-1), start, self.home[rows])
+            self.home[rows] = torch.where(keep.unsqueeze(-1), home, self.home[rows])
         elif self.route is None:
             start = self._draw_points(map_index[rows], rng, away, radius)
             goal = self._draw_points(map_index[rows], rng)
@@ -177,9 +178,10 @@ class Crowd:
     def _draw_layout(self, map_index, start, goal, rng, away_from, radius):
         """``(B', N, 2)`` starts and goals of :func:`gdrl.envs.layouts.layout_candidates` for
         pairs from ``start`` to ``goal`` ``(B', 2)``: the first candidate whose start is clear
-        of the pair (as :meth:`_draw_points`), whose goal is as clear of the pair's goal, both
-        in free space and apart from those of the people placed before. Where no candidate is,
-        a free point clear of the pair and a free goal, as ``layout=free`` draws them."""
+        of the pair (as :meth:`_draw_points`), whose goal (and a walkway's far end) is as clear
+        of the pair's goal, both in free space and apart from those of the people placed
+        before. Where no candidate is, a free point clear of the pair and a free goal, as
+        ``layout=free`` draws them. Returns the starts, goals and homes."""
         n = self.speed.shape[1]
         grids = self.pool.grids
         low = grids.origin[:2]
@@ -187,19 +189,30 @@ class Crowd:
             low[0] + grids.shape[1] * grids.resolution,
             low[1] + grids.shape[0] * grids.resolution,
         )
-        starts, goals = layout_candidates(
-            self.cfg.layout, start, goal, n, _LAYOUT_CANDIDATES, self.cfg, rng, (low, high)
+        ways = None if self.ways is None else tuple(w[map_index] for w in self.ways)
+        starts, goals, homes = layout_candidates(
+            self.cfg.layout, start, goal, n, _LAYOUT_CANDIDATES, self.cfg, rng, (low, high), ways
         )
         ok = self._clearance_at(map_index, starts) >= radius.unsqueeze(-1) + 0.05
         ok = ok & (self._clearance_at(map_index, goals) >= radius.unsqueeze(-1) + 0.05)
         ok = ok & _clear_of(starts, away_from, radius)
         ok = ok & _clear_of(goals, (goal.unsqueeze(1), away_from[1][:1]), radius)
+        if self.ways is not None:  # a walkway's far end, where its person turns, too
+            ok = ok & _clear_of(homes, (goal.unsqueeze(1), away_from[1][:1]), radius)
         chosen, first, found = _first_fit(starts, ok, radius, goals)
-        target = goals.gather(2, first[..., None, None].expand(-1, -1, 1, 2))[:, :, 0]
+
+        def taken(x):
+            return x.gather(2, first[..., None, None].expand(-1, -1, 1, 2))[:, :, 0]
+
         lost = ~found.unsqueeze(-1)
         spare = self._draw_points(map_index, rng, away_from, radius)
         spare_goal = self._draw_points(map_index, rng)
-        return torch.where(lost, spare, chosen), torch.where(lost, spare_goal, target)
+        start = torch.where(lost, spare, chosen)
+        return (
+            start,
+            torch.where(lost, spare_goal, taken(goals)),
+            torch.where(lost, spare, taken(homes)),
+        )
 
     def _clearance_at(self, map_index: Tensor, points: Tensor) -> Tensor:
         return _lookup(self.pool.grids, self.pool.grids.clearance, map_index, points)

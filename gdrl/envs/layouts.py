@@ -1,5 +1,5 @@
 """Where people start and head for in CrowdNav's open-space scenarios (``env.pedestrians.layout``),
-laid round the middle of each world's route.
+laid round the middle of each world's route, and on a passage's walkways.
 
 C. Chen, Y. Liu, S. Kreiss and A. Alahi, "Crowd-robot interaction: crowd-aware robot
 navigation with attention-based deep reinforcement learning", ICRA 2019 (``crowd_sim.py``'s
@@ -13,6 +13,10 @@ its direction the +y axis, so a route 8 m long is CrowdNav's.
 * ``square``: a person starts on one side of the route, up to ``square_width / 2`` from it and
   anywhere within ``square_width / 2`` along it, and walks to a point drawn the same way on the
   other side.
+
+* ``walkway``: a person starts anywhere along one of the map's walkways (a passage's,
+  :mod:`gdrl.world.passages`: through a junction, out of a door), drawn at random, and walks
+  to one of its ends, drawn at random, then to the other.
 
 CrowdNav's people stop at their goals, its robot walking as fast as they do; the pair walks at
 a third of their speed, and would meet them standing, so here people walk back to where they
@@ -30,22 +34,32 @@ import math
 import torch
 from torch import Tensor
 
-__all__ = ["layout_candidates"]
+__all__ = ["layout_candidates", "map_walkways"]
 
 
 def layout_candidates(
-    layout: str, start: Tensor, goal: Tensor, count: int, candidates: int, cfg, rng, bounds
-) -> tuple[Tensor, Tensor]:  # fmt: skip
-    """Start and goal candidates ``(B, N, C, 2)`` [m] for ``count`` people in each world whose
-    pair starts at ``start`` ``(B, 2)`` and heads for ``goal`` ``(B, 2)`` (``cfg`` a
+    layout: str, start: Tensor, goal: Tensor, count: int, candidates: int, cfg, rng, bounds,
+    ways: tuple[Tensor, Tensor] | None = None,
+) -> tuple[Tensor, Tensor, Tensor]:  # fmt: skip
+    """Start, goal and home candidates ``(B, N, C, 2)`` [m] for ``count`` people in each world
+    whose pair starts at ``start`` ``(B, 2)`` and heads for ``goal`` ``(B, 2)`` (``cfg`` a
     :class:`~gdrl.sim.crowd.PedestrianConfig`), on a map spanning ``bounds`` = (lowest,
-    highest) ``(x, y)`` [m]: the layout's middle moves in where it would leave the map."""
+    highest) ``(x, y)`` [m]: the layout's middle moves in where it would leave the map. A
+    person walks to its goal, then home, and again. ``ways``: each world's walkways ``(B, W,
+    2, 2)`` and how many are real ``(B,)`` (:func:`map_walkways`), for ``walkway``."""
     b = start.shape[0]
     shape = (b, count, candidates)
 
     def uniform():
         return torch.rand(shape, generator=rng, device=start.device)
 
+    if layout == "walkway":
+        segments, number = ways
+        pick = (uniform() * number.view(b, 1, 1)).long().clamp(max=segments.shape[1] - 1)
+        ends = segments[torch.arange(b, device=start.device).view(b, 1, 1), pick]  # (B,N,C,2,2)
+        coin = (uniform() < 0.5).long()[..., None, None].expand(-1, -1, -1, 1, 2)
+        to, fro = ends.gather(3, coin)[..., 0, :], ends.gather(3, 1 - coin)[..., 0, :]
+        return fro + uniform().unsqueeze(-1) * (to - fro), to, fro
     if layout == "circle":
         theta = 2 * math.pi * uniform()
         r = cfg.circle_radius
@@ -71,7 +85,24 @@ def layout_candidates(
             + points[..., 1:] * along[:, None, None]
         )
 
-    return world(local), world(target)
+    home = world(local)
+    return home, world(target), home
+
+
+def map_walkways(pool, device) -> tuple[Tensor, Tensor]:
+    """Per map, the walkways of its first episode ``(K, W, 2, 2)`` [m] and how many are real
+    ``(K,)``, for ``layout=walkway``; a map with none is an error naming the scenarios that
+    have them."""
+    maps = pool.grids.distance.shape[0]
+    number = pool.num_walkways
+    if number is None or (number == 0).any():
+        raise ValueError(
+            "env.pedestrians.layout=walkway: a map of this scenario has no walkways; "
+            "env.scenario=junction and doorway have them"
+        )
+    first = [int((pool.map_index == k).nonzero()[0, 0]) for k in range(maps)]  # once, at build
+    episodes = torch.tensor(first, device=pool.start.device)
+    return pool.walkways[episodes].to(device), number[episodes].to(device)
 
 
 def _inside(middle: Tensor, layout: str, cfg, bounds) -> Tensor:

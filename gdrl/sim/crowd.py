@@ -44,7 +44,7 @@ ROUTES = ("auto", "free", "path")
 # where people start and head for: free (their routes), or CrowdNav's open-space scenarios
 # (Chen et al., ICRA 2019) round the middle of the pair's route: circle (on a circle, to the
 # point opposite) and square (from one side of the route to the other)
-LAYOUTS = ("free", "circle", "square")
+LAYOUTS = ("free", "circle", "square", "walkway")
 # social_force: Helbing & Molnár (1995), the pair two moving points; hfv: Helbing, Farkas &
 # Vicsek (2000), bodies with contact forces, the pair's rectangle, cane and disc as obstacles;
 # powerlaw: Karamouzas, Skinner & Guy (2014), anticipating collisions, with HFV's contact;
@@ -85,7 +85,9 @@ class PedestrianConfig:
     # where they walk: free (goals anywhere free), path (to and fro along the map's route, a
     # corridor's centre line), auto (path in corridors, free elsewhere)
     routes: str = "auto"
-    layout: str = "free"  # one of LAYOUTS; circle and square: people cross, back and forth
+    # one of LAYOUTS; circle and square: people cross, back and forth; walkway: to and fro along
+    # a passage's walkways (env.scenario=junction or doorway)
+    layout: str = "free"
     circle_radius: float = 4.0  # [m] layout=circle (CrowdNav's circle_radius)
     square_width: float = 10.0  # [m] layout=square: the square's side (CrowdNav's square_width)
     hfv: HFVConfig = field(default_factory=HFVConfig)  # hfv, and powerlaw's contact forces

@@ -26,6 +26,7 @@ class Episode:
     start: np.ndarray
     goal: np.ndarray
     path: np.ndarray
+    walkways: np.ndarray | None = None  # (W, 2, 2) [m] where its people walk (a passage's)
 
 
 class MapEpisodes:

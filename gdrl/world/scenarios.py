@@ -8,7 +8,14 @@ The pool's seed fixes the set of maps: a training pool and a held-out pool diffe
 * ``random``   -- axis-aligned rectangles on the map (the paper's 100 x 100 training map);
 * ``corridor`` -- a narrow corridor of straight segments with 90 degree turns (paper Fig. 5);
 * ``map``      -- a ROS map_server map (:mod:`gdrl.world.ros_map`), random or fixed start and goal;
-* ``mixed``    -- ``random`` and ``corridor`` episodes in one pool, in the shares of ``mixture``.
+* ``junction`` -- two corridors crossing in a T or an X, the pair turning at the crossing
+  (:mod:`gdrl.world.passages.junction`);
+* ``doorway``  -- a straight corridor with doors into rooms (:mod:`gdrl.world.passages.doorway`);
+* ``mixed``    -- generated episodes in one pool, in the shares of ``mixture`` (default half
+  ``random``, half ``corridor``).
+
+A ``junction`` or ``doorway`` episode also holds its map's walkways, the segments its people
+walk to and fro with ``env.pedestrians.layout=walkway`` (``ScenarioPool.walkways``).
 
 A drawn start puts the robot, the cane and the follower standing straight behind it outside the
 inflated zone (``start_clearance="margin"``, the default): no body starts within
@@ -31,6 +38,7 @@ from torch import Tensor
 from gdrl.sim.grid import GridStack
 from gdrl.sim.robot import GuidePair
 from gdrl.world.episodes import Episode, MapEpisodes, corridor_episode, fixed_start_random_goal
+from gdrl.world.passages import DoorwayConfig, JunctionConfig, doorway_map, junction_map
 from gdrl.world.planning import NoPathError, local_targets
 from gdrl.world.ros_map import load_ros_map
 
@@ -45,8 +53,8 @@ __all__ = [
     "mixture_counts",
 ]
 
-SCENARIOS = ("random", "corridor", "map", "mixed")
-GENERATED = ("random", "corridor")  # what a ``mixed`` pool mixes
+SCENARIOS = ("random", "corridor", "junction", "doorway", "map", "mixed")
+GENERATED = ("random", "corridor", "junction", "doorway")  # what a ``mixed`` pool mixes
 START_CLEARANCES = ("margin", "contact")
 
 
@@ -101,6 +109,9 @@ class ScenarioPool:
         num_targets: ``(E,)`` how many of ``targets`` are real; the last real one is the goal.
         path_length: ``(E,)`` length of the global path [m] (for SPL).
         paths: the global paths, ``(P_e, 2)`` numpy arrays, for plots.
+        walkways: ``(E, W, 2, 2)`` [m] the segments people of ``layout=walkway`` walk (a
+            passage's; ``W`` = 0 where no episode has any), padded with the first.
+        num_walkways: ``(E,)`` how many of ``walkways`` are real.
     """
 
     grids: GridStack
@@ -111,6 +122,8 @@ class ScenarioPool:
     num_targets: Tensor
     path_length: Tensor
     paths: list[np.ndarray] = field(repr=False)
+    walkways: Tensor | None = field(default=None, repr=False)
+    num_walkways: Tensor | None = field(default=None, repr=False)
 
     @property
     def num_episodes(self) -> int:
@@ -226,6 +239,8 @@ def build_pool(
     target_spacing: float = 2.0,
     random: RandomConfig | None = None,
     corridor: CorridorConfig | None = None,
+    junction: JunctionConfig | None = None,
+    doorway: DoorwayConfig | None = None,
     mixture: dict[str, float] | None = None,
     map_file: str | None = None,
     start: Sequence[float] | None = None,
@@ -238,8 +253,12 @@ def build_pool(
         raise ScenarioError(
             f"env.start_clearance must be one of {START_CLEARANCES}, got {start_clearance!r}"
         )
-    random = random or RandomConfig()
-    corridor = corridor or CorridorConfig()
+    sceneries = {
+        "random": random or RandomConfig(),
+        "corridor": corridor or CorridorConfig(),
+        "junction": junction or JunctionConfig(),
+        "doorway": doorway or DoorwayConfig(),
+    }
     rng = np.random.default_rng(seed)
 
     def map_episodes(occupied, origin=(0.0, 0.0), res=resolution) -> MapEpisodes:
@@ -251,7 +270,9 @@ def build_pool(
     if scenario == "map":
         ros = load_ros_map(map_file)
         on_map = map_episodes(ros.occupied, ros.origin, ros.resolution)
-        episodes = _map_file_episodes(on_map, rng, pool_size, map_file, start, goal, random)
+        episodes = _map_file_episodes(
+            on_map, rng, pool_size, map_file, start, goal, sceneries["random"]
+        )
         maps, res, origin = [ros.occupied], ros.resolution, ros.origin
     else:
         shape = (int(map_size[0]), int(map_size[1]))
@@ -260,9 +281,8 @@ def build_pool(
             counts = mixture_counts(mixture, pool_size)
         maps, episodes = [], []
         for name, count in counts.items():
-            scenery = random if name == "random" else corridor
             more_maps, more = _generated_episodes(
-                name, rng, shape, resolution, scenery, count, map_episodes, pair
+                name, rng, shape, resolution, sceneries[name], count, map_episodes, pair
             )
             for episode in more:
                 episode.map_id += len(maps)
@@ -358,15 +378,24 @@ def _generated_episodes(scenario, rng, shape, resolution, scenery, pool_size, ma
             episode = map_episodes(occupied).random_episode(
                 rng, scenery.min_goal_distance, tries=10
             )
-        else:
+        elif scenario == "corridor":
             occupied, line, width = corridor_map(rng, shape, resolution, scenery)
             episode = corridor_episode(map_episodes(occupied), line, width, pair)
+        else:
+            passage = _PASSAGES[scenario](rng, shape, resolution, scenery)
+            occupied = passage.grid
+            episode = corridor_episode(map_episodes(occupied), passage.line, passage.width, pair)
+            if episode is not None:
+                episode.walkways = passage.walkways
         if episode is None:
             continue
         episode.map_id = len(maps)
         maps.append(occupied)
         episodes.append(episode)
     return maps, episodes
+
+
+_PASSAGES = {"junction": junction_map, "doorway": doorway_map}
 
 
 def _as_pool(
@@ -393,4 +422,19 @@ def _as_pool(
             [np.linalg.norm(np.diff(e.path, axis=0), axis=1).sum() for e in episodes]
         ),
         paths=[e.path for e in episodes],
+        **_walkways(episodes, device),
     )
+
+
+def _walkways(episodes: list[Episode], device) -> dict[str, Tensor]:
+    """The pool's ``walkways`` ``(E, W, 2, 2)`` and ``num_walkways`` ``(E,)``."""
+    ways = [np.zeros((0, 2, 2)) if e.walkways is None else e.walkways for e in episodes]
+    most = max(len(w) for w in ways)
+    padded = np.zeros((len(ways), most, 2, 2))
+    for i, w in enumerate(ways):  # once per pool episode, at build
+        if len(w):
+            padded[i] = np.concatenate((w, np.repeat(w[:1], most - len(w), axis=0)))
+    return {
+        "walkways": torch.as_tensor(padded, dtype=torch.float32, device=device),
+        "num_walkways": torch.as_tensor([len(w) for w in ways], dtype=torch.long, device=device),
+    }
