@@ -180,7 +180,7 @@ class Crowd:
         pairs from ``start`` to ``goal`` ``(B', 2)``: the first candidate whose start is clear
         of the pair (as :meth:`_draw_points`), whose goal (and a walkway's far end) is as clear
         of the pair's goal, both in free space and apart from those of the people placed
-        before. Where no candidate is, a free point clear of the pair and a free goal, as
+        before (a walkway's goals need not be). Where no candidate is, a free point clear of the pair and a free goal, as
         ``layout=free`` draws them. Returns the starts, goals and homes."""
         n = self.speed.shape[1]
         grids = self.pool.grids
@@ -199,7 +199,10 @@ class Crowd:
         ok = ok & _clear_of(goals, (goal.unsqueeze(1), away_from[1][:1]), radius)
         if self.ways is not None:  # a walkway's far end, where its person turns, too
             ok = ok & _clear_of(homes, (goal.unsqueeze(1), away_from[1][:1]), radius)
-        chosen, first, found = _first_fit(starts, ok, radius, goals)
+        # a walkway's people share its two ends: only their starts need be apart
+        chosen, first, found = _first_fit(
+            starts, ok, radius, None if self.ways is not None else goals
+        )
 
         def taken(x):
             return x.gather(2, first[..., None, None].expand(-1, -1, 1, 2))[:, :, 0]

@@ -235,16 +235,14 @@ def crowd_parameters(cfg) -> np.ndarray:
     )  # fmt: skip
 
 
-def orca_parameters(cfg, step: float, resolution: float) -> np.ndarray:
+def orca_parameters(cfg, step: float) -> np.ndarray:
     """ORCA's constants of a :class:`~gdrl.sim.crowd.PedestrianConfig` for a substep of ``step``
-    seconds on a grid of ``resolution`` metres, in the order :mod:`gdrl.sim.kernels.orca` reads
-    them."""
+    seconds, in the order :mod:`gdrl.sim.kernels.orca` reads them."""
     o = cfg.orca
     return np.array(
         [
             o.time_horizon, o.obstacle_horizon, o.wall_horizon, o.neighbour_distance,
             o.body_margin, o.horizon_distance, o.reaction_time, cfg.max_speed_factor, step,
-            2**0.5 * resolution,
         ],
         dtype=np.float32,
     )  # fmt: skip
@@ -281,7 +279,7 @@ def orca_walk(
     args = (
         *arrays[:7], geometry, arrays[7], (map_index.to(torch.int64) * (h * w)).numpy(), w, h,
         np.array([grids.origin[0], grids.origin[1], grids.resolution], dtype=np.float32),
-        int(cfg.substeps), arrays[8], orca_parameters(cfg, dt / cfg.substeps, grids.resolution),
+        int(cfg.substeps), arrays[8], orca_parameters(cfg, dt / cfg.substeps),
         lines, np.empty((batch, n, 12), dtype=np.float32),
     )  # fmt: skip
     _launch("orca", batch * n, args, threshold=64)

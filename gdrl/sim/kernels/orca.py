@@ -16,15 +16,13 @@ import math
 from numba import float32
 from numba.extending import register_jitable
 
-from gdrl.sim.kernels.crowd import lookup
+from gdrl.sim.kernels.walls import wall_gap
 
 EPSILON = float32(1e-5)  # RVO_EPSILON
 WALL_REACH = float32(0.99)  # as gdrl.sim.people.orca.WALL_REACH
 # p: time_horizon, obstacle_horizon, wall_horizon, neighbour_distance, body_margin,
-#    horizon_distance, reaction_time, max_speed_factor, step, diagonal (cells) x resolution
-T_HORIZON, T_OBSTACLE, T_WALL, NEIGHBOUR, MARGIN, D_MAX, REACTION, SPEED_FACTOR, STEP, SLACK = (
-    range(10)
-)
+#    horizon_distance, reaction_time, max_speed_factor, step
+T_HORIZON, T_OBSTACLE, T_WALL, NEIGHBOUR, MARGIN, D_MAX, REACTION, SPEED_FACTOR, STEP = range(9)
 
 
 @register_jitable
@@ -182,7 +180,8 @@ def body_gaps(b, x, y, bodies, geometry):
 
 @register_jitable
 def free_move(b, i, nx, ny, position, radius, work, bodies, geometry, clearance):
-    """Whether person ``i`` may move to ``(nx, ny)``: out of the obstacles' ``clearance`` there,
+    """Whether person ``i`` may move to ``(nx, ny)``: its disc out of the walls (``clearance``,
+    the exact gap there),
     and no overlap deepened with a body of the pair or with another person where they stood or
     at either place they may go (``work[j, 8:12]``)."""
     if clearance < radius[b, i]:
@@ -255,11 +254,8 @@ def orca_world(b, position, velocity, goal, speed, radius, discs, bodies, geomet
     for _ in range(substeps):
         for i in range(n):
             x, y = position[b, i, 0], position[b, i, 1]
-            c = lookup(base, width, height, x, y, origin[0], origin[1], origin[2])
-            clear = fields[c, 3] if c >= 0 else float32(0.0)
-            nx = fields[c, 1] if c >= 0 else float32(0.0)
-            ny = fields[c, 2] if c >= 0 else float32(0.0)
-            wall = (clear - radius[b, i] - p[SLACK], nx, ny)
+            clear, nx, ny = wall_gap(x, y, base, width, height, origin, fields)
+            wall = (clear - radius[b, i], nx, ny)
             vx, vy = new_velocity(b, i, position, velocity, goal, speed, radius, discs, wall,
                                   turns, p, lines)  # fmt: skip
             inward = min(vx * nx + vy * ny, float32(0.0))
@@ -271,8 +267,7 @@ def orca_world(b, position, velocity, goal, speed, radius, discs, bodies, geomet
             chosen_x, chosen_y = float32(0.0), float32(0.0)
             for k in range(2):  # the move, then the slide
                 tx, ty = work[i, 8 + 2 * k], work[i, 9 + 2 * k]
-                c = lookup(base, width, height, tx, ty, origin[0], origin[1], origin[2])
-                clear = fields[c, 3] if c >= 0 else float32(0.0)
+                clear = wall_gap(tx, ty, base, width, height, origin, fields)[0]
                 if free_move(b, i, tx, ty, position, radius, work, bodies, geometry, clear):
                     chosen_x, chosen_y = work[i, 2 * k], work[i, 2 * k + 1]
                     break

@@ -36,6 +36,7 @@ from torch import Tensor
 from gdrl.sim.people.heading import way_round
 from gdrl.sim.people.powerlaw import pair_discs
 from gdrl.sim.people.walk import deepens_overlap
+from gdrl.sim.people.walls import wall_gaps
 
 __all__ = [
     "ORCAConfig",
@@ -47,7 +48,6 @@ __all__ = [
 ]
 
 EPSILON = 1e-5  # RVO_EPSILON: lines closer to parallel than this are parallel
-_DIAGONAL = 2**0.5  # a cell's diagonal, in cells
 WALL_REACH = 0.99  # the share of the speed cap a person may step back from a wall at
 
 
@@ -231,13 +231,13 @@ def orca_integrate(
     """``cfg.substeps`` ORCA steps for all worlds (arguments as
     :func:`gdrl.sim.people.hfv.hfv_integrate`): the new ``(position, velocity)``. ORCA sets
     velocities, not accelerations; moves are refused as :func:`~gdrl.sim.people.walk.euler_walk`
-    refuses them."""
+    refuses them, the walls' gap measured exactly (``lookup`` unused: the body models'
+    signature)."""
     h = dt / cfg.substeps
     for _ in range(cfg.substeps):  # a few steps for all worlds at once
-        # the gap the moves are refused by: the clearance, which bounds every point of a cell,
-        # less a cell's diagonal, by which it may drop one cell on (negative: step back out)
-        gap = lookup(grids.clearance, map_index, position) - radius - _DIAGONAL * grids.resolution
-        away = lookup(normal, map_index, position)
+        # the exact gap to the walls (gdrl.sim.people.walls), the disc's radius off it
+        gap, away = wall_gaps(grids, map_index, position, normal)
+        gap = gap - radius
         velocity = orca_velocities(position, velocity, goal, speed, radius, bodies, (gap, away),
                                    cfg=cfg, step=h)  # fmt: skip
         # a move into a wall slides along it (its part towards the wall taken out), as RVO2's
@@ -245,17 +245,17 @@ def orca_integrate(
         inward = (velocity * away).sum(-1, keepdim=True).clamp(max=0)
         slide = velocity - inward * away
         ahead, aside = position + h * velocity, position + h * slide
-        ok = _free(position, ahead, aside, radius, map_index, bodies, grids, lookup)
-        ok_slide = _free(position, aside, ahead, radius, map_index, bodies, grids, lookup)
+        ok = _free(position, ahead, aside, radius, map_index, bodies, grids)
+        ok_slide = _free(position, aside, ahead, radius, map_index, bodies, grids)
         velocity = torch.where(ok.unsqueeze(-1), velocity,
                                torch.where(ok_slide.unsqueeze(-1), slide, 0.0))  # fmt: skip
         position = position + h * velocity
     return position, velocity
 
 
-def _free(old, new, other, radius, map_index, bodies, grids, lookup) -> Tensor:
-    """``(B, N)``: whether a move from ``old`` to ``new`` keeps a disc out of every obstacle's
-    clearance and deepens no overlap (:func:`~gdrl.sim.people.walk.deepens_overlap`) with the
+def _free(old, new, other, radius, map_index, bodies, grids) -> Tensor:
+    """``(B, N)``: whether a move from ``old`` to ``new`` keeps a disc out of the walls (their
+    exact gap, :func:`~gdrl.sim.people.walls.wall_gaps`) and deepens no overlap (:func:`~gdrl.sim.people.walk.deepens_overlap`) with the
     others wherever they end: where they stood, ``new`` or their ``other`` move."""
-    clear = lookup(grids.clearance, map_index, new) >= radius
+    clear = wall_gaps(grids, map_index, new)[0] >= radius
     return clear & ~deepens_overlap(old, new, radius, bodies, (other,))

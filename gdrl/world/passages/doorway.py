@@ -4,17 +4,15 @@ out of the doors into it.
 The pair walks the corridor from one end to the other. Each door leads into a room behind a
 wall; its walkway runs from inside the room, through the door, across the corridor to half a
 metre short of the far wall, so that its person steps out in front of the pair or beside it,
-and goes back in. A last walkway runs along the corridor, for people who walk it to and fro.
-Rooms on the same side may run into each other (one larger room with two doors).
+and goes back in. (People walking the corridor itself are ``corridor_passing``'s.) Rooms on
+the same side may run into each other (one larger room with two doors).
 
-The door's clear width is drawn from ``door_width`` and carved in whole cells, rounded up. Its
-default, 1.4-1.8 m, is a wide door (a hospital's, an office's double door), not the 0.85 m an
-accessible door needs at least (ISO 21542; ADA Standards 404.2.3 ask 32 in, 0.815 m): gdrl's
-people keep from walls by the grid's clearance, a lower bound up to a cell's diagonal short of
-the true gap, and the ORCA people a diagonal more (:mod:`gdrl.sim.people.orca`), so they pass a
-door from about 1.4 m. Measured over 64 held-out maps of 3 people, standing pair, 30 s: 71% of
-people reached the far end of their walkway through 0.85-1.2 m doors, 84% at 1.2-1.4 m, 98% at
-1.4-1.6 m and 99% at 1.6-1.8 m.
+The door's clear width is drawn from ``door_width`` and carved in whole cells, rounded up: by
+default 0.85-1.2 m, from the least an accessible door needs (ISO 21542 asks 0.85 m; the ADA
+Standards 404.2.3, 32 in, 0.815 m) to a wide single door. People measure their gap to the
+jambs exactly (:mod:`gdrl.sim.people.walls`); ``benchmarks/passages.py`` has 99% of them reach
+the far end of their walkway through such doors within 30 s (64 held-out maps, the pair
+standing).
 """
 
 from __future__ import annotations
@@ -27,9 +25,11 @@ from gdrl.world.passages.carving import Passage, carve, check_range
 
 __all__ = ["DoorwayConfig", "doorway_map"]
 
-_END_CLEARANCE = 2.5  # [m] no door this near a corridor's end: the pair starts and stops there
+# [m] no door this near a corridor's end: the pair starts and stops there, and a walkway's end
+# must be clear of its goal (gdrl.envs.crowd: 1 m beyond a body's disc and the person's radius)
+_END_CLEARANCE = 3.0
 _DOOR_GAP = 1.5  # [m] least distance between two doors on the same side
-_SHORT_OF_WALL = 0.5  # [m] where a walkway stops before the far wall, or a corridor's end
+_SHORT_OF_WALL = 0.5  # [m] where a walkway stops before the far wall
 
 
 @dataclass
@@ -39,7 +39,7 @@ class DoorwayConfig:
     width: tuple[float, float] = (1.8, 2.5)  # [m] the corridor's free width, drawn per map
     length: tuple[float, float] = (12.0, 16.0)  # [m] the corridor's length
     doors: tuple[int, int] = (2, 4)  # [count] doors, each on a side drawn at random
-    door_width: tuple[float, float] = (1.4, 1.8)  # [m] clear width (module docstring)
+    door_width: tuple[float, float] = (0.85, 1.2)  # [m] clear width (module docstring)
     room_depth: tuple[float, float] = (2.5, 4.0)  # [m] from the wall to the room's back
     room_width: tuple[float, float] = (2.5, 4.0)  # [m] along the corridor
     wall: float = 0.2  # [m] between the corridor and a room (at least one cell is kept)
@@ -79,11 +79,12 @@ def doorway_map(rng: np.random.Generator, shape, resolution: float, cfg: Doorway
         face = v + side * width / 2  # the corridor's wall on this side
         back = face + side * wall
         free.append(_span(u - room_width / 2, u + room_width / 2, back, back + side * depth))
+        # the band between corridor and room is carved by neither; painted again, it keeps a
+        # cell where a cell's centre would fall on both its edges
         walls.append(_span(u - room_width / 2, u + room_width / 2, face, back))
         openings.append(_span(u - half_door, u + half_door, face, back))
         inside = back + side * 0.6 * depth
         walkways.append(((u, inside), (u, face - side * (width - _SHORT_OF_WALL))))
-    walkways.append(((u0 + _SHORT_OF_WALL, v), (u0 + length - _SHORT_OF_WALL, v)))
     line = np.array([[u0, v], [u0 + length, v]])
     if rng.random() < 0.5:
         line = line[::-1].copy()
