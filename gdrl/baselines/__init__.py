@@ -13,6 +13,7 @@ from gdrl.baselines.lattice import LatticePlanner, Plan
 from gdrl.baselines.lattice_policy import LatticePolicy
 from gdrl.baselines.lookahead import LookaheadPolicy
 from gdrl.baselines.pursuit import PursuitPolicy
+from gdrl.baselines.velocity_obstacle import VelocityObstaclePolicy
 
 __all__ = [
     "CrowdLookaheadPolicy",
@@ -21,4 +22,5 @@ __all__ = [
     "LookaheadPolicy",
     "Plan",
     "PursuitPolicy",
+    "VelocityObstaclePolicy",
 ]

@@ -38,6 +38,7 @@ class CrowdLookaheadPolicy(LookaheadPolicy):
         margin: [m] the clearance from every body to a predicted person that a rollout keeps.
     """
 
+    config = "crowd_lookahead"  # its conf/policy/ name, for errors
     knows = (
         "the map, the goal, the exact robot-cane-follower model, and the positions, velocities "
         "and radii of the people within the LiDAR's range and line of sight"
@@ -46,7 +47,7 @@ class CrowdLookaheadPolicy(LookaheadPolicy):
     def __init__(self, env, *, margin: float = 0.3, **kwargs) -> None:
         super().__init__(env, **kwargs)
         if env.crowd is None:
-            raise ValueError("policy=crowd_lookahead needs people: env.pedestrians.count > 0")
+            raise ValueError(f"policy={self.config} needs people: env.pedestrians.count > 0")
         if not margin >= 0:
             raise ValueError(f"policy.margin must be >= 0 [m], got {margin}")
         self.margin = margin
