@@ -200,3 +200,43 @@ def test_walkway_people_start_on_a_walkway_and_walk_to_its_ends():
 def test_the_walkway_layout_needs_a_scenario_with_walkways():
     with pytest.raises(ValueError, match="env.scenario=junction and doorway"):
         gdrl.GuideDogEnv(batch_size=[2], pool_size=2, pedestrians={"count": 2, "layout": "walkway"})
+
+
+# ------------------------------------------------------------------ past a standing pair
+@pytest.mark.parametrize("backend", ["torch", "auto"])
+def test_a_person_squeezes_past_a_pair_standing_in_a_narrow_corridor(tmp_path, backend):
+    """A 1.9 m corridor, the pair standing on its centre line: a person 0.5 m across walking
+    at it from 3.5 m ahead cannot keep the 0.3 m margin beside the robot (0.305 m discs) and
+    the wall, so they pass closer: behind the follower within 30 s, never
+    overlapping the pair or a wall by more than 1 cm."""
+    from gdrl.safety.people import body_gaps
+    from tests.conftest import write_ros_map
+
+    corridor = np.zeros((21, 130), dtype=bool)
+    corridor[[0, -1], :] = True
+    corridor[:, [0, -1]] = True
+    path = write_ros_map(tmp_path, corridor, resolution=0.1)
+    env = gdrl.GuideDogEnv(
+        batch_size=[1], scenario="map", map_file=path, start=[3.0, 1.05, 0.0], goal=[11.5, 1.05],
+        lidar={"compile": False}, backend=backend,
+        actions={"target_speeds": [0.0, 0.12, 0.24, 0.36], "initial_speed_level": 0},
+        pedestrians={"count": 1, "model": "orca", "speed": [1.0, 1.0], "radius": [0.25, 0.25]},
+    )  # fmt: skip
+    td = env.reset()
+    crowd = env.crowd
+    crowd.position[:] = torch.tensor([6.5, 1.05])
+    crowd.goal[:] = torch.tensor([0.4, 1.05])
+    crowd.velocity.zero_()
+    still = env.action_set.names.index("SLOWER")
+    deepest, farthest = math.inf, math.inf
+    for _ in range(60):
+        td["action"] = torch.tensor([still])
+        td = env.step_mdp(env.step(td))
+        gaps = body_gaps(env.pair, env._state, crowd.position, crowd.radius)
+        deepest = min(deepest, min(float(g.min()) for g in gaps.values()))
+        deepest = min(deepest, float(wall_gaps(env.pool.grids, torch.tensor([0]),
+                                               crowd.position)[0] - 0.25))  # fmt: skip
+        farthest = min(farthest, float(crowd.position[0, 0, 0]))
+    follower = env.pair.follower_pose(env._state)[0, 0]
+    assert farthest < float(follower) - 0.5
+    assert deepest > -0.01

@@ -41,39 +41,56 @@ def meeting_time(ox, oy, rx, ry, reach):
 
 
 @register_jitable
-def way_round(b, i, position, velocity, speed, radius, goal, discs, turns, p):
+def way_round(b, i, position, velocity, speed, radius, goal, discs, turns, p, wall):
     """Person ``i``'s heading and pace round the pair's ``discs`` ``(B, P, 5)`` (centre, radius,
-    velocity) and the others; ``turns`` the directions, straightest first."""
+    velocity), the others and the nearest ``wall`` (gap, normal x, y: a plane); ``turns`` the
+    directions, straightest first. The best way with the pair at the margin, else (less room
+    than the person's radius) the best at touching."""
     x, y = position[b, i, 0], position[b, i, 1]
     gx, gy = goal[b, i, 0] - x, goal[b, i, 1] - y
     distance = math.sqrt(gx * gx + gy * gy)
     alpha0 = math.atan2(gy, gx)
     s = speed[b, i]
     horizon = min(distance, p[D_MAX])
-    best, best_free, hx, hy = float32(math.inf), float32(0.0), float32(1.0), float32(0.0)
+    inf = float32(math.inf)
+    best, best_free, hx, hy = inf, float32(0.0), float32(1.0), float32(0.0)  # at the margin
+    tight, tight_free, tx, ty = inf, float32(0.0), float32(1.0), float32(0.0)  # at touching
     for k in range(turns.shape[0]):
         # no way turned by theta misses the goal by less than horizon^2 sin^2(theta) (at
         # f = horizon cos(theta)): a way that cannot beat the best so far is not looked at
-        if best <= horizon * horizon * math.sin(turns[k]) ** 2:
+        bound = horizon * horizon * math.sin(turns[k]) ** 2
+        if best <= bound and tight <= bound:
             continue
         ex, ey = math.cos(alpha0 + turns[k]), math.sin(alpha0 + turns[k])
         wx, wy = s * ex, s * ey
-        tau = float32(math.inf)
-        for q in range(discs.shape[1]):
-            reach = radius[b, i] + discs[b, q, 2] + p[MARGIN]
-            t = meeting_time(x - discs[b, q, 0], y - discs[b, q, 1], wx - discs[b, q, 3],
-                             wy - discs[b, q, 4], reach)  # fmt: skip
-            tau = min(tau, t)
+        others = inf
+        closing = -(wx * wall[1] + wy * wall[2])
+        if closing > 1e-9:  # the nearest wall as a plane: reached after gap / closing speed
+            others = max(wall[0], float32(0.0)) / closing
         for j in range(position.shape[1]):
             if j != i:
                 t = meeting_time(x - position[b, j, 0], y - position[b, j, 1],
                                  wx - velocity[b, j, 0], wy - velocity[b, j, 1],
                                  radius[b, i] + radius[b, j])  # fmt: skip
-                tau = min(tau, t)
-        free = min(s * tau, horizon)
-        miss = horizon * horizon + free * free - 2 * horizon * free * math.cos(turns[k])
+                others = min(others, t)
+        kept, touching = others, others
+        for q in range(discs.shape[1]):
+            ox, oy = x - discs[b, q, 0], y - discs[b, q, 1]
+            rx, ry = wx - discs[b, q, 3], wy - discs[b, q, 4]
+            reach = radius[b, i] + discs[b, q, 2]
+            kept = min(kept, meeting_time(ox, oy, rx, ry, reach + p[MARGIN]))
+            touching = min(touching, meeting_time(ox, oy, rx, ry, reach))
+        cos = math.cos(turns[k])
+        free = min(s * kept, horizon)
+        miss = horizon * horizon + free * free - 2 * horizon * free * cos
         if miss < best:  # the first of equals: the straightest
             best, best_free, hx, hy = miss, free, ex, ey
+        free = min(s * touching, horizon)
+        miss = horizon * horizon + free * free - 2 * horizon * free * cos
+        if miss < tight:
+            tight, tight_free, tx, ty = miss, free, ex, ey
+    if best_free < radius[b, i] and discs.shape[1] > 0:
+        best_free, hx, hy = tight_free, tx, ty
     pace = min(s, best_free / p[REACTION])
     return hx * pace, hy * pace
 
@@ -214,7 +231,7 @@ def new_velocity(b, i, position, velocity, goal, speed, radius, discs, wall, tur
     gx, gy = goal[b, i, 0] - x, goal[b, i, 1] - y
     distance = max(math.sqrt(gx * gx + gy * gy), float32(1e-6))
     s = min(speed[b, i], distance / h)
-    ax, ay = way_round(b, i, position, velocity, speed, radius, goal, discs, turns, p)
+    ax, ay = way_round(b, i, position, velocity, speed, radius, goal, discs, turns, p, wall)
     norm = math.sqrt(ax * ax + ay * ay)
     pace = min(norm, s)
     norm = max(norm, float32(1e-9))

@@ -38,13 +38,18 @@ def turns(cfg, device=None) -> Tensor:
 
 
 def way_round(
-    position: Tensor, goal: Tensor, speed: Tensor, radius: Tensor, discs, cfg, velocity=None
+    position: Tensor, goal: Tensor, speed: Tensor, radius: Tensor, discs, cfg, velocity=None,
+    wall=None,
 ) -> Tensor:  # fmt: skip
     """The preferred velocity ``(B, N, 2)`` of people at ``position`` walking to ``goal``
     ``(B, N, 2)`` at ``speed`` ``(B, N)`` with body ``radius`` ``(B, N)``, round the pair's
     ``discs`` (centres ``(B, P, 2)``, radii ``(P,)``, velocities ``(B, P, 2)``; or None) kept at
     ``cfg.body_margin`` (``cfg`` an :class:`~gdrl.sim.people.orca.ORCAConfig`) and, given their
-    ``velocity`` ``(B, N, 2)``, round each other, as the heuristic's people do (no margin)."""
+    ``velocity`` ``(B, N, 2)``, round each other, as the heuristic's people do (no margin).
+    Given the ``wall`` (the gap [m] from the person's rim to the nearest wall ``(B, N)`` and
+    the normal away from it ``(B, N, 2)``), a way into it ends there, the wall taken as a plane.
+    Where the best way at the margin leaves a person less room than their own radius (a pair
+    standing in a narrow corridor), they take the best way at touching: people squeeze past."""
     to_goal = goal - position
     distance = to_goal.norm(dim=-1)
     alpha0 = torch.atan2(to_goal[..., 1], to_goal[..., 0])  # (B, N)
@@ -54,17 +59,29 @@ def way_round(
     alpha = alpha0.unsqueeze(-1) + turn  # (B, N, D)
     heading = torch.stack((torch.cos(alpha), torch.sin(alpha)), dim=-1)  # (B, N, D, 2)
     walk = speed[..., None, None] * heading
-    tau = torch.full_like(alpha, math.inf)
-    if discs is not None:
-        centres, radii, velocities = discs
-        reach = radius[..., None] + radii + cfg.body_margin  # (B, N, P)
-        tau = _meeting(position, walk, centres.unsqueeze(1), velocities.unsqueeze(1), reach)
+    others = torch.full_like(alpha, math.inf)
     if velocity is not None:  # the others as they walk now, not oneself
         reach = radius.unsqueeze(-1) + radius.unsqueeze(-2)  # (B, N, N)
         itself = torch.eye(radius.shape[-1], dtype=torch.bool, device=position.device)
-        met = _meeting(position, walk, position.unsqueeze(1), velocity.unsqueeze(1), reach, itself)
-        tau = tau.minimum(met)
+        others = _meeting(
+            position, walk, position.unsqueeze(1), velocity.unsqueeze(1), reach, itself
+        )
     horizon = torch.minimum(distance, torch.full_like(distance, cfg.horizon_distance))
+    if discs is None:
+        return _best_way(heading, others, speed, horizon, turn, cfg)[0]
+    centres, radii, velocities = discs
+    ways = []
+    for margin in (cfg.body_margin, 0.0):  # at the margin, and squeezing past at touching
+        reach = radius[..., None] + radii + margin  # (B, N, P)
+        tau = _meeting(position, walk, centres.unsqueeze(1), velocities.unsqueeze(1), reach)
+        ways.append(_best_way(heading, tau.minimum(others), speed, horizon, turn, cfg))
+    (kept, room), (squeezed, _) = ways
+    return torch.where((room < radius).unsqueeze(-1), squeezed, kept)
+
+
+def _best_way(heading, tau, speed, horizon, turn, cfg) -> tuple[Tensor, Tensor]:
+    """The heuristic's choice among the ``heading`` ``(B, N, D, 2)`` met after ``tau``
+    ``(B, N, D)``: the preferred velocity ``(B, N, 2)`` and the room [m] along it ``(B, N)``."""
     free = (speed.unsqueeze(-1) * tau).minimum(horizon.unsqueeze(-1))  # f(alpha), (B, N, D)
     d_max = horizon.unsqueeze(-1)
     miss = d_max.square() + free.square() - 2 * d_max * free * torch.cos(turn)
@@ -72,7 +89,7 @@ def way_round(
     chosen = heading.gather(2, best.unsqueeze(-1).expand(-1, -1, 1, 2)).squeeze(2)
     room = free.gather(2, best).squeeze(2)
     pace = torch.minimum(speed, room / cfg.reaction_time)
-    return chosen * pace.unsqueeze(-1)
+    return chosen * pace.unsqueeze(-1), room
 
 
 def _meeting(position, walk, centres, velocities, reach, ignore=None) -> Tensor:
