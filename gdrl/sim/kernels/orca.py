@@ -41,11 +41,10 @@ def meeting_time(ox, oy, rx, ry, reach):
 
 
 @register_jitable
-def way_round(b, i, position, velocity, speed, radius, goal, discs, turns, p, wall):
+def way_round(b, i, position, velocity, speed, radius, goal, discs, turns, p):
     """Person ``i``'s heading and pace round the pair's ``discs`` ``(B, P, 5)`` (centre, radius,
     velocity) and the others; ``turns`` the directions, straightest first. The best way with
-    the pair at the margin, else (less room than the person's radius before it meets something
-    or the nearest ``wall``: gap, normal x, y, a plane) the best at touching."""
+    the pair at the margin, else (less room than the person's radius) the best at touching."""
     x, y = position[b, i, 0], position[b, i, 1]
     gx, gy = goal[b, i, 0] - x, goal[b, i, 1] - y
     distance = math.sqrt(gx * gx + gy * gy)
@@ -54,7 +53,6 @@ def way_round(b, i, position, velocity, speed, radius, goal, discs, turns, p, wa
     horizon = min(distance, p[D_MAX])
     inf = float32(math.inf)
     best, best_free, hx, hy = inf, float32(0.0), float32(1.0), float32(0.0)  # at the margin
-    room = float32(0.0)  # along the best way at the margin, to what it meets or the wall
     tight, tight_free, tx, ty = inf, float32(0.0), float32(1.0), float32(0.0)  # at touching
     for k in range(turns.shape[0]):
         # no way turned by theta misses the goal by less than horizon^2 sin^2(theta) (at
@@ -64,10 +62,7 @@ def way_round(b, i, position, velocity, speed, radius, goal, discs, turns, p, wa
             continue
         ex, ey = math.cos(alpha0 + turns[k]), math.sin(alpha0 + turns[k])
         wx, wy = s * ex, s * ey
-        others, walled = inf, inf
-        closing = -(wx * wall[1] + wy * wall[2])
-        if closing > 1e-9:  # the nearest wall as a plane: reached after gap / closing speed
-            walled = max(wall[0], float32(0.0)) / closing
+        others = inf
         for j in range(position.shape[1]):
             if j != i:
                 t = meeting_time(x - position[b, j, 0], y - position[b, j, 1],
@@ -86,12 +81,11 @@ def way_round(b, i, position, velocity, speed, radius, goal, discs, turns, p, wa
         miss = horizon * horizon + free * free - 2 * horizon * free * cos
         if miss < best:  # the first of equals: the straightest
             best, best_free, hx, hy = miss, free, ex, ey
-            room = min(free, s * walled)
         free = min(s * touching, horizon)
         miss = horizon * horizon + free * free - 2 * horizon * free * cos
         if miss < tight:
             tight, tight_free, tx, ty = miss, free, ex, ey
-    if room < radius[b, i] and discs.shape[1] > 0:
+    if best_free < radius[b, i] and discs.shape[1] > 0:
         best_free, hx, hy = tight_free, tx, ty
     pace = min(s, best_free / p[REACTION])
     return hx * pace, hy * pace
@@ -233,7 +227,7 @@ def new_velocity(b, i, position, velocity, goal, speed, radius, discs, wall, tur
     gx, gy = goal[b, i, 0] - x, goal[b, i, 1] - y
     distance = max(math.sqrt(gx * gx + gy * gy), float32(1e-6))
     s = min(speed[b, i], distance / h)
-    ax, ay = way_round(b, i, position, velocity, speed, radius, goal, discs, turns, p, wall)
+    ax, ay = way_round(b, i, position, velocity, speed, radius, goal, discs, turns, p)
     norm = math.sqrt(ax * ax + ay * ay)
     pace = min(norm, s)
     norm = max(norm, float32(1e-9))

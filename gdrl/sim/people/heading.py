@@ -38,19 +38,16 @@ def turns(cfg, device=None) -> Tensor:
 
 
 def way_round(
-    position: Tensor, goal: Tensor, speed: Tensor, radius: Tensor, discs, cfg, velocity=None,
-    wall=None,
+    position: Tensor, goal: Tensor, speed: Tensor, radius: Tensor, discs, cfg, velocity=None
 ) -> Tensor:  # fmt: skip
     """The preferred velocity ``(B, N, 2)`` of people at ``position`` walking to ``goal``
     ``(B, N, 2)`` at ``speed`` ``(B, N)`` with body ``radius`` ``(B, N)``, round the pair's
     ``discs`` (centres ``(B, P, 2)``, radii ``(P,)``, velocities ``(B, P, 2)``; or None) kept at
     ``cfg.body_margin`` (``cfg`` an :class:`~gdrl.sim.people.orca.ORCAConfig`) and, given their
     ``velocity`` ``(B, N, 2)``, round each other, as the heuristic's people do (no margin).
-    Where the best way at the margin leaves a person less room than their own radius before it
-    meets something or, given it, the ``wall`` (the gap [m] from the person's rim to the
-    nearest wall ``(B, N)`` and the normal away from it ``(B, N, 2)``, taken as a plane), as
-    beside a pair standing in a narrow corridor, they take the best way at touching: people
-    squeeze past. The wall only decides that: the heuristic's ways are round people."""
+    Where the best way at the margin leaves a person less room than their own radius (beside
+    a pair standing in a narrow corridor), they take the best way at touching: people squeeze
+    past."""
     to_goal = goal - position
     distance = to_goal.norm(dim=-1)
     alpha0 = torch.atan2(to_goal[..., 1], to_goal[..., 0])  # (B, N)
@@ -67,29 +64,22 @@ def way_round(
         others = _meeting(
             position, walk, position.unsqueeze(1), velocity.unsqueeze(1), reach, itself
         )
-    walled = torch.full_like(alpha, math.inf)  # how soon each way reaches the nearest wall
-    if wall is not None:  # the wall as a plane: reached after gap / closing speed
-        gap, normal = wall
-        closing = -(walk * normal.unsqueeze(2)).sum(-1)  # (B, N, D)
-        hits = gap.clamp_min(0).unsqueeze(-1) / closing.clamp_min(1e-9)
-        walled = torch.where(closing > 1e-9, hits, math.inf)
     horizon = torch.minimum(distance, torch.full_like(distance, cfg.horizon_distance))
     if discs is None:
-        return _best_way(heading, others, walled, speed, horizon, turn, cfg)[0]
+        return _best_way(heading, others, speed, horizon, turn, cfg)[0]
     centres, radii, velocities = discs
     ways = []
     for margin in (cfg.body_margin, 0.0):  # at the margin, and squeezing past at touching
         reach = radius[..., None] + radii + margin  # (B, N, P)
         tau = _meeting(position, walk, centres.unsqueeze(1), velocities.unsqueeze(1), reach)
-        ways.append(_best_way(heading, tau.minimum(others), walled, speed, horizon, turn, cfg))
+        ways.append(_best_way(heading, tau.minimum(others), speed, horizon, turn, cfg))
     (kept, room), (squeezed, _) = ways
     return torch.where((room < radius).unsqueeze(-1), squeezed, kept)
 
 
-def _best_way(heading, tau, walled, speed, horizon, turn, cfg) -> tuple[Tensor, Tensor]:
+def _best_way(heading, tau, speed, horizon, turn, cfg) -> tuple[Tensor, Tensor]:
     """The heuristic's choice among the ``heading`` ``(B, N, D, 2)`` met after ``tau``
-    ``(B, N, D)``: the preferred velocity ``(B, N, 2)``, and the room [m] along it ``(B, N)``
-    before it meets anything or, after ``walled`` ``(B, N, D)``, the wall."""
+    ``(B, N, D)``: the preferred velocity ``(B, N, 2)`` and the room [m] along it ``(B, N)``."""
     free = (speed.unsqueeze(-1) * tau).minimum(horizon.unsqueeze(-1))  # f(alpha), (B, N, D)
     d_max = horizon.unsqueeze(-1)
     miss = d_max.square() + free.square() - 2 * d_max * free * torch.cos(turn)
@@ -97,8 +87,7 @@ def _best_way(heading, tau, walled, speed, horizon, turn, cfg) -> tuple[Tensor, 
     chosen = heading.gather(2, best.unsqueeze(-1).expand(-1, -1, 1, 2)).squeeze(2)
     room = free.gather(2, best).squeeze(2)
     pace = torch.minimum(speed, room / cfg.reaction_time)
-    walls = speed * walled.gather(2, best).squeeze(2)
-    return chosen * pace.unsqueeze(-1), room.minimum(walls)
+    return chosen * pace.unsqueeze(-1), room
 
 
 def _meeting(position, walk, centres, velocities, reach, ignore=None) -> Tensor:

@@ -194,13 +194,13 @@ def orca_velocities(position, velocity, goal, speed, radius, bodies, walls, *, c
     # at the preferred speed, slower in the last step before the goal (RVO2's examples)
     preferred = to_goal / distance * torch.minimum(speed.unsqueeze(-1), distance / step)
     discs = None if bodies is None else pair_discs(bodies)
-    gap, normal = walls
-    # the way round the pair's bodies, the others and the nearest wall, no faster than that
+    # the way round the pair's bodies and the others, no faster than that
     aside = way_round(position, goal, speed, radius, None if discs is None else discs[:3], orca,
-                      velocity, (gap, normal))  # fmt: skip
+                      velocity)  # fmt: skip
     pace = torch.minimum(aside.norm(dim=-1, keepdim=True), preferred.norm(dim=-1, keepdim=True))
     preferred = aside / aside.norm(dim=-1, keepdim=True).clamp_min(1e-9) * pace
     n = position.shape[1]
+    gap, normal = walls
     # stepping back out of the slack no faster than the speed cap: a half-plane the speed
     # circle reaches, so that the program does not fail at its first line and drop the rest
     gap = gap.maximum(-WALL_REACH * cap * orca.wall_horizon)
