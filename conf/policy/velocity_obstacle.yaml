@@ -10,3 +10,5 @@ build:
   horizon: 6               # [steps] the obstacle's time horizon: 3 s at dt = 0.5 s
   hitch_weight: 0.5        # [m/rad] as the lookahead
   margin: 0.3              # [m] clearance kept from every predicted person, where standing keeps it
+  patience: 5.0            # [s] braking this long for people, the pair squeezes past them
+  squeeze_margin: 0.05     # [m] the clearance it then keeps

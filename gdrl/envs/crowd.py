@@ -266,7 +266,7 @@ class Crowd:
         leg = (nearest + direction).clamp(min=0).minimum(last)
         self.leg[rows] = torch.where(keep, leg, self.leg[rows])
         self.direction[rows] = torch.where(keep, direction, self.direction[rows])
-        return route.gather(1, leg.unsqueeze(-1).expand(-1, -1, 2))
+        return _route_point(route, length, leg, direction, self.cfg.keep_right)
 
     def _advance_route(self, renew: Tensor, map_index: Tensor) -> Tensor:
         """The next route point of the pedestrians that ``renew`` ``(B, N)``, turning back at
@@ -277,8 +277,8 @@ class Crowd:
         direction = torch.where(renew & turn, -self.direction, self.direction)
         leg = torch.where(renew, self.leg + direction, self.leg).clamp(min=0).minimum(last)
         self.leg, self.direction = leg, direction
-        route = self.route[map_index]
-        return route.gather(1, leg.unsqueeze(-1).expand(-1, -1, 2))
+        route, length = self.route[map_index], self.route_length[map_index]
+        return _route_point(route, length, leg, direction, self.cfg.keep_right)
 
     def walk(self, dt: float, pair, before: Tensor, after: Tensor, map_index: Tensor, rng) -> None:
         """The pedestrians' step while the pair moved from states ``before`` to ``after``
@@ -484,6 +484,24 @@ def _free_points(grids, clearance: float, device) -> tuple[Tensor, Tensor]:
         points[k, : len(p)] = p
     counts = torch.tensor([len(p) for p in per_map], device=device)
     return torch.as_tensor(points, device=device), counts
+
+
+def _route_point(route, length, leg, direction, offset: float) -> Tensor:
+    """``(B, N, 2)``: route point ``leg`` ``(B, N)`` of each world's ``route`` ``(B, T, 2)``
+    (``length`` ``(B,)`` real points), ``offset`` [m] to the right of a person walking it in
+    ``direction`` (+1 or -1): along the leg that ends there, or at a route's end the one after."""
+
+    def point(index):
+        index = index.clamp(min=0).minimum((length - 1).view(-1, 1))
+        return route.gather(1, index.unsqueeze(-1).expand(-1, -1, 2))
+
+    here = point(leg)
+    if offset == 0:
+        return here
+    into, out = here - point(leg - direction), point(leg + direction) - here
+    heading = torch.where(into.norm(dim=-1, keepdim=True) > 1e-6, into, out)
+    heading = heading / heading.norm(dim=-1, keepdim=True).clamp_min(1e-9)
+    return here + offset * torch.stack((heading[..., 1], -heading[..., 0]), dim=-1)
 
 
 def _routes(pool: ScenarioPool, device) -> tuple[Tensor, Tensor]:

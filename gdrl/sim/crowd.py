@@ -85,6 +85,9 @@ class PedestrianConfig:
     # where they walk: free (goals anywhere free), path (to and fro along the map's route, a
     # corridor's centre line), auto (path in corridors, free elsewhere)
     routes: str = "auto"
+    # [m] routes=path: people walk this far right of the route's centre line, as people keep
+    # to one side of a corridor (to the right: Moussaïd et al., Proc. R. Soc. B 276, 2755, 2009)
+    keep_right: float = 0.0
     # one of LAYOUTS; circle and square: people cross, back and forth; walkway: to and fro along
     # a passage's walkways (env.scenario=junction or doorway)
     layout: str = "free"

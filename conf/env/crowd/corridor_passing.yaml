@@ -11,3 +11,4 @@ pedestrians:
   model: orca
   layout: free
   routes: path
+  keep_right: 0.4          # [m] right of the centre line, as people keep to one side
