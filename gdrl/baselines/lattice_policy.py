@@ -54,7 +54,9 @@ class LatticePolicy:
         self._episode = torch.full((b,), -1, dtype=torch.long, device=device)
         self._has_plan = torch.zeros(b, dtype=torch.bool, device=device)
 
-    def __call__(self, td: TensorDictBase) -> TensorDictBase:
+    def __call__(self, td: TensorDictBase, hold: torch.Tensor | None = None) -> TensorDictBase:
+        """The plans' actions for ``td``; the worlds of ``hold`` ``(B,)`` (a caller's, which
+        drives them itself for now) are neither re-planned nor moved on in their plans."""
         b = td.batch_size[0]
         if b != self._worlds:
             self._reset_buffers(b, td.device)
@@ -67,6 +69,8 @@ class LatticePolicy:
         in_plan = self._has_plan & (self._cursor < self._length)
         off = in_plan & (error.abs().amax(-1) > self.tolerance)
         need = (episode != self._episode) | off
+        if hold is not None:
+            need = need & ~(hold & (episode == self._episode))
         if need.any():  # host sync: planning is a host-scheduled search, not a per-step kernel
             self._replan(td, need.nonzero()[:, 0])
             in_plan = self._has_plan & (self._cursor < self._length)
@@ -75,7 +79,7 @@ class LatticePolicy:
             action = torch.where(in_plan, planned, self.fallback(td.clone())["action"])
         else:
             action = planned
-        self._cursor += 1
+        self._cursor += 1 if hold is None else (~hold).long()
         td.set("action", action)
         td.set("planned", in_plan.unsqueeze(-1))  # False: the fallback chose this action
         return td

@@ -30,6 +30,9 @@ _CLEAR_OF_PAIR = 1.0  # [m] pedestrians start at least this far from the robot a
 _APART = 0.1  # [m] between two pedestrians' discs at the start
 _MAX_COVER = 0.2  # the share of a map's free space the pedestrians' discs may cover
 _GOAL_TIMEOUT = 40.0  # [s] a pedestrian that has not reached its goal by then draws another
+# a person of a body model standing (slower than this, [m/s]) this long [s] turns back: people
+# and a pair waiting for each other in a narrow corridor would otherwise wait for ever
+_STUCK_SPEED, _STUCK_TIME = 0.1, 5.0
 # the models that see the pair as bodies (gdrl.sim.people), and walk with them
 _BODY_MODELS = {"hfv": hfv_integrate, "powerlaw": powerlaw_integrate, "orca": orca_integrate}
 
@@ -107,6 +110,7 @@ class Crowd:
         self.speed = torch.zeros(b, n, device=device)
         self.radius = torch.zeros(b, n, device=device)
         self.walked = torch.zeros(b, n, device=device)  # [s] since the goal was drawn
+        self.still = torch.zeros(b, n, device=device)  # [s] standing without a break
         self.home = zeros.clone()  # a layout's start: people walk back to it, and across again
         self.ways = map_walkways(pool, device) if cfg.layout == "walkway" else None
         self.route = None  # along_path: (K, T, 2) the route points of each map, (K,) how many
@@ -152,6 +156,7 @@ class Crowd:
         self.velocity[rows] = torch.where(where, 0.0, self.velocity[rows])
         self.goal[rows] = torch.where(where, goal, self.goal[rows])
         self.walked[rows] = torch.where(keep, 0.0, self.walked[rows])
+        self.still[rows] = torch.where(keep, 0.0, self.still[rows])
         # the other worlds' pair and pedestrians have not moved
         if self._gap is not None:
             self._gap = self._gap.index_put((rows,), self._pair_gap(pair, at, rows))
@@ -231,24 +236,38 @@ class Crowd:
         )
         self._gap = self._pose = None  # they moved: the last contacts and poses are stale
         self.walked = self.walked + dt
+        stuck = self._stuck(dt)
         if cfg.layout != "free":  # a layout's people walk back where they came from, and again
-            back = ((self.goal - self.position).norm(dim=-1) < cfg.goal_radius).unsqueeze(-1)
+            back = ((self.goal - self.position).norm(dim=-1) < cfg.goal_radius) | stuck
+            back = back.unsqueeze(-1)
             self.goal, self.home = (
                 torch.where(back, self.home, self.goal),
                 torch.where(back, self.goal, self.home),
             )
             return
         arrived = (self.goal - self.position).norm(dim=-1) < cfg.goal_radius
-        renew = arrived | (self.walked > _GOAL_TIMEOUT)
+        renew = arrived | (self.walked > _GOAL_TIMEOUT) | stuck
         if self.route is None:  # new free points, drawn for the worlds that need one
             rows = _rows(renew.any(dim=-1))
             fresh = self._draw_points(map_index[rows], rng)
             goal = torch.where(renew[rows].unsqueeze(-1), fresh, self.goal[rows])
             self.goal = self.goal.index_put((rows,), goal)
         else:
+            self.direction = torch.where(stuck, -self.direction, self.direction)  # turn back
             goal = self._advance_route(renew, map_index)
             self.goal = torch.where(renew.unsqueeze(-1), goal, self.goal)
         self.walked = torch.where(renew, 0.0, self.walked)
+
+    def _stuck(self, dt: float) -> Tensor:
+        """``(B, N)``: the people of a body model who have stood (slower than ``_STUCK_SPEED``)
+        for ``_STUCK_TIME`` and turn back, their way shut (by the pair waiting for them, say)."""
+        if self.cfg.model not in _BODY_MODELS:
+            return torch.zeros_like(self.walked, dtype=torch.bool)
+        slow = self.velocity.norm(dim=-1) < _STUCK_SPEED
+        self.still = torch.where(slow, self.still + dt, 0.0)
+        stuck = self.still >= _STUCK_TIME
+        self.still = torch.where(stuck, 0.0, self.still)
+        return stuck
 
     # ------------------------------------------------------------------------------ routes
     def _start_route(self, rows, keep, map_index, start, rng) -> Tensor:

@@ -3,11 +3,13 @@ crossing, people walking straight through it.
 
 The pair comes up one arm and turns left or right into a second. In a T the third arm is
 opposite the second (the pair comes up the T's stem and turns into its bar); an X has a fourth,
-straight on. People walk the bar, through the pair's turn, and in an X from the fourth arm
-through the crossing into the pair's arm, head-on with it as it comes up. Arms end in dead ends
-(a closed building's corridors); the walkways stop half a metre short of them, short of the
-pair's goal in the arm it turns into, and in the pair's arm ``_INTO_STEM`` past the crossing,
-ahead of where the pair starts (people do not walk up behind it).
+straight on. People walk the bar from the third arm through the crossing and ``_PAST_CROSSING``
+into the arm the pair turns into, across the pair's turn, and back; in an X also from the
+fourth arm through the crossing ``_PAST_CROSSING`` into the pair's arm, head-on with it as it
+comes up. Arms end in dead ends (a closed building's corridors); the walkways stop half a metre
+short of them. People turn back short of the pair's start and goal: measured, people whose
+walkway ran on to 3 m short of the pair's goal gathered at their turning point, in its way,
+and 77% of 256 episodes of the velocity obstacle timed out.
 """
 
 from __future__ import annotations
@@ -23,13 +25,7 @@ __all__ = ["CROSSINGS", "JunctionConfig", "junction_map"]
 CROSSINGS = ("T", "X", "any")
 _DIRECTIONS = np.array([[1.0, 0.0], [0.0, 1.0], [-1.0, 0.0], [0.0, -1.0]])  # E, N, W, S
 _SHORT_OF_END = 0.5  # [m] where a walkway stops before an arm's dead end
-# [m] where it stops before the dead end of the pair's goal arm: the pair's goal lies up to 1 m
-# before the end, and a person's turning point must be clear of it by gdrl.envs.crowd's 1 m
-# beyond a body's disc (about 0.5 m) and the person's own radius
-_SHORT_OF_GOAL = 3.0
-_INTO_STEM = (
-    2.0  # [m] how far past the crossing's centre an X's second walkway enters the pair's arm
-)
+_PAST_CROSSING = 1.5  # [m] how far beyond the crossing's edge a walkway enters the pair's arms
 
 
 @dataclass
@@ -77,8 +73,11 @@ def junction_map(
 
     grid = carve(shape, resolution, np.stack([box(centre, end(a), width / 2) for a in arms]))
     line = np.stack((end(come), centre, end(turn)))
-    walkways = [(end(turn, _SHORT_OF_GOAL), end(arms[2], _SHORT_OF_END))]
+
+    def past_crossing(arm):
+        return centre + (width / 2 + _PAST_CROSSING) * _DIRECTIONS[arm]
+
+    walkways = [(past_crossing(turn), end(arms[2], _SHORT_OF_END))]
     if crossing == "X":
-        into_stem = centre + _INTO_STEM * _DIRECTIONS[come]
-        walkways.append((into_stem, end(arms[3], _SHORT_OF_END)))
+        walkways.append((past_crossing(come), end(arms[3], _SHORT_OF_END)))
     return Passage(grid, line, width, np.asarray(walkways, dtype=float))
