@@ -240,3 +240,35 @@ def test_a_person_squeezes_past_a_pair_standing_in_a_narrow_corridor(tmp_path, b
     follower = env.pair.follower_pose(env._state)[0, 0]
     assert farthest < float(follower) - 0.5
     assert deepest > -0.01
+
+
+def test_a_person_whose_way_a_standing_pair_shuts_turns_back(tmp_path):
+    """A 1.2 m corridor, the pair standing across its width (0.5 m robot, 0.35 m either side):
+    a person 0.5 m across walking at it from 3 m ahead cannot pass; slower than 0.1 m/s for
+    5 s, they take another goal (``layout: free``: a new free point) instead of waiting for ever."""
+    from tests.conftest import write_ros_map
+
+    corridor = np.zeros((14, 130), dtype=bool)
+    corridor[[0, -1], :] = True
+    corridor[:, [0, -1]] = True
+    path = write_ros_map(tmp_path, corridor, resolution=0.1)
+    env = gdrl.GuideDogEnv(
+        batch_size=[1], scenario="map", map_file=path, start=[3.0, 0.7, 0.0], goal=[11.5, 0.7],
+        lidar={"compile": False},
+        actions={"target_speeds": [0.0, 0.12, 0.24, 0.36], "initial_speed_level": 0},
+        pedestrians={"count": 1, "model": "orca", "speed": [1.0, 1.0], "radius": [0.25, 0.25]},
+    )  # fmt: skip
+    td = env.reset()
+    crowd = env.crowd
+    crowd.position[:] = torch.tensor([6.5, 0.7])
+    crowd.goal[:] = torch.tensor([0.4, 0.7])
+    crowd.velocity.zero_()
+    crowd.walked.zero_()
+    still = env.action_set.names.index("SLOWER")
+    for _ in range(40):  # 20 s: they slow down as they near the pair, then stand
+        td["action"] = torch.tensor([still])
+        td = env.step_mdp(env.step(td))
+        if (crowd.goal[0, 0] - torch.tensor([0.4, 0.7])).norm() > 0.1:
+            break
+    assert (crowd.goal[0, 0] - torch.tensor([0.4, 0.7])).norm() > 0.1
+    assert float(crowd.position[0, 0, 0]) > 3.0  # they never got past

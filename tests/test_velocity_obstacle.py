@@ -1,6 +1,6 @@
 """The velocity-obstacle policy for the pair (gdrl.baselines.VelocityObstaclePolicy): the pair
-answers for its own motion only, counts the follower's swing, yields by braking in line, and
-keeps clear of a person in a corridor that the blind lookahead drives into."""
+answers for its own motion only, counts the follower, brakes for a person in a corridor that the
+blind lookahead drives into, and goes on once the way is clear."""
 
 from __future__ import annotations
 
@@ -8,75 +8,60 @@ import pytest
 import torch
 
 from gdrl.baselines import LookaheadPolicy, VelocityObstaclePolicy
+from gdrl.baselines.velocity_obstacle import _nearest_body
 from gdrl.evaluation import run_episodes
 from tests.test_baselines import PersonStandsThere, corridor_with_a_person
 
 
-def _policy(tmp_path, still, seen, waited=0.0):
-    """The policy on the corridor (a standstill level), ready to price rollouts from the pair
-    states ``still`` ``(1, 4)`` against the people ``seen`` (centres, velocities, radii)."""
+def test_the_nearest_body_is_the_follower_where_the_person_stands_by_it(tmp_path):
+    """The pair straight along +x from the origin: a person 0.2 m beyond the follower's rim,
+    behind it, is 0.2 m from the pair (its follower), and more than 1.5 m from the robot."""
+    env, _ = corridor_with_a_person(tmp_path, "stop")
+    state = torch.zeros(1, 4)
+    follower = env.pair.follower_pose(state)[0, :2]
+    person = follower - torch.tensor([env.robot.follower_radius + 0.25 + 0.2, 0.0])
+    gap = _nearest_body(env.pair, state, person.view(1, 1, 2), torch.tensor([[0.25]]))
+    assert float(gap) == pytest.approx(0.2, abs=1e-5)
+    assert float(person.norm()) > 1.5
+
+
+def _looking_at(tmp_path, at, velocity):
+    """The policy and the corridor's first observation, the one person at ``at`` walking at
+    ``velocity``, in plain sight."""
     env, _ = corridor_with_a_person(tmp_path, "stop")
     policy = VelocityObstaclePolicy.for_env(env)
-    policy._still, policy._seen = still, seen
-    policy._waited, policy._intrusion = torch.tensor([waited]), None
-    return env, policy, env.reset()
+    td = env.reset()
+    policy._waited = torch.zeros(1)
+    td["pedestrian_pose"][..., :2] = torch.tensor(at)
+    td["pedestrian_velocity"][:] = torch.tensor(velocity)
+    td["lidar_ranges"][:] = env.lidar.max_range
+    env.crowd.radius[:] = 0.25
+    return env, policy, td
 
 
-def _seen(x, y, vx, vy, radius=0.25):
-    return torch.tensor([[[x, y]]]), torch.tensor([[[vx, vy]]]), torch.tensor([[radius]])
+def test_standing_still_never_intrudes_and_driving_at_a_person_does(tmp_path):
+    """The pair at rest facing +x, a person 1.5 m ahead of its centre walking at it at 1 m/s:
+    SLOWER held (standing) never intrudes, theirs to avoid; FASTER held does; walking away at
+    1 m/s, they leave room for it. A person standing where FASTER held for 3 s ends 0.15 m
+    from them: 0.15 m into the 0.3 m margin, and clear of the 0.05 m one after ``patience``."""
+    env, policy, td = _looking_at(tmp_path, [4.0, 1.2], [-1.0, 0.0])
+    names = env.action_set.names
+    stand = torch.full((1, 6), names.index("SLOWER"))
+    go = torch.full((1, 6), names.index("FASTER"))
+    assert float(policy._intrusion(td, stand)) == 0.0
+    assert float(policy._intrusion(td, go)) > 0.0
+    env, policy, td = _looking_at(tmp_path / "away", [4.0, 1.2], [1.0, 0.0])
+    assert float(policy._intrusion(td, go)) == 0.0
+    from gdrl.baselines.model import model_state, model_step
 
-
-def _intrusion(policy, step, state, td):
-    policy._intrusion = None
-    assert policy.step_cost(step, state, td, 1) == 0.0  # nothing added to the static cost
-    return float(policy._intrusion[0])
-
-
-def test_standing_still_is_never_in_the_obstacle_and_closing_in_is(tmp_path):
-    """A person 2 m ahead of the robot's centre (its front at 0.35 m), walking at it at 1 m/s:
-    standing still never intrudes, though they touch at 1.5 s (theirs to avoid). At 1 s they
-    are 0.4 m from a standing robot's front; a rollout 0.2 m on is 0.2 m from them, 0.1 m
-    deeper into the 0.3 m margin than standing would be. Walking away: no intrusion. After
-    ``patience`` seconds of waiting the margin is 0.05 m: 0.2 m is clear of it."""
-    still = torch.zeros(1, 4)
-    _, policy, td = _policy(tmp_path, still, _seen(2.0, 0.0, -1.0, 0.0))
-    assert [_intrusion(policy, s, still, td) for s in range(6)] == [0.0] * 6
-    on = torch.tensor([[0.2, 0.0, 0.0, 0.0]])
-    assert _intrusion(policy, 1, on, td) == pytest.approx(0.1, abs=1e-5)
-    policy._waited = torch.tensor([5.0])
-    assert _intrusion(policy, 1, on, td) == 0.0
-    policy._waited = torch.tensor([0.0])
-    policy._seen = _seen(2.0, 0.0, 1.0, 0.0)
-    assert _intrusion(policy, 1, on, td) == 0.0
-
-
-def test_the_follower_swinging_towards_a_person_is_in_the_obstacle(tmp_path):
-    """The robot turned 90 degrees left on the spot at the origin, the cane still along -x: a
-    person standing 0.1 m beyond where a swung cane would put the follower is far from the
-    robot, and reached by the follower only: the rollout that swings it (the 4th state, the
-    cane's heading, turned towards them) is in the obstacle."""
-    still = torch.tensor([[0.0, 0.0, torch.pi / 2, 0.0]])
-    env, policy, td = _policy(tmp_path, still, None)
-    follower = env.pair.follower_pose(still)[0, :2]
-    swung = torch.tensor([[0.0, 0.0, torch.pi / 2, -0.6]])
-    towards = env.pair.follower_pose(swung)[0, :2]
-    reach = env.robot.follower_radius + 0.25 + 0.1
-    person = towards + (towards - follower) / (towards - follower).norm() * reach
-    assert person.norm() - 0.5 > 0.3  # the robot's corners are within 0.5 m of its centre
-    policy._seen = _seen(float(person[0]), float(person[1]), 0.0, 0.0)
-    assert _intrusion(policy, 0, swung, td) > 0.0
-
-
-def test_the_pair_yields_by_braking_in_line_where_the_plan_closes_in():
-    """The lookahead's choice on the static map (the cheapest sequence) is taken where it is
-    clear; where it intrudes, SLOWER held; a cheaper sequence that would turn away is not."""
-    policy = VelocityObstaclePolicy.__new__(VelocityObstaclePolicy)
-    policy.sequences = torch.tensor([[0, 0], [1, 1], [4, 4]])  # LEFT, IDLE, SLOWER held
-    policy._brake = 2
-    cost = torch.tensor([[1.0, 2.0, 3.0], [1.0, 2.0, 3.0]])
-    policy._intrusion = torch.tensor([0.0, 0.0, 0.0, 0.2, 0.0, 0.0])
-    chosen = policy.choose(cost).argmin(dim=-1)
-    assert chosen.tolist() == [0, 2] and policy.yielded.tolist() == [False, True]
+    current, episode = model_state(td, env), td["episode_index"][:, 0]
+    for step in range(6):  # where FASTER held takes the pair
+        current, _, _ = model_step(env, current, go[:, step], episode, margins=False)
+    front = float(current["state"][0, 0]) + env.robot.length / 2
+    env, policy, td = _looking_at(tmp_path / "there", [front + 0.25 + 0.15, 1.2], [0.0, 0.0])
+    assert float(policy._intrusion(td, go)) == pytest.approx(0.15, abs=1e-3)
+    policy._waited = torch.tensor([policy.patience])
+    assert float(policy._intrusion(td, go)) == 0.0
 
 
 def test_the_velocity_obstacle_keeps_clear_of_a_person_the_blind_lookahead_hits(tmp_path):
@@ -88,6 +73,32 @@ def test_the_velocity_obstacle_keeps_clear_of_a_person_the_blind_lookahead_hits(
         results[name] = result.min_pedestrian_distance_m
     assert results["blind"] < 0
     assert results["aware"] > 0.1
+
+
+class LeavesAfter(PersonStandsThere):
+    """The standing person, who walks off the map's corridor (put far away) after ``steps``."""
+
+    def __init__(self, policy, env, place, steps) -> None:
+        super().__init__(policy, env, place)
+        self.steps, self.calls = steps, 0
+
+    def __call__(self, td):
+        self.calls += 1
+        if self.calls == self.steps:
+            self.env.crowd.position[:] = torch.tensor([12.5, 2.0])
+            self.env.crowd.goal = self.env.crowd.position.clone()
+            td["pedestrian_pose"][..., :2] = self.env.crowd.position
+        return super().__call__(td)
+
+
+def test_the_pair_waits_for_a_person_in_its_way_and_goes_on_when_they_leave(tmp_path):
+    """The person stands on the route for 20 s: the pair brakes short of them and waits; they
+    leave: it reaches the goal, 9 m from its start, without touching anyone."""
+    env, place = corridor_with_a_person(tmp_path, "stop")
+    policy = VelocityObstaclePolicy.for_env(env)
+    (result,) = run_episodes(env, LeavesAfter(policy, env, place, 40), max_steps=150)
+    assert result.outcome == "goal"
+    assert result.min_pedestrian_distance_m > 0.1
 
 
 def test_the_velocity_obstacle_needs_people_and_a_standstill(tmp_path):
