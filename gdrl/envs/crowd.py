@@ -11,6 +11,7 @@ import torch
 from torch import Tensor
 
 from gdrl.envs.layouts import layout_candidates, map_walkways
+from gdrl.envs.routes import map_routes, route_point
 from gdrl.sim import kernels
 from gdrl.sim.crowd import (
     PedestrianConfig,
@@ -115,7 +116,7 @@ class Crowd:
         self.ways = map_walkways(pool, device) if cfg.layout == "walkway" else None
         self.route = None  # along_path: (K, T, 2) the route points of each map, (K,) how many
         if along_path:
-            self.route, self.route_length = _routes(pool, device)
+            self.route, self.route_length = map_routes(pool, device)
             self.leg = torch.zeros(b, n, dtype=torch.long, device=device)  # the goal's point
             self.direction = torch.ones(b, n, dtype=torch.long, device=device)  # +1 or -1
         # (B,) the last contacts' clearance and (B, N, 3) the poses, while the crowd has not moved
@@ -285,7 +286,7 @@ class Crowd:
         leg = (nearest + direction).clamp(min=0).minimum(last)
         self.leg[rows] = torch.where(keep, leg, self.leg[rows])
         self.direction[rows] = torch.where(keep, direction, self.direction[rows])
-        return _route_point(route, length, leg, direction, self.cfg.keep_right)
+        return route_point(route, length, leg, direction, self.cfg.keep_right)
 
     def _advance_route(self, renew: Tensor, map_index: Tensor) -> Tensor:
         """The next route point of the pedestrians that ``renew`` ``(B, N)``, turning back at
@@ -297,7 +298,7 @@ class Crowd:
         leg = torch.where(renew, self.leg + direction, self.leg).clamp(min=0).minimum(last)
         self.leg, self.direction = leg, direction
         route, length = self.route[map_index], self.route_length[map_index]
-        return _route_point(route, length, leg, direction, self.cfg.keep_right)
+        return route_point(route, length, leg, direction, self.cfg.keep_right)
 
     def walk(self, dt: float, pair, before: Tensor, after: Tensor, map_index: Tensor, rng) -> None:
         """The pedestrians' step while the pair moved from states ``before`` to ``after``
@@ -503,34 +504,6 @@ def _free_points(grids, clearance: float, device) -> tuple[Tensor, Tensor]:
         points[k, : len(p)] = p
     counts = torch.tensor([len(p) for p in per_map], device=device)
     return torch.as_tensor(points, device=device), counts
-
-
-def _route_point(route, length, leg, direction, offset: float) -> Tensor:
-    """``(B, N, 2)``: route point ``leg`` ``(B, N)`` of each world's ``route`` ``(B, T, 2)``
-    (``length`` ``(B,)`` real points), ``offset`` [m] to the right of a person walking it in
-    ``direction`` (+1 or -1): along the leg that ends there, or at a route's end the one after."""
-
-    def point(index):
-        index = index.clamp(min=0).minimum((length - 1).view(-1, 1))
-        return route.gather(1, index.unsqueeze(-1).expand(-1, -1, 2))
-
-    here = point(leg)
-    if offset == 0:
-        return here
-    into, out = here - point(leg - direction), point(leg + direction) - here
-    heading = torch.where(into.norm(dim=-1, keepdim=True) > 1e-6, into, out)
-    heading = heading / heading.norm(dim=-1, keepdim=True).clamp_min(1e-9)
-    return here + offset * torch.stack((heading[..., 1], -heading[..., 0]), dim=-1)
-
-
-def _routes(pool: ScenarioPool, device) -> tuple[Tensor, Tensor]:
-    """Per map, the route of its first episode: the start, the local targets and the goal,
-    ``(K, T + 1, 2)`` padded with the goal, and the count of real points ``(K,)``."""
-    maps = pool.grids.distance.shape[0]
-    first = [int((pool.map_index == k).nonzero()[0, 0]) for k in range(maps)]  # once, at build
-    episodes = torch.tensor(first, device=pool.start.device)
-    points = torch.cat((pool.start[episodes, None, :2], pool.targets[episodes]), dim=1)
-    return points.to(device), (pool.num_targets[episodes] + 1).to(device)
 
 
 def _wall_normals(grids) -> Tensor:
