@@ -272,3 +272,25 @@ def test_a_person_whose_way_a_standing_pair_shuts_turns_back(tmp_path):
             break
     assert (crowd.goal[0, 0] - torch.tensor([0.4, 0.7])).norm() > 0.1
     assert float(crowd.position[0, 0, 0]) > 3.0  # they never got past
+
+
+@pytest.mark.parametrize(
+    ("suite", "scenario", "count"),
+    [("corridor_passing", "corridor", 4), ("junction", "junction", 4), ("doorway", "doorway", 3)],
+)
+def test_the_passage_suites_build_their_world_and_people(suite, scenario, count):
+    """``env/crowd=NAME`` sets the scenario and its ORCA people, who start clear of the pair."""
+    from gdrl.sim.people import PairBodies, nearest
+
+    cfg = composed(f"env/crowd={suite}", config_name="evaluate")
+    env = gdrl.make_env(cfg.env, batch_size=[8], pool_size=8, lidar={"compile": False})
+    env.reset()
+    crowd = env.crowd
+    assert env.config.scenario == scenario and crowd.cfg.model == "orca"
+    assert crowd.position.shape[1] == count
+    bodies = PairBodies.between(env.pair, env._state, env._state, env.dt)
+    assert (nearest(bodies, crowd.position, crowd.radius)[0] >= 0.7 - 1e-4).all()
+    if suite == "corridor_passing":  # the route's points, 0.4 m to the walker's right
+        route = env.crowd.route[env.pool.map_index[env._episode]]
+        off = torch.cdist(crowd.goal, route).amin(-1)
+        assert ((off - 0.4).abs() < 1e-4).all()
