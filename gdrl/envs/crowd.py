@@ -11,6 +11,7 @@ import torch
 from torch import Tensor
 
 from gdrl.envs.layouts import layout_candidates, map_walkways
+from gdrl.envs.placement import clear_of, first_fit
 from gdrl.envs.routes import map_routes, route_point
 from gdrl.sim import kernels
 from gdrl.sim.crowd import (
@@ -27,8 +28,6 @@ __all__ = ["Crowd"]
 
 _CANDIDATES = 16  # spawn or goal points drawn per pedestrian; the first acceptable is taken
 _LAYOUT_CANDIDATES = 64  # the same for a layout's, whose circle or square may cross the pair
-_CLEAR_OF_PAIR = 1.0  # [m] pedestrians start at least this far from the robot and follower
-_APART = 0.1  # [m] between two pedestrians' discs at the start
 _MAX_COVER = 0.2  # the share of a map's free space the pedestrians' discs may cover
 _GOAL_TIMEOUT = 40.0  # [s] a pedestrian that has not reached its goal by then draws another
 # a person of a body model standing (slower than this, [m/s]) this long [s] turns back: people
@@ -169,8 +168,9 @@ class Crowd:
     def _draw_points(self, map_index: Tensor, rng, away_from=None, radius=None) -> Tensor:
         """``(B', N, 2)`` free points of the maps ``map_index`` ``(B',)``; with ``away_from``
         (discs: centres ``(B', M, 2)``, radii ``(M,)``), the first of ``_CANDIDATES`` draws at
-        least ``_CLEAR_OF_PAIR`` plus the pedestrian's ``radius`` ``(B', N)`` from those discs
-        and ``_APART`` from the pedestrians placed before it (the first draw where none is)."""
+        least ``CLEAR_OF_PAIR`` (:mod:`gdrl.envs.placement`) plus the pedestrian's ``radius``
+        ``(B', N)`` from those discs and ``APART`` from the pedestrians placed before it (the
+        first draw where none is)."""
         b, n = map_index.shape[0], self.speed.shape[1]
         count = self.point_count[map_index].view(b, 1, 1)
         tries = 1 if away_from is None else _CANDIDATES
@@ -179,7 +179,7 @@ class Crowd:
         candidates = self.points[map_index.view(b, 1, 1), index]  # (B', N, C, 2)
         if away_from is None:
             return candidates[:, :, 0]
-        return _first_fit(candidates, _clear_of(candidates, away_from, radius), radius)[0]
+        return first_fit(candidates, clear_of(candidates, away_from, radius), radius)[0]
 
     def _draw_layout(self, map_index, start, goal, rng, away_from, radius):
         """``(B', N, 2)`` starts and goals of :func:`gdrl.envs.layouts.layout_candidates` for
@@ -201,12 +201,12 @@ class Crowd:
         )
         ok = self._clearance_at(map_index, starts) >= radius.unsqueeze(-1) + 0.05
         ok = ok & (self._clearance_at(map_index, goals) >= radius.unsqueeze(-1) + 0.05)
-        ok = ok & _clear_of(starts, away_from, radius)
-        ok = ok & _clear_of(goals, (goal.unsqueeze(1), away_from[1][:1]), radius)
+        ok = ok & clear_of(starts, away_from, radius)
+        ok = ok & clear_of(goals, (goal.unsqueeze(1), away_from[1][:1]), radius)
         if self.ways is not None:  # a walkway's far end, where its person turns, too
-            ok = ok & _clear_of(homes, (goal.unsqueeze(1), away_from[1][:1]), radius)
+            ok = ok & clear_of(homes, (goal.unsqueeze(1), away_from[1][:1]), radius)
         # a walkway's people share its two ends: only their starts need be apart
-        chosen, first, found = _first_fit(
+        chosen, first, found = first_fit(
             starts, ok, radius, None if self.ways is not None else goals
         )
 
@@ -388,47 +388,6 @@ class Crowd:
         if self._pose is None:
             self._pose = _pose(self.position, self.velocity, self.goal)
         return self._pose
-
-
-def _clear_of(candidates: Tensor, away_from, radius: Tensor) -> Tensor:
-    """``(B', N, C)``: which ``candidates`` ``(B', N, C, 2)`` lie ``_CLEAR_OF_PAIR`` plus the
-    person's ``radius`` ``(B', N)`` from the discs ``away_from`` (centres ``(B', M, 2)``, radii
-    ``(M,)``)."""
-    b, n, c, _ = candidates.shape
-    centres, radii = away_from
-    gap = (torch.cdist(candidates.flatten(1, 2), centres) - radii).amin(-1).view(b, n, c)
-    return gap >= _CLEAR_OF_PAIR + radius.unsqueeze(-1)
-
-
-def _first_fit(candidates: Tensor, ok: Tensor, radius: Tensor, paired: Tensor | None = None):
-    """People in turn, each at the first of its ``candidates`` ``(B', N, C, 2)`` that is ``ok``
-    ``(B', N, C)`` and ``_APART`` from those placed before, as is its ``paired`` candidate (a
-    goal) from theirs: the points ``(B', N, 2)``, the candidates' indices and whether one was
-    found ``(B', N)`` (else the first candidate)."""
-    b, n = candidates.shape[:2]
-    chosen = candidates[:, :, 0].clone()
-    partner = None if paired is None else paired[:, :, 0].clone()
-    index = torch.zeros(b, n, dtype=torch.long, device=candidates.device)
-    found = torch.zeros(b, n, dtype=torch.bool, device=candidates.device)
-    for i in range(n):  # N is small
-        fits = ok[:, i] & _apart(candidates[:, i], chosen[:, :i], radius, i)
-        if paired is not None:
-            fits = fits & _apart(paired[:, i], partner[:, :i], radius, i)
-        first = fits.float().argmax(-1)  # (B',), 0 if none is
-        found[:, i] = fits.any(-1)
-        pick = first.view(b, 1, 1).expand(b, 1, 2)
-        chosen[:, i] = candidates[:, i].gather(1, pick)[:, 0]
-        if paired is not None:
-            partner[:, i] = paired[:, i].gather(1, pick)[:, 0]
-        index[:, i] = first
-    return chosen, index, found
-
-
-def _apart(points: Tensor, placed: Tensor, radius: Tensor, i: int) -> Tensor:
-    """``(B', C)``: which of person ``i``'s ``points`` ``(B', C, 2)`` lie ``_APART`` from the
-    discs ``placed`` ``(B', i, 2)`` of the people before it (radii from ``radius``)."""
-    gap = (points.unsqueeze(2) - placed.unsqueeze(1)).norm(dim=-1)
-    return (gap - radius[:, i, None, None] - radius[:, None, :i] >= _APART).all(-1)
 
 
 def _pose(position: Tensor, velocity: Tensor, goal: Tensor) -> Tensor:
