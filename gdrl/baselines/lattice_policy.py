@@ -54,9 +54,13 @@ class LatticePolicy:
         self._episode = torch.full((b,), -1, dtype=torch.long, device=device)
         self._has_plan = torch.zeros(b, dtype=torch.bool, device=device)
 
-    def __call__(self, td: TensorDictBase, hold: torch.Tensor | None = None) -> TensorDictBase:
+    def __call__(self, td: TensorDictBase) -> TensorDictBase:
+        return self.act(td)
+
+    def act(self, td: TensorDictBase, hold: torch.Tensor | None = None) -> TensorDictBase:
         """The plans' actions for ``td``; the worlds of ``hold`` ``(B,)`` (a caller's, which
-        drives them itself for now) are neither re-planned nor moved on in their plans."""
+        drives them itself for now) are neither re-planned nor moved on in their plans. (Not
+        ``__call__``'s: TorchRL reads a callable's parameters as the keys it takes.)"""
         b = td.batch_size[0]
         if b != self._worlds:
             self._reset_buffers(b, td.device)

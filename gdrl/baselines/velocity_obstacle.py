@@ -101,7 +101,7 @@ class VelocityObstaclePolicy:
         # a world that waited checks its held plan first: still in the obstacle, it waits on
         held = self._plan_ahead(waiting, advanced=False)
         still_in = waiting & (self._intrusion(td, held) > 0)
-        td = self.path(td, hold=still_in)
+        td = self.path.act(td, hold=still_in)
         ahead = self._plan_ahead(still_in, advanced=True, chosen=td["action"])
         self.yielded = still_in | (self._intrusion(td, ahead) > 0)
         td.set("action", torch.where(self.yielded, self._brake, td["action"]))
