@@ -203,6 +203,32 @@ def test_the_walkway_layout_needs_a_scenario_with_walkways():
 
 
 # ------------------------------------------------------------------ past a standing pair
+def _walking_at_the_pair(tmp_path, rows, backend="auto"):
+    """A corridor ``rows`` cells of 0.1 m across (two of them walls), the pair standing on its
+    centre line at x = 3 m facing +x, and one ORCA person 0.5 m across at x = 6.5 m walking at
+    1 m/s to x = 0.4 m: the env, its first observation and the SLOWER action (standing)."""
+    from tests.conftest import write_ros_map
+
+    corridor = np.zeros((rows, 130), dtype=bool)
+    corridor[[0, -1], :] = True
+    corridor[:, [0, -1]] = True
+    path = write_ros_map(tmp_path, corridor, resolution=0.1)
+    y = rows * 0.1 / 2
+    env = gdrl.GuideDogEnv(
+        batch_size=[1], scenario="map", map_file=path, start=[3.0, y, 0.0], goal=[11.5, y],
+        lidar={"compile": False}, backend=backend,
+        actions={"target_speeds": [0.0, 0.12, 0.24, 0.36], "initial_speed_level": 0},
+        pedestrians={"count": 1, "model": "orca", "speed": [1.0, 1.0], "radius": [0.25, 0.25]},
+    )  # fmt: skip
+    td = env.reset()
+    crowd = env.crowd
+    crowd.position[:] = torch.tensor([6.5, y])
+    crowd.goal[:] = torch.tensor([0.4, y])
+    crowd.velocity.zero_()
+    crowd.walked.zero_()
+    return env, td, env.action_set.names.index("SLOWER")
+
+
 @pytest.mark.parametrize("backend", ["torch", "auto"])
 def test_a_person_squeezes_past_a_pair_standing_in_a_narrow_corridor(tmp_path, backend):
     """A 1.9 m corridor, the pair standing on its centre line: a person 0.5 m across walking
@@ -210,24 +236,9 @@ def test_a_person_squeezes_past_a_pair_standing_in_a_narrow_corridor(tmp_path, b
     the wall, so they pass closer: behind the follower within 30 s, never
     overlapping the pair or a wall by more than 1 cm."""
     from gdrl.safety.people import body_gaps
-    from tests.conftest import write_ros_map
 
-    corridor = np.zeros((21, 130), dtype=bool)
-    corridor[[0, -1], :] = True
-    corridor[:, [0, -1]] = True
-    path = write_ros_map(tmp_path, corridor, resolution=0.1)
-    env = gdrl.GuideDogEnv(
-        batch_size=[1], scenario="map", map_file=path, start=[3.0, 1.05, 0.0], goal=[11.5, 1.05],
-        lidar={"compile": False}, backend=backend,
-        actions={"target_speeds": [0.0, 0.12, 0.24, 0.36], "initial_speed_level": 0},
-        pedestrians={"count": 1, "model": "orca", "speed": [1.0, 1.0], "radius": [0.25, 0.25]},
-    )  # fmt: skip
-    td = env.reset()
+    env, td, still = _walking_at_the_pair(tmp_path, 21, backend)
     crowd = env.crowd
-    crowd.position[:] = torch.tensor([6.5, 1.05])
-    crowd.goal[:] = torch.tensor([0.4, 1.05])
-    crowd.velocity.zero_()
-    still = env.action_set.names.index("SLOWER")
     deepest, farthest = math.inf, math.inf
     for _ in range(60):
         td["action"] = torch.tensor([still])
@@ -246,25 +257,8 @@ def test_a_person_whose_way_a_standing_pair_shuts_turns_back(tmp_path):
     """A 1.2 m corridor, the pair standing across its width (0.5 m robot, 0.35 m either side):
     a person 0.5 m across walking at it from 3 m ahead cannot pass; slower than 0.1 m/s for
     5 s, they take another goal (``layout: free``: a new free point) instead of waiting for ever."""
-    from tests.conftest import write_ros_map
-
-    corridor = np.zeros((14, 130), dtype=bool)
-    corridor[[0, -1], :] = True
-    corridor[:, [0, -1]] = True
-    path = write_ros_map(tmp_path, corridor, resolution=0.1)
-    env = gdrl.GuideDogEnv(
-        batch_size=[1], scenario="map", map_file=path, start=[3.0, 0.7, 0.0], goal=[11.5, 0.7],
-        lidar={"compile": False},
-        actions={"target_speeds": [0.0, 0.12, 0.24, 0.36], "initial_speed_level": 0},
-        pedestrians={"count": 1, "model": "orca", "speed": [1.0, 1.0], "radius": [0.25, 0.25]},
-    )  # fmt: skip
-    td = env.reset()
+    env, td, still = _walking_at_the_pair(tmp_path, 14)
     crowd = env.crowd
-    crowd.position[:] = torch.tensor([6.5, 0.7])
-    crowd.goal[:] = torch.tensor([0.4, 0.7])
-    crowd.velocity.zero_()
-    crowd.walked.zero_()
-    still = env.action_set.names.index("SLOWER")
     for _ in range(40):  # 20 s: they slow down as they near the pair, then stand
         td["action"] = torch.tensor([still])
         td = env.step_mdp(env.step(td))
