@@ -88,6 +88,18 @@ class LatticePolicy:
         td.set("planned", in_plan.unsqueeze(-1))  # False: the fallback chose this action
         return td
 
+    def upcoming(self, steps: int, back: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """The next ``steps`` actions of each world's plan ``(B, steps)``, from ``back``
+        ``(B,)`` steps before its cursor (1: from the action just taken), -1 past a plan's end,
+        and which of them are plan steps; before the first plans, none."""
+        if back.shape[0] != self._worlds:
+            none = torch.full((back.shape[0], steps), -1, dtype=torch.long, device=back.device)
+            return none, none >= 0
+        index = (self._cursor - back).unsqueeze(1) + torch.arange(steps, device=back.device)
+        real = self._has_plan.unsqueeze(1) & (index < self._length.unsqueeze(1))
+        actions = self._actions.gather(1, index.clamp(0, self._actions.shape[1] - 1))
+        return actions, real & (actions >= 0)
+
     def _replan(self, td: TensorDictBase, worlds: torch.Tensor) -> None:
         sub = td[worlds]
         plan = self.planner.plan(model_state(sub, self.env), sub["episode_index"][:, 0])

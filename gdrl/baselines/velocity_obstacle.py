@@ -82,6 +82,7 @@ class VelocityObstaclePolicy:
         self.path = LatticePolicy(env, **planner)
         self._brake = env.action_set.names.index("SLOWER")
         self._waited = None  # (B,) [s] each world has waited for people without a break
+        self._episode = None  # (B,) the pool episode of each world at the last decision
         self.yielded = None
 
     @classmethod
@@ -89,14 +90,13 @@ class VelocityObstaclePolicy:
         return cls(env, **kwargs)
 
     def __call__(self, td: TensorDictBase) -> TensorDictBase:
-        b = td.batch_size[0]
-        if self._waited is None or self._waited.shape[0] != b:
-            self._waited = torch.zeros(b, device=td.device)
-            self.yielded = torch.zeros(b, dtype=torch.bool, device=td.device)
-        fresh = (
-            td["episode_index"][:, 0] != self.path._episode[:b] if self.path._worlds == b else None
-        )
-        waiting = self.yielded if fresh is None else self.yielded & ~fresh
+        episode = td["episode_index"][:, 0]
+        if self._waited is None or self._waited.shape != episode.shape:
+            self._waited = torch.zeros(episode.shape, device=td.device)
+            self.yielded = torch.zeros(episode.shape, dtype=torch.bool, device=td.device)
+            self._episode = episode
+        waiting = self.yielded & (episode == self._episode)  # not a world's new episode
+        self._episode = episode
         self._waited = torch.where(waiting, self._waited, 0.0)
         # a world that waited checks its held plan first: still in the obstacle, it waits on
         held = self._plan_ahead(waiting, advanced=False)
@@ -115,16 +115,10 @@ class VelocityObstaclePolicy:
         """``(B, horizon)``: each world's next plan actions (from the one just taken where the
         plan ``advanced``, except in the worlds ``held``); past a plan's end, or without one,
         the ``chosen`` action (IDLE before one is chosen) held."""
-        path, b = self.path, held.shape[0]
-        if path._worlds != b:  # no plans yet: the first call plans
-            fill = chosen if chosen is not None else torch.ones(b, dtype=torch.long)
-            return fill.view(-1, 1).expand(-1, self.horizon).to(held.device)
-        start = path._cursor - (1 if advanced else 0) * (~held).long()
-        steps = start.unsqueeze(1) + torch.arange(self.horizon, device=held.device)
-        inside = path._has_plan.unsqueeze(1) & (steps < path._length.unsqueeze(1))
-        actions = path._actions.gather(1, steps.clamp(max=path._actions.shape[1] - 1))
+        back = (~held).long() if advanced else torch.zeros_like(held, dtype=torch.long)
+        actions, real = self.path.upcoming(self.horizon, back)
         fill = chosen if chosen is not None else actions[:, 0].clamp_min(1)
-        return torch.where(inside & (actions >= 0), actions, fill.view(-1, 1))
+        return torch.where(real, actions, fill.view(-1, 1))
 
     def _intrusion(self, td: TensorDictBase, actions: Tensor) -> Tensor:
         """``(B,)`` [m]: how much deeper than standing still the pair's rollout under
