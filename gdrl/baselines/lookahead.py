@@ -79,13 +79,8 @@ class LookaheadPolicy:
         to_go = to_go[:, 0]
         cost = to_go + self.hitch_weight * kinematics.hitch_angle(state).abs() + extra
         cost = torch.where(blocked, cost + _BLOCKED, cost).reshape(b, k)
-        td.set("action", seqs[self.choose(cost).argmin(dim=-1), 0])
+        td.set("action", seqs[cost.argmin(dim=-1), 0])
         return td
-
-    def choose(self, cost: Tensor) -> Tensor:
-        """The costs ``(B, K)`` the sequences are chosen by, from their rollouts' ``cost``: the
-        same here; a subclass may weigh them against each other."""
-        return cost
 
     def step_cost(self, step: int, state: Tensor, td: TensorDictBase, k: int) -> Tensor | float:
         """A cost added to each rollout ``(B * K,)`` after model step ``step`` (from 0), its
