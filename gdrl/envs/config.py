@@ -20,6 +20,7 @@ from gdrl.envs.observations import OBSERVATION_TYPES
 from gdrl.sim.crowd import PedestrianConfig
 from gdrl.sim.kernels import BACKENDS
 from gdrl.sim.robot import RobotConfig
+from gdrl.world.buildings import FloorplanConfig
 from gdrl.world.passages import DoorwayConfig, JunctionConfig
 from gdrl.world.scenarios import SCENARIOS, START_CLEARANCES, CorridorConfig, RandomConfig
 
@@ -85,7 +86,7 @@ class GuideDogConfig:
     batch_size: list[int] = field(default_factory=lambda: [64])  # [worlds] stepped together
     device: str = "cpu"  # cpu | cuda | cuda:N
     seed: int = 0  # the env's torch.Generator: episode draws and sensor noise
-    scenario: str = "random"  # random | corridor | junction | doorway | map | mixed
+    scenario: str = "random"  # random | corridor | junction | doorway | floorplan | map | mixed
     scenario_seed: int | None = None  # seed of the set of maps; None: seed
     pool_size: int = 256  # [episodes] built once (maps, for random/corridor); worlds draw from them
     map_size: list[int] = field(default_factory=lambda: [100, 100])  # [cells] rows, cols
@@ -98,9 +99,14 @@ class GuideDogConfig:
     corridor: CorridorConfig = field(default_factory=CorridorConfig)
     junction: JunctionConfig = field(default_factory=JunctionConfig)  # gdrl.world.passages
     doorway: DoorwayConfig = field(default_factory=DoorwayConfig)  # gdrl.world.passages
+    floorplan: FloorplanConfig = field(default_factory=FloorplanConfig)  # gdrl.world.buildings
     # scenario=mixed: the share of each generated scenario in the pool (weights, normalised)
+    # which drawn episodes the lattice oracle (gdrl.baselines.feasibility) must find a plan for,
+    # the others replaced by new draws: auto (floorplan ones), all, or none
+    feasibility: str = "auto"
     mixture: dict[str, float] = field(default_factory=lambda: {"random": 1.0, "corridor": 1.0})
-    map_file: str | None = None  # scenario=map: a ROS map_server YAML (PGM/PNG image)
+    # scenario=map: a ROS map_server YAML (PGM/PNG image), or a directory of them to draw from
+    map_file: str | None = None
     start: list[float] | None = None  # scenario=map: [x, y, yaw] [m, m, rad]
     goal: list[float] | None = None  # scenario=map: [x, y] [m]
     observation: str = "vector"  # vector | frames | any registered in gdrl.envs.observations
@@ -155,6 +161,10 @@ class GuideDogConfig:
                 f"{prefix}.start_clearance must be one of {START_CLEARANCES}, "
                 f"got {self.start_clearance!r}"
             )
+        if self.feasibility not in ("auto", "all", "none"):
+            raise ValueError(
+                f"{prefix}.feasibility must be auto, all or none, got {self.feasibility!r}"
+            )
         if self.backend not in BACKENDS:
             raise ValueError(f"{prefix}.backend must be one of {BACKENDS}, got {self.backend!r}")
         for name in ("dt", "target_radius", "max_steps", "substeps", "pool_size", "resolution"):
@@ -168,6 +178,7 @@ class GuideDogConfig:
         self.corridor.validate(f"{prefix}.corridor")
         self.junction.validate(f"{prefix}.junction")
         self.doorway.validate(f"{prefix}.doorway")
+        self.floorplan.validate(f"{prefix}.floorplan")
         self.pedestrians.validate(f"{prefix}.pedestrians")
         step = self.robot.max_speed * self.dt
         if step > self.robot.min_extent / 2:

@@ -28,7 +28,8 @@ from gdrl.envs.views import StateViews
 from gdrl.sim import kinematics
 from gdrl.sim.lidar import beam_angles, lidar_scan
 from gdrl.sim.robot import GuidePair
-from gdrl.world.scenarios import build_pool
+from gdrl.world.pool import ScenarioPool
+from gdrl.world.scenarios import GENERATED, build_pool
 
 __all__ = ["CaneSensorConfig", "GuideDogConfig", "GuideDogEnv", "LidarConfig"]
 
@@ -103,33 +104,11 @@ class GuideDogEnv(StepContinuingResets, StateViews, EnvBase):
         super().__init__(device=cfg.device, batch_size=torch.Size(cfg.batch_size))
         self.config = cfg
         pair = GuidePair(cfg.robot, spacing=cfg.resolution / 2, collide_cane=cfg.collide_cane)
-        self.pool = build_pool(
-            cfg.scenario,
-            pair=pair,
-            pool_size=cfg.pool_size,
-            seed=cfg.seed if cfg.scenario_seed is None else cfg.scenario_seed,
-            map_size=cfg.map_size,
-            resolution=cfg.resolution,
-            safety_margin=cfg.safety_margin,
-            start_clearance=cfg.start_clearance,
-            target_spacing=cfg.target_spacing,
-            **{name: getattr(cfg, name) for name in ("random", "corridor", "junction", "doorway")},
-            mixture=cfg.mixture,
-            map_file=cfg.map_file,
-            start=cfg.start,
-            goal=cfg.goal,
-            device=self.device,
-        )
+        self._pair_template = pair
+        self.pool = self.draw_pool(cfg.scenario, cfg.pool_size, self.pool_seed)
         self.pair = pair.to(self.device)
-        self.crowd = None  # env.pedestrians.count = 0: a static world
-        if cfg.pedestrians.count:
-            routes = cfg.pedestrians.routes
-            along = routes == "path" or (routes == "auto" and cfg.scenario == "corridor")
-            along = along and cfg.pedestrians.layout == "free"
-            people = (cfg.pedestrians, self.pool, cfg.worlds, self.device, cfg.robot)
-            self.crowd = Crowd(*people, along_path=along, backend=cfg.backend)
         self._collision_keys = ("robot", "follower", "jackknife") + ("pedestrian",) * (
-            self.crowd is not None
+            cfg.pedestrians.count > 0
         )
         self._init_actions()
         self.observation_type = OBSERVATION_TYPES[cfg.observation](
@@ -139,13 +118,59 @@ class GuideDogEnv(StepContinuingResets, StateViews, EnvBase):
             device=self.device,
         )
         self.beams = beam_angles(cfg.lidar.beams, device=self.device)
-        # The scan at each episode's start is a constant: cast once, so a partial reset is a gather.
-        self._start_scans = self._scan(self.pool.start, self.pool.map_index, noise=False)
+        self.use_pool(self.pool)
+        self.feasibility = None  # what the lattice oracle rejected and replaced (env.feasibility)
+        if cfg.feasibility != "none":
+            # a local import: the oracle is a planner (gdrl.baselines) over this env's own model
+            from gdrl.baselines.feasibility import replace_infeasible
+
+            self.feasibility = replace_infeasible(self, cfg.feasibility)
         self._make_specs()
         self._init_state()
         self.set_seed(cfg.seed)
 
     # ------------------------------------------------------------------------- settings, setup
+    @property
+    def pool_seed(self) -> int:
+        cfg = self.config
+        return cfg.seed if cfg.scenario_seed is None else cfg.scenario_seed
+
+    def draw_pool(self, scenario: str, pool_size: int, seed: int) -> ScenarioPool:
+        """A pool of ``scenario`` with this env's settings (what a replacement draw needs too)."""
+        cfg = self.config
+        return build_pool(
+            scenario,
+            pair=self._pair_template,
+            pool_size=pool_size,
+            seed=seed,
+            map_size=cfg.map_size,
+            resolution=cfg.resolution,
+            safety_margin=cfg.safety_margin,
+            start_clearance=cfg.start_clearance,
+            target_spacing=cfg.target_spacing,
+            **{name: getattr(cfg, name) for name in GENERATED},
+            mixture=cfg.mixture,
+            map_file=cfg.map_file,
+            start=cfg.start,
+            goal=cfg.goal,
+            device=self.device,
+        )
+
+    def use_pool(self, pool: ScenarioPool) -> None:
+        """Makes ``pool`` the episodes worlds draw from, with what is built from it: the people
+        and the scans at the episodes' starts. Worlds take it at their next reset."""
+        cfg = self.config
+        self.pool = pool
+        self.crowd = None  # env.pedestrians.count = 0: a static world
+        if cfg.pedestrians.count:
+            routes = cfg.pedestrians.routes
+            along = routes == "path" or (routes == "auto" and cfg.scenario == "corridor")
+            along = along and cfg.pedestrians.layout == "free"
+            people = (cfg.pedestrians, pool, cfg.worlds, self.device, cfg.robot)
+            self.crowd = Crowd(*people, along_path=along, backend=cfg.backend)
+        # The scan at each episode's start is a constant: cast once, so a partial reset is a gather.
+        self._start_scans = self._scan(pool.start, pool.map_index, noise=False)
+
     @property
     def robot(self):
         return self.config.robot

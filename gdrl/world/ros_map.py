@@ -16,6 +16,7 @@ and most of ROS, gdrl ignores the origin's yaw (a non-zero yaw is logged as a wa
 from __future__ import annotations
 
 import logging
+import math
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -23,7 +24,7 @@ import numpy as np
 import yaml
 from PIL import Image, UnidentifiedImageError
 
-__all__ = ["MapFileError", "RosMap", "load_ros_map"]
+__all__ = ["MapFileError", "RosMap", "load_ros_map", "map_paths", "stack_maps"]
 
 log = logging.getLogger(__name__)
 
@@ -117,3 +118,35 @@ def load_ros_map(yaml_path: str | Path) -> RosMap:
         origin=(float(origin[0]), float(origin[1])),
         source=path,
     )
+
+
+def map_paths(spec: str | Path) -> list[Path]:
+    """The map YAMLs ``env.map_file`` names: one file, or every ``*.yaml`` in a directory
+    (sorted by name); raises :class:`MapFileError` when there are none."""
+    path = Path(spec).expanduser()
+    if path.is_dir():
+        found = sorted(path.glob("*.yaml")) + sorted(path.glob("*.yml"))
+        if not found:
+            raise MapFileError(f"env.map_file: the directory {path} holds no *.yaml map")
+        return found
+    return [path]
+
+
+def stack_maps(maps: list[RosMap]) -> np.ndarray:
+    """``(K, H, W)``: the maps' grids, each padded to the largest with occupied cells above
+    and to the right, so that every map's lower-left pixel is at one origin. The maps must
+    share a resolution (:class:`MapFileError` names the first that does not)."""
+    resolution = maps[0].resolution
+    for ros in maps[1:]:
+        if not math.isclose(ros.resolution, resolution, rel_tol=1e-9):
+            raise MapFileError(
+                f"{ros.source}: resolution {ros.resolution} m/pixel differs from "
+                f"{maps[0].source}'s {resolution}; maps trained on together must share one"
+            )
+    h = max(m.occupied.shape[0] for m in maps)
+    w = max(m.occupied.shape[1] for m in maps)
+    grids = np.ones((len(maps), h, w), dtype=bool)
+    for k, ros in enumerate(maps):  # a handful of map files, once per pool
+        rows, cols = ros.occupied.shape
+        grids[k, :rows, :cols] = ros.occupied
+    return grids

@@ -11,6 +11,8 @@ The pool's seed fixes the set of maps: a training pool and a held-out pool diffe
 * ``junction`` -- two corridors crossing in a T or an X, the pair turning at the crossing
   (:mod:`gdrl.world.passages.junction`);
 * ``doorway``  -- a straight corridor with doors into rooms (:mod:`gdrl.world.passages.doorway`);
+* ``floorplan`` -- a furnished building of rooms off corridors, from a room to another
+  (:mod:`gdrl.world.buildings`);
 * ``mixed``    -- generated episodes in one pool, in the shares of ``mixture`` (default half
   ``random``, half ``corridor``).
 
@@ -29,7 +31,7 @@ from __future__ import annotations
 
 import itertools
 from collections.abc import Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 import torch
@@ -37,10 +39,13 @@ from torch import Tensor
 
 from gdrl.sim.grid import GridStack
 from gdrl.sim.robot import GuidePair
+from gdrl.world import difficulty
+from gdrl.world.buildings import FloorplanConfig, building_episode, floorplan_map
 from gdrl.world.episodes import Episode, MapEpisodes, corridor_episode, fixed_start_random_goal
 from gdrl.world.passages import DoorwayConfig, JunctionConfig, doorway_map, junction_map
 from gdrl.world.planning import NoPathError, local_targets
-from gdrl.world.ros_map import load_ros_map
+from gdrl.world.pool import ScenarioPool
+from gdrl.world.ros_map import load_ros_map, map_paths, stack_maps
 
 __all__ = [
     "SCENARIOS",
@@ -53,8 +58,14 @@ __all__ = [
     "mixture_counts",
 ]
 
-SCENARIOS = ("random", "corridor", "junction", "doorway", "map", "mixed")
-GENERATED = ("random", "corridor", "junction", "doorway")  # what a ``mixed`` pool mixes
+SCENARIOS = ("random", "corridor", "junction", "doorway", "floorplan", "map", "mixed")
+GENERATED = (
+    "random",
+    "corridor",
+    "junction",
+    "doorway",
+    "floorplan",
+)  # what a ``mixed`` pool mixes
 START_CLEARANCES = ("margin", "contact")
 
 
@@ -94,40 +105,6 @@ class CorridorConfig:
         _check_range(self.width, f"{prefix}.width", 0)
         _check_range(self.segments, f"{prefix}.segments", 1)
         _check_range(self.segment_length, f"{prefix}.segment_length", 0)
-
-
-@dataclass
-class ScenarioPool:
-    """The episodes worlds draw from, as device tensors (``E`` episodes, ``K`` maps, ``T`` targets).
-
-    Attributes:
-        grids: the ``K`` maps.
-        map_index: ``(E,)`` map of each episode.
-        start: ``(E, 3)`` robot start pose ``(x, y, yaw)`` [m, rad]; the follower starts straight behind.
-        goal: ``(E, 2)`` [m].
-        targets: ``(E, T, 2)`` local targets [m], padded with the goal.
-        num_targets: ``(E,)`` how many of ``targets`` are real; the last real one is the goal.
-        path_length: ``(E,)`` length of the global path [m] (for SPL).
-        paths: the global paths, ``(P_e, 2)`` numpy arrays, for plots.
-        walkways: ``(E, W, 2, 2)`` [m] the segments people of ``layout=walkway`` walk (a
-            passage's; ``W`` = 0 where no episode has any), padded with the first.
-        num_walkways: ``(E,)`` how many of ``walkways`` are real.
-    """
-
-    grids: GridStack
-    map_index: Tensor
-    start: Tensor
-    goal: Tensor
-    targets: Tensor
-    num_targets: Tensor
-    path_length: Tensor
-    paths: list[np.ndarray] = field(repr=False)
-    walkways: Tensor | None = field(default=None, repr=False)
-    num_walkways: Tensor | None = field(default=None, repr=False)
-
-    @property
-    def num_episodes(self) -> int:
-        return self.start.shape[0]
 
 
 def _uniform(rng: np.random.Generator, bounds: Sequence[float], name: str) -> float:
@@ -241,6 +218,7 @@ def build_pool(
     corridor: CorridorConfig | None = None,
     junction: JunctionConfig | None = None,
     doorway: DoorwayConfig | None = None,
+    floorplan: FloorplanConfig | None = None,
     mixture: dict[str, float] | None = None,
     map_file: str | None = None,
     start: Sequence[float] | None = None,
@@ -258,6 +236,7 @@ def build_pool(
         "corridor": corridor or CorridorConfig(),
         "junction": junction or JunctionConfig(),
         "doorway": doorway or DoorwayConfig(),
+        "floorplan": floorplan or FloorplanConfig(),
     }
     rng = np.random.default_rng(seed)
 
@@ -268,18 +247,16 @@ def build_pool(
         return MapEpisodes(occupied, grids, pair, start_clearance)
 
     if scenario == "map":
-        ros = load_ros_map(map_file)
-        on_map = map_episodes(ros.occupied, ros.origin, ros.resolution)
-        episodes = _map_file_episodes(
-            on_map, rng, pool_size, map_file, start, goal, sceneries["random"]
+        maps, res, origin, episodes = _map_files(
+            map_file, map_episodes, rng, pool_size, start, goal, sceneries["random"]
         )
-        maps, res, origin = [ros.occupied], ros.resolution, ros.origin
+        kinds = ["map"] * len(episodes)
     else:
         shape = (int(map_size[0]), int(map_size[1]))
         counts = {scenario: pool_size}
         if scenario == "mixed":
             counts = mixture_counts(mixture, pool_size)
-        maps, episodes = [], []
+        maps, episodes, kinds = [], [], []
         for name, count in counts.items():
             more_maps, more = _generated_episodes(
                 name, rng, shape, resolution, sceneries[name], count, map_episodes, pair
@@ -287,11 +264,12 @@ def build_pool(
             for episode in more:
                 episode.map_id += len(maps)
             maps, episodes = maps + more_maps, episodes + more
+            kinds += [name] * len(more)
         res, origin = resolution, (0.0, 0.0)
     grids = GridStack.from_numpy(
         np.stack(maps), resolution=res, origin=origin, safety_margin=safety_margin, device=device
     )
-    return _as_pool(grids, episodes, target_spacing, device)
+    return _as_pool(grids, episodes, kinds, pair.robot, target_spacing, device)
 
 
 def mixture_counts(mixture: dict[str, float] | None, pool_size: int) -> dict[str, int]:
@@ -328,11 +306,42 @@ def _check_request(scenario, pool_size, map_size, map_file, start, goal) -> None
             f"not by scenario={scenario!r}"
         )
     if scenario == "map" and map_file is None:
-        raise ScenarioError("env.scenario=map needs env.map_file=PATH.yaml (a ROS map_server YAML)")
+        raise ScenarioError(
+            "env.scenario=map needs env.map_file=PATH.yaml (a ROS map_server YAML) or a "
+            "directory of them"
+        )
     if len(map_size) != 2 or min(map_size) < 8:
         raise ScenarioError(
             f"env.map_size: expected [rows, cols] of at least 8, got {list(map_size)}"
         )
+
+
+def _map_files(map_file, map_episodes, rng, pool_size, start, goal, random):
+    """The maps of ``map_file`` (one, or a directory's), their resolution and origin, and
+    ``pool_size`` episodes on them, shared out evenly between the maps. Several maps share the
+    origin ``(0, 0)`` at each one's lower-left pixel (:func:`stack_maps`)."""
+    paths = map_paths(map_file)
+    if len(paths) == 1:
+        ros = load_ros_map(paths[0])
+        on_map = map_episodes(ros.occupied, ros.origin, ros.resolution)
+        episodes = _map_file_episodes(on_map, rng, pool_size, map_file, start, goal, random)
+        return [ros.occupied], ros.resolution, ros.origin, episodes
+    if start is not None or goal is not None:
+        raise ScenarioError(
+            f"env.start and env.goal fix one map's episodes; env.map_file={map_file} holds "
+            f"{len(paths)} maps"
+        )
+    maps = stack_maps([load_ros_map(p) for p in paths])
+    res = load_ros_map(paths[0]).resolution
+    episodes = []
+    for k, path in enumerate(paths):  # a handful of map files, once per pool
+        count = pool_size // len(paths) + (k < pool_size % len(paths))
+        if count:
+            on_map = map_episodes(maps[k], (0.0, 0.0), res)
+            for episode in _map_file_episodes(on_map, rng, count, path, None, None, random):
+                episode.map_id = k
+                episodes.append(episode)
+    return list(maps), res, (0.0, 0.0), episodes
 
 
 def _map_file_episodes(on_map: MapEpisodes, rng, pool_size, map_file, start, goal, random):
@@ -381,6 +390,10 @@ def _generated_episodes(scenario, rng, shape, resolution, scenery, pool_size, ma
         elif scenario == "corridor":
             occupied, line, width = corridor_map(rng, shape, resolution, scenery)
             episode = corridor_episode(map_episodes(occupied), line, width, pair)
+        elif scenario == "floorplan":
+            building = floorplan_map(rng, shape, resolution, scenery)
+            occupied = building.grid
+            episode = building_episode(map_episodes(occupied), building, rng, scenery)
         else:
             passage = _PASSAGES[scenario](rng, shape, resolution, scenery)
             occupied = passage.grid
@@ -398,10 +411,9 @@ def _generated_episodes(scenario, rng, shape, resolution, scenery, pool_size, ma
 _PASSAGES = {"junction": junction_map, "doorway": doorway_map}
 
 
-def _as_pool(
-    grids: GridStack, episodes: list[Episode], target_spacing: float, device
-) -> ScenarioPool:
-    """The episodes as device tensors, local targets padded with the goal."""
+def _as_pool(grids: GridStack, episodes: list[Episode], kinds, robot, target_spacing, device):
+    """The episodes as device tensors, local targets padded with the goal, with each one's
+    scenario and difficulty (:mod:`gdrl.world.difficulty`)."""
     all_targets = [local_targets(e.path, target_spacing) for e in episodes]
     t_max = max(len(t) for t in all_targets)
     padded = np.stack(
@@ -423,7 +435,23 @@ def _as_pool(
         ),
         paths=[e.path for e in episodes],
         **_walkways(episodes, device),
+        scenario=list(kinds),
+        **_difficulty(grids, episodes, robot, device),
     )
+
+
+def _difficulty(grids: GridStack, episodes: list[Episode], robot, device) -> dict[str, Tensor]:
+    """Each episode's ``narrowest``, ``sharp_turns`` and ``difficulty``."""
+    limit = difficulty.steady_turn_limit(robot)
+    distance = grids.distance.cpu().numpy()
+    res, origin = grids.resolution, grids.origin
+    width = [difficulty.narrowest(e.path, distance[e.map_id], res, origin) for e in episodes]
+    turns = [difficulty.sharp_turns(e.path, limit) for e in episodes]
+    return {
+        "narrowest": torch.as_tensor(width, dtype=torch.float32, device=device),
+        "sharp_turns": torch.as_tensor(turns, dtype=torch.long, device=device),
+        "difficulty": torch.as_tensor([difficulty.level(t) for t in turns], device=device),
+    }
 
 
 def _walkways(episodes: list[Episode], device) -> dict[str, Tensor]:
