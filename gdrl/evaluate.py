@@ -24,7 +24,14 @@ from gdrl.cli import one_line_composition_errors, user_errors
 from gdrl.envs.config import GuideDogConfig
 from gdrl.envs.factory import env_kind, guide_dog_env, make_episode_set_env, scenario_label
 from gdrl.envs.rewards import RewardConfig
-from gdrl.evaluation import TimedPolicy, eval_payload, plot_results, run_episodes, summarize
+from gdrl.evaluation import (
+    TimedPolicy,
+    by_difficulty,
+    eval_payload,
+    plot_results,
+    run_episodes,
+    summarize,
+)
 from gdrl.loading import run_config
 from gdrl.train import resolve_device
 
@@ -151,6 +158,9 @@ def _evaluate(env, policy, cfg, out_dir: Path, opts: EvalOptions, facts, title) 
     base = guide_dog_env(env)
     if base is not None:
         summary["scenario"] = scenario_label(base.config)
+        summary["by_difficulty"] = by_difficulty(results)
+        if base.feasibility is not None:  # the share of drawn episodes the lattice rejected
+            summary["feasibility_rejected_share"] = base.feasibility.rejected_share
     if hasattr(policy, "stats"):  # a planner's own counts (plans found, planning time)
         summary.update(policy.stats())
     payload = eval_payload(summary, results, trajectories=opts.plot_episodes)
@@ -195,6 +205,10 @@ def format_table(summary: dict[str, Any]) -> str:
     for key, value in rows:
         text = "-" if value is None else f"{value:.4g}" if isinstance(value, float) else str(value)
         lines.append(f"{key:<{width}}  {text}")
+    for level, row in summary.get("by_difficulty", {}).items():
+        lines.append(
+            f"{level}: {row['episodes']} episodes, safe success {row['safe_success_rate']:.3f}"
+        )
     return "\n".join(lines)
 
 

@@ -14,6 +14,7 @@ from scipy import ndimage
 
 import gdrl.baselines.feasibility as feasibility
 from gdrl import GuideDogEnv
+from gdrl.evaluation import by_difficulty, run_episodes
 from gdrl.sim.grid import GridStack
 from gdrl.sim.robot import GuidePair, RobotConfig
 from gdrl.world import difficulty
@@ -249,3 +250,20 @@ def test_floorplan_pools_hold_only_episodes_the_lattice_found_a_plan_for():
     assert report.checked >= 4 and 0 <= report.rejected_share < 1
     assert report.exhausted <= report.rejected
     assert env.pool.num_episodes == 4 and math.isfinite(report.seconds)
+
+
+def _idle(td):
+    td.set("action", torch.ones(td.batch_size, dtype=torch.long))  # IDLE
+    return td
+
+
+def test_evaluation_rows_carry_each_episodes_scenario_and_difficulty():
+    env = GuideDogEnv(batch_size=[6], scenario="mixed", pool_size=6, seed=0, feasibility="none")
+    results = run_episodes(env, _idle, max_steps=4)
+    pool = env.pool
+    assert [r.scenario for r in results] == pool.scenario
+    assert [r.difficulty for r in results] == pool.difficulty.tolist()
+    assert [r.sharp_turns for r in results] == pool.sharp_turns.tolist()
+    levels = by_difficulty(results)
+    assert sum(row["episodes"] for row in levels.values()) == 6
+    assert set(levels) <= set(difficulty.LEVELS)

@@ -18,8 +18,8 @@ from gdrl.envs.config import (
     from_mapping,
     resolve_config,
 )
-from gdrl.envs.crowd import Crowd
 from gdrl.envs.observations import OBSERVATION_TYPES, Percept
+from gdrl.envs.pools import ScenarioPools
 from gdrl.envs.resets import StepContinuingResets, observe_rows, reset_rows
 from gdrl.envs.rewards import PEDESTRIAN_TERMS, RewardConfig, RewardContext
 from gdrl.envs.specs import guide_dog_specs
@@ -28,13 +28,11 @@ from gdrl.envs.views import StateViews
 from gdrl.sim import kinematics
 from gdrl.sim.lidar import beam_angles, lidar_scan
 from gdrl.sim.robot import GuidePair
-from gdrl.world.pool import ScenarioPool
-from gdrl.world.scenarios import GENERATED, build_pool
 
 __all__ = ["CaneSensorConfig", "GuideDogConfig", "GuideDogEnv", "LidarConfig"]
 
 
-class GuideDogEnv(StepContinuingResets, StateViews, EnvBase):
+class GuideDogEnv(StepContinuingResets, StateViews, ScenarioPools, EnvBase):
     """A guide robot leading a person on a rigid cane through a 2D world, ``B`` worlds at once.
 
     Each world draws an episode (map, start, goal, local targets) from a pool built once by the
@@ -130,47 +128,6 @@ class GuideDogEnv(StepContinuingResets, StateViews, EnvBase):
         self.set_seed(cfg.seed)
 
     # ------------------------------------------------------------------------- settings, setup
-    @property
-    def pool_seed(self) -> int:
-        cfg = self.config
-        return cfg.seed if cfg.scenario_seed is None else cfg.scenario_seed
-
-    def draw_pool(self, scenario: str, pool_size: int, seed: int) -> ScenarioPool:
-        """A pool of ``scenario`` with this env's settings (what a replacement draw needs too)."""
-        cfg = self.config
-        return build_pool(
-            scenario,
-            pair=self._pair_template,
-            pool_size=pool_size,
-            seed=seed,
-            map_size=cfg.map_size,
-            resolution=cfg.resolution,
-            safety_margin=cfg.safety_margin,
-            start_clearance=cfg.start_clearance,
-            target_spacing=cfg.target_spacing,
-            **{name: getattr(cfg, name) for name in GENERATED},
-            mixture=cfg.mixture,
-            map_file=cfg.map_file,
-            start=cfg.start,
-            goal=cfg.goal,
-            device=self.device,
-        )
-
-    def use_pool(self, pool: ScenarioPool) -> None:
-        """Makes ``pool`` the episodes worlds draw from, with what is built from it: the people
-        and the scans at the episodes' starts. Worlds take it at their next reset."""
-        cfg = self.config
-        self.pool = pool
-        self.crowd = None  # env.pedestrians.count = 0: a static world
-        if cfg.pedestrians.count:
-            routes = cfg.pedestrians.routes
-            along = routes == "path" or (routes == "auto" and cfg.scenario == "corridor")
-            along = along and cfg.pedestrians.layout == "free"
-            people = (cfg.pedestrians, pool, cfg.worlds, self.device, cfg.robot)
-            self.crowd = Crowd(*people, along_path=along, backend=cfg.backend)
-        # The scan at each episode's start is a constant: cast once, so a partial reset is a gather.
-        self._start_scans = self._scan(pool.start, pool.map_index, noise=False)
-
     @property
     def robot(self):
         return self.config.robot

@@ -1,4 +1,4 @@
-"""Greedy evaluation on a fixed set of episodes, and the metrics of each episode and of the set.
+"""Greedy evaluation on a fixed set of episodes, and the metrics of each episode.
 
 Per episode (:class:`EpisodeResult`): outcome flags; steps and return; time to goal [s];
 robot path length [m]; the global path's length [m] and SPL (success weighted by path length,
@@ -27,7 +27,7 @@ from torchrl.envs import EnvBase, ExplorationType, set_exploration_type
 
 from gdrl.envs.factory import guide_dog_env
 from gdrl.envs.rewards import DISCOMFORT_DISTANCE
-from gdrl.safety import cane_contacts, safe_success_rate
+from gdrl.safety import cane_contacts
 from gdrl.safety.people import people_metrics
 from gdrl.sim.collision import transform_points
 
@@ -37,13 +37,9 @@ __all__ = [
     "EpisodeResult",
     "TimedPolicy",
     "episode_success",
-    "eval_payload",
     "guide_dog_env",
     "outcome",
-    "plot_results",
     "run_episodes",
-    "summarize",
-    "trajectory_records",
 ]
 
 # the rates and means of :func:`summarize`, in its order
@@ -168,6 +164,11 @@ class EpisodeResult:
     pedestrian_collision_follower: bool | None = None
     pedestrian_at_fault: bool | None = None
     intrusions_per_s: float = math.nan
+    # the pool episode's scenario and difficulty (gdrl.world.difficulty), where the env has them
+    scenario: str | None = None
+    difficulty: int | None = None
+    sharp_turns: int | None = None
+    narrowest_m: float = math.nan
     robot_xy: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)), repr=False)
     follower_xy: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)), repr=False)
     pedestrian_xy: np.ndarray | None = field(default=None, repr=False)  # (T + 1, N, 2)
@@ -300,10 +301,13 @@ def _guide_dog_results(base, rollout, within, common) -> list[EpisodeResult]:
     if crowd is not None:  # the cane's contacts with people too
         columns["cane_collision"] = columns["cane_collision"] | columns["pedestrian_collision_cane"]
     contact_step = follower_contact.float().argmax(1) + 1  # steps count from 1, as ``steps``
+    columns.update(_difficulty(base.pool, episode_index))
     results = []
     for i in range(n):  # building records for a few dozen evaluation episodes, not the hot path
         row = _host(columns, i)
         k = row["steps"]
+        if base.pool.scenario:
+            row["scenario"] = base.pool.scenario[int(episode_index[i])]
         results.append(
             EpisodeResult(
                 episode=int(episode_index[i]),
@@ -316,6 +320,17 @@ def _guide_dog_results(base, rollout, within, common) -> list[EpisodeResult]:
             )
         )
     return results
+
+
+def _difficulty(pool, episode_index) -> dict[str, torch.Tensor]:
+    """Each episode's difficulty, sharp turns and narrowest passage, where the pool has them."""
+    if pool.difficulty is None:
+        return {}
+    return {
+        "difficulty": pool.difficulty[episode_index],
+        "sharp_turns": pool.sharp_turns[episode_index],
+        "narrowest_m": pool.narrowest[episode_index],
+    }
 
 
 def _path_metrics(base, robot, within, episode_index, success) -> dict[str, torch.Tensor]:
@@ -379,103 +394,3 @@ def _pedestrian_metrics(nxt, within: torch.Tensor) -> dict[str, torch.Tensor]:
         "min_pedestrian_distance_m": torch.where(within, gap, math.inf).amin(1),
         "discomfort_rate": close.sum(1) / within.sum(1),
     }
-
-
-def summarize(results: list[EpisodeResult]) -> dict:
-    """Rates and means over the episodes (time to goal over the successful ones only); the keys
-    are :data:`SUMMARY_METRICS` and ``episodes``."""
-    if not results:
-        raise ValueError("no episodes to summarize")
-
-    def mean(name, rows=results):
-        values = [getattr(r, name) for r in rows]
-        values = [
-            v for v in values if v is not None and not (isinstance(v, float) and math.isnan(v))
-        ]
-        return float(np.mean(values)) if values else None
-
-    successes = [r for r in results if r.success]
-    hitch = [
-        r.max_abs_hitch_angle_rad for r in results if not math.isnan(r.max_abs_hitch_angle_rad)
-    ]
-    summary = {
-        "episodes": len(results),
-        "success_rate": mean("success"),
-        "safe_success_rate": safe_success_rate(results),
-        "robot_collision_rate": mean("robot_collision"),
-        "follower_collision_rate": mean("follower_collision"),
-        "cane_collision_rate": mean("cane_collision"),
-        "jackknife_rate": mean("jackknife"),
-        "timeout_rate": mean("timeout"),
-        "mean_return": mean("episode_return"),
-        "mean_steps": mean("steps"),
-        "mean_time_to_goal_s": mean("time_to_goal_s", successes) if successes else None,
-        "mean_path_length_m": mean("path_length_m"),
-        "spl": mean("spl"),
-        "min_robot_clearance_m": mean("min_robot_clearance_m"),
-        "min_follower_clearance_m": mean("min_follower_clearance_m"),
-        "mean_abs_hitch_angle_rad": mean("mean_abs_hitch_angle_rad"),
-        "max_abs_hitch_angle_rad": max(hitch, default=None),
-    }
-    if any(r.pedestrian_collision is not None for r in results):  # a world with pedestrians
-        summary.update(
-            pedestrian_collision_rate=mean("pedestrian_collision"),
-            min_pedestrian_distance_m=min(r.min_pedestrian_distance_m for r in results),
-            discomfort_rate=mean("discomfort_rate"),
-            pedestrian_collision_robot_rate=mean("pedestrian_collision_robot"),
-            pedestrian_collision_cane_rate=mean("pedestrian_collision_cane"),
-            pedestrian_collision_follower_rate=mean("pedestrian_collision_follower"),
-            pedestrian_at_fault_share=mean("pedestrian_at_fault", _touched_people(results)),
-            intrusions_per_s=mean("intrusions_per_s"),
-        )
-    return summary
-
-
-def _touched_people(results: list[EpisodeResult]) -> list[EpisodeResult]:
-    """The episodes in which a body of the pair, the cane included, touched a person."""
-    bodies = ("robot", "cane", "follower")
-    return [r for r in results if any(getattr(r, f"pedestrian_collision_{b}") for b in bodies)]
-
-
-def eval_payload(summary: dict, results: list[EpisodeResult], *, trajectories: int) -> dict:
-    """What ``eval.json`` holds: the summary, a row per episode, and the robot and follower paths
-    of the first ``trajectories`` episodes (what ``gdrl.report`` draws side by side, Fig. 6).
-    Training adds its learning curves (``curves``)."""
-    return {
-        "summary": summary,
-        "episodes": [r.row() for r in results],
-        "trajectories": [
-            {
-                "episode": r.episode,
-                "outcome": r.outcome,
-                "follower_contact_step": r.follower_contact_step,
-                "robot_xy": np.round(r.robot_xy, 4).tolist(),
-                "follower_xy": np.round(r.follower_xy, 4).tolist(),
-                **(
-                    {"pedestrian_xy": np.round(r.pedestrian_xy, 4).tolist()}
-                    if r.pedestrian_xy is not None
-                    else {}
-                ),
-            }
-            for r in results[:trajectories]
-            if len(r.robot_xy)
-        ],
-    }
-
-
-def trajectory_records(payload: dict, label: str = ""):
-    """The :class:`~gdrl.plotting.TrajectoryRecord` of each path an ``eval.json`` holds."""
-    from gdrl.plotting import TrajectoryRecord
-
-    return [TrajectoryRecord.from_payload(t, label) for t in payload.get("trajectories", [])]
-
-
-def plot_results(env: EnvBase, results: list[EpisodeResult], path, *, count: int, title: str):
-    """Fig. 6 style picture of the first ``count`` episodes; ``None`` without gdrl ground truth."""
-    from gdrl.plotting import plot_trajectories
-
-    base = guide_dog_env(env)
-    records = [r.record() for r in results[:count] if len(r.robot_xy)]
-    if base is None or not records:
-        return None
-    return plot_trajectories(base.pool, records, path, title=title)
