@@ -90,6 +90,19 @@ def test_a_turn_too_tight_for_the_trailer_has_no_plan(tmp_path):
     assert policy.stats()["plan_exhausted_rate"] == 1.0
 
 
+def test_a_search_out_of_budget_is_tried_again_with_the_retry_settings(tmp_path):
+    """On the 1.6 m L corridor 50 expansions are too few; the retry's default budget plans it,
+    and the merged plan drives the pair round the corner unhurt."""
+    env = l_corridor(tmp_path, 1.6)
+    alone = LatticePolicy(env, max_expansions=50)
+    run_episodes(env, alone, max_steps=5)
+    assert alone.stats()["plan_found_rate"] == 0.0 and alone.stats()["plan_exhausted_rate"] == 0.0
+    retried = LatticePolicy(env, max_expansions=50, retry={"max_expansions": 20000})
+    result = run_episodes(env, retried, max_steps=200)[0]
+    assert retried.stats()["plan_found_rate"] == 1.0
+    assert result.success and not result.follower_collision and not result.jackknife
+
+
 def test_the_lattice_replans_when_the_pair_leaves_its_plan(tmp_path):
     env = straight_corridor(tmp_path, worlds=1)
     policy = LatticePolicy(env)

@@ -16,3 +16,6 @@ build:
   margin_weight: 0.5       # [s/s] extra cost per second of a body within the safety margin
   pops: 32                 # nodes each world expands per search iteration
   max_expansions: 20000    # per world and plan; then "no plan"
+  retry:                   # where that ran out of budget, search again, greedier (the
+    heuristic_weight: 3.0  # feasibility oracle's settings: it finds plans for other episodes)
+    max_expansions: 8000

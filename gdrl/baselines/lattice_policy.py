@@ -5,7 +5,7 @@ from __future__ import annotations
 import torch
 from tensordict import TensorDictBase
 
-from gdrl.baselines.lattice import LatticePlanner
+from gdrl.baselines.lattice import LatticePlanner, Plan
 from gdrl.baselines.lookahead import LookaheadPolicy
 from gdrl.baselines.model import model_state
 from gdrl.sim.kinematics import wrap_angle
@@ -26,16 +26,23 @@ class LatticePolicy:
     Args:
         env: the :class:`~gdrl.envs.guide_dog.GuideDogEnv` it drives.
         replan_tolerance: [m, rad] deviation from the plan that triggers a new one.
+        retry: :class:`LatticePlanner` settings to search again with where a search ran out of
+            budget without a plan (not where it proved there is none); ``None``: no second search.
+            Searches of other settings find plans for other episodes: on 64 held-out floor plans
+            the default settings found 78% of the plans the feasibility oracle's had found.
         **planner: :class:`LatticePlanner` settings.
     """
 
     knows = "the map, the goal and the exact robot-cane-follower model (a global plan)"
 
-    def __init__(self, env, *, replan_tolerance: float = 0.05, **planner) -> None:
+    def __init__(
+        self, env, *, replan_tolerance: float = 0.05, retry: dict | None = None, **planner
+    ) -> None:
         if not replan_tolerance > 0:
             raise ValueError(f"policy.replan_tolerance must be > 0, got {replan_tolerance}")
         self.env, self.tolerance = env, replan_tolerance
         self.planner = LatticePlanner(env, **planner)
+        self.retry = None if retry is None else LatticePlanner(env, **{**planner, **dict(retry)})
         self.fallback = LookaheadPolicy(env)
         self._worlds = 0
         self._plans = []  # the Plan of each planning call, for stats()
@@ -102,7 +109,7 @@ class LatticePolicy:
 
     def _replan(self, td: TensorDictBase, worlds: torch.Tensor) -> None:
         sub = td[worlds]
-        plan = self.planner.plan(model_state(sub, self.env), sub["episode_index"][:, 0])
+        plan = self._search(model_state(sub, self.env), sub["episode_index"][:, 0])
         self._plans.append(plan)
         t = min(plan.actions.shape[1], self._actions.shape[1])
         self._actions[worlds] = -1
@@ -113,6 +120,15 @@ class LatticePolicy:
         self._cursor[worlds] = 0
         self._episode[worlds] = sub["episode_index"][:, 0]
         self._has_plan[worlds] = plan.found
+
+    def _search(self, start, episode) -> Plan:
+        """A plan from ``start`` ``(n,)`` for pool episodes ``episode``, searched again with
+        ``retry`` where the first search ran out of budget."""
+        plan = self.planner.plan(start, episode)
+        again = (~plan.found & ~plan.exhausted).nonzero()[:, 0]
+        if self.retry is None or again.numel() == 0:
+            return plan
+        return _merged(plan, self.retry.plan(start[again], episode[again]), again)
 
     def stats(self) -> dict[str, float]:
         """Planning so far: ``plans`` made, the fraction ``plan_found_rate`` that reached the goal
@@ -131,3 +147,31 @@ class LatticePolicy:
             "plan_expansions_mean": float(expansions.mean()),
             "planning_s_per_plan": seconds / found.numel(),
         }
+
+
+def _merged(first: Plan, second: Plan, rows: torch.Tensor) -> Plan:
+    """``first`` with its ``rows`` replaced by ``second``'s plans (padded to one length)."""
+    steps = max(first.actions.shape[1], second.actions.shape[1])
+
+    def actions(p):
+        return torch.nn.functional.pad(p.actions, (0, steps - p.actions.shape[1]), value=-1)
+
+    def states(p):
+        return torch.cat(
+            (p.states, p.states[:, -1:].expand(-1, steps + 1 - p.states.shape[1], -1)), 1
+        )
+
+    merged = Plan(
+        actions(first),
+        states(first),
+        first.length.clone(),
+        first.found.clone(),
+        first.exhausted.clone(),
+        first.expansions.clone(),
+        first.seconds + second.seconds,
+    )
+    merged.actions[rows], merged.states[rows] = actions(second), states(second)
+    merged.length[rows], merged.found[rows] = second.length, second.found
+    merged.exhausted[rows] = second.exhausted
+    merged.expansions[rows] += second.expansions
+    return merged
