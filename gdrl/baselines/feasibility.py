@@ -9,8 +9,9 @@ the same, so that a pool holds only episodes a plan is known for; :class:`Feasib
 how many were rejected, and how many of those were proven infeasible.
 
 The oracle searches greedier than ``policy=lattice`` (:data:`ORACLE`: heuristic weight 3 and
-8,000 expansions, against 1.5 and 20,000): on 64 drawn floor-plan episodes (seed 1) it planned
-in 6.3 s against 14.5 s, and found plans for 42% against 45% of them.
+8,000 expansions, against 1.5 and 20,000): on 64 drawn floor-plan episodes
+(``benchmarks/floorplans.py``) it planned in 5.9 s against 12.2 s, and found plans for 42%
+against 38% of them.
 
 ``env.feasibility`` picks the episodes checked: ``auto`` those of ``floorplan`` (where turning
 a rigid cane through a door from a narrow corridor is often impossible), ``all``, or ``none``.
