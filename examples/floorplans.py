@@ -14,12 +14,12 @@ from pathlib import Path
 import matplotlib
 
 matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-from PIL import Image  # noqa: E402
+import matplotlib.pyplot as plt
+import numpy as np
+from PIL import Image
 
-from gdrl import GuideDogEnv  # noqa: E402
-from gdrl.world.difficulty import LEVELS  # noqa: E402
+from gdrl import GuideDogEnv
+from gdrl.world.difficulty import LEVELS
 
 
 def save_ros_map(occupied: np.ndarray, resolution: float, path: Path) -> None:
