@@ -17,6 +17,7 @@ else:
     import gymnasium as _gym
 
     from gdrl import config as _config  # noqa: F401  (registers the Hydra schemas)
+    from gdrl.baselines import feasibility as _feasibility  # noqa: F401  (the pools' oracle)
     from gdrl.envs.config import GuideDogConfig
     from gdrl.envs.factory import make_env
     from gdrl.envs.guide_dog import GuideDogEnv

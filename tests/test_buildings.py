@@ -267,3 +267,10 @@ def test_evaluation_rows_carry_each_episodes_scenario_and_difficulty():
     levels = by_difficulty(results)
     assert sum(row["episodes"] for row in levels.values()) == 6
     assert set(levels) <= set(difficulty.LEVELS)
+
+
+def test_without_an_oracle_a_checked_pool_is_an_error_naming_the_key(monkeypatch):
+    monkeypatch.setattr("gdrl.envs.pools.FEASIBILITY_ORACLES", {})
+    with pytest.raises(RuntimeError, match="env.feasibility=all: no feasibility oracle"):
+        GuideDogEnv(batch_size=[1], scenario="random", pool_size=2, seed=0, feasibility="all")
+    GuideDogEnv(batch_size=[1], scenario="random", pool_size=2, seed=0, feasibility="none")

@@ -28,6 +28,7 @@ import torch
 from torch import Tensor
 
 from gdrl.baselines.lattice import LatticePlanner
+from gdrl.envs.pools import FEASIBILITY_ORACLES
 from gdrl.world.pool import ScenarioPool, cat_pools
 from gdrl.world.scenarios import ScenarioError
 
@@ -118,3 +119,6 @@ def replace_infeasible(env, mode: str = "auto") -> Feasibility | None:
     report.seconds = time.perf_counter() - began
     log.info("%s", report)
     return report
+
+
+FEASIBILITY_ORACLES["lattice"] = replace_infeasible

@@ -117,12 +117,8 @@ class GuideDogEnv(StepContinuingResets, StateViews, ScenarioPools, EnvBase):
         )
         self.beams = beam_angles(cfg.lidar.beams, device=self.device)
         self.use_pool(self.pool)
-        self.feasibility = None  # what the lattice oracle rejected and replaced (env.feasibility)
-        if cfg.feasibility != "none":
-            # a local import: the oracle is a planner (gdrl.baselines) over this env's own model
-            from gdrl.baselines.feasibility import replace_infeasible
-
-            self.feasibility = replace_infeasible(self, cfg.feasibility)
+        # what the lattice oracle rejected and replaced (env.feasibility; gdrl.envs.pools)
+        self.feasibility = self.check_feasibility(cfg.feasibility)
         self._make_specs()
         self._init_state()
         self.set_seed(cfg.seed)

@@ -1,6 +1,10 @@
 """What a :class:`~gdrl.envs.guide_dog.GuideDogEnv` builds from its scenario: drawing a pool of
-episodes with the env's settings, and taking a pool, with the people and the start scans built
-from it (what replacing infeasible draws, :mod:`gdrl.baselines.feasibility`, needs)."""
+episodes with the env's settings, taking a pool with the people and the start scans built from
+it, and having its episodes checked feasible.
+
+The check is a planner's, a floor above the env (:mod:`gdrl.baselines.feasibility`, the lattice),
+so the env does not import it: the planner registers itself in :data:`FEASIBILITY_ORACLES`, and
+``import gdrl`` imports it."""
 
 from __future__ import annotations
 
@@ -8,7 +12,10 @@ from gdrl.envs.crowd import Crowd
 from gdrl.world.pool import ScenarioPool
 from gdrl.world.scenarios import GENERATED, build_pool
 
-__all__ = ["ScenarioPools"]
+__all__ = ["FEASIBILITY_ORACLES", "ScenarioPools"]
+
+# name -> oracle(env, mode): checks the env's pool, replaces what fails, returns its report
+FEASIBILITY_ORACLES: dict = {}
 
 
 class ScenarioPools:
@@ -54,3 +61,15 @@ class ScenarioPools:
             self.crowd = Crowd(*people, along_path=along, backend=cfg.backend)
         # The scan at each episode's start is a constant: cast once, so a partial reset is a gather.
         self._start_scans = self._scan(pool.start, pool.map_index, noise=False)
+
+    def check_feasibility(self, mode: str):
+        """Runs the registered oracle on the pool (``env.feasibility`` ``mode``); ``None`` with
+        ``none`` or when it checks nothing."""
+        if mode == "none":
+            return None
+        if "lattice" not in FEASIBILITY_ORACLES:
+            raise RuntimeError(
+                f"env.feasibility={mode}: no feasibility oracle is registered "
+                "(import gdrl.baselines.feasibility), or set env.feasibility=none"
+            )
+        return FEASIBILITY_ORACLES["lattice"](self, mode)
