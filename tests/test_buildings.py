@@ -14,6 +14,8 @@ from scipy import ndimage
 
 import gdrl.baselines.feasibility as feasibility
 from gdrl import GuideDogEnv
+from gdrl.baselines.lattice import Plan
+from gdrl.baselines.lattice_policy import _merged
 from gdrl.evaluation import by_difficulty, run_episodes
 from gdrl.sim.grid import GridStack
 from gdrl.sim.robot import GuidePair, RobotConfig
@@ -160,14 +162,16 @@ def test_sharp_turns_in_closed_form():
     assert [difficulty.level(t) for t in (0, 3, 4, 5, 6, 9)] == [0, 0, 1, 1, 2, 2]
 
 
-def test_narrowest_is_a_doors_clear_width():
+@pytest.mark.parametrize("door, width", [(5, 1.0), (7, 1.4)])
+def test_narrowest_is_a_doors_clear_width(door, width):
     grid = np.ones((30, 30), dtype=bool)
     grid[5:25, 5:25] = False  # a room 4 m across
     grid[14, :] = True
-    grid[14, 10:15] = False  # a wall across it with a door of 5 cells (1.0 m)
+    grid[14, 12 - door // 2 : 13 + door // 2] = False  # a wall across it, a door round column 12
     distance = GridStack.from_numpy(grid, resolution=RES).distance[0].numpy()
-    path = np.array([[2.5, 1.5], [2.5, 4.5]])  # through the door's middle cell (column 12)
-    assert difficulty.narrowest(path, distance, RES, (0.0, 0.0)) == pytest.approx(1.0, abs=1e-6)
+    y = np.arange(2.0, 4.01, 0.1)  # through the door's middle column, well clear of the walls
+    path = np.c_[np.full_like(y, 2.5), y]
+    assert difficulty.narrowest(path, distance, RES, (0.0, 0.0)) == pytest.approx(width, abs=1e-6)
 
 
 def _two_maps(tmp_path, second_resolution=0.1):
@@ -210,6 +214,32 @@ def test_take_and_cat_keep_episodes_with_their_maps():
     assert torch.equal(picked.start, torch.stack((b.start[1], a.start[0])))
     assert picked.targets.shape[1] == max(a.targets.shape[1], b.targets.shape[1])
     assert picked.sharp_turns.tolist() == [b.sharp_turns[1].item(), a.sharp_turns[0].item()]
+    assert picked.scenario == ["corridor", "random"]
+    assert np.array_equal(picked.paths[0], b.paths[1]) and np.array_equal(
+        picked.paths[1], a.paths[0]
+    )
+    assert picked.walkways.shape[0] == 2 and picked.num_walkways.tolist() == [0, 0]
+
+
+def test_a_retried_plan_replaces_only_its_rows():
+    def plan(b, t, value):
+        return Plan(
+            torch.full((b, t), value),
+            torch.full((b, t + 1, 4), float(value)),
+            torch.full((b,), t),
+            torch.zeros(b, dtype=torch.bool),
+            torch.zeros(b, dtype=torch.bool),
+            torch.ones(b, dtype=torch.long),
+            1.0,
+        )
+
+    second = plan(1, 5, 2)
+    second.found[:] = True
+    merged = _merged(plan(3, 2, 1), second, torch.tensor([1]))
+    assert merged.actions.tolist() == [[1, 1, -1, -1, -1], [2] * 5, [1, 1, -1, -1, -1]]
+    assert merged.states.shape == (3, 6, 4) and (merged.states[0, 2:] == 1).all()
+    assert merged.found.tolist() == [False, True, False] and merged.length.tolist() == [2, 5, 2]
+    assert merged.expansions.tolist() == [1, 2, 1] and merged.seconds == 2.0
 
 
 def _fake_oracle(monkeypatch, ok):
@@ -244,7 +274,7 @@ def test_auto_checks_floorplans_only_and_a_never_feasible_scenario_is_an_error(m
         GuideDogEnv(batch_size=[2], scenario="random", pool_size=4, seed=0, feasibility="all")
 
 
-def test_floorplan_pools_hold_only_episodes_the_lattice_found_a_plan_for():
+def test_floorplan_pools_are_checked_and_keep_their_size():
     env = GuideDogEnv(batch_size=[2], scenario="floorplan", pool_size=4, seed=5)
     report = env.feasibility
     assert report.checked >= 4 and 0 <= report.rejected_share < 1

@@ -103,7 +103,10 @@ def cat_pools(pools: list[ScenarioPool]) -> ScenarioPool:
         if all(getattr(p, name) is not None for p in pools):
             joined[name] = torch.cat([getattr(p, name) for p in pools])
     for name in ("targets", "walkways"):  # padded to the longest, with each row's first or last
-        joined[name] = _cat_padded([getattr(p, name) for p in pools], last=name == "targets")
+        if all(getattr(p, name) is not None for p in pools):
+            joined[name] = _cat_padded([getattr(p, name) for p in pools], last=name == "targets")
+    if len({bool(p.scenario) for p in pools}) > 1:
+        raise ValueError("cat_pools: some pools name their episodes' scenarios and some do not")
     host = {n: [row for p in pools for row in getattr(p, n)] for n in _HOST}
     return ScenarioPool(grids=grids, **host, **joined)
 

@@ -121,11 +121,11 @@ def load_ros_map(yaml_path: str | Path) -> RosMap:
 
 
 def map_paths(spec: str | Path) -> list[Path]:
-    """The map YAMLs ``env.map_file`` names: one file, or every ``*.yaml`` in a directory
-    (sorted by name); raises :class:`MapFileError` when there are none."""
+    """The map YAMLs ``env.map_file`` names: one file, or every ``*.yaml`` and ``*.yml`` in a
+    directory (sorted by name); raises :class:`MapFileError` when there are none."""
     path = Path(spec).expanduser()
     if path.is_dir():
-        found = sorted(path.glob("*.yaml")) + sorted(path.glob("*.yml"))
+        found = sorted([*path.glob("*.yaml"), *path.glob("*.yml")])
         if not found:
             raise MapFileError(f"env.map_file: the directory {path} holds no *.yaml map")
         return found

@@ -1,9 +1,10 @@
 """Furniture in a plan's rooms: desks and tables in rooms, columns in halls.
 
 Desks are 0.7 x 1.4 m, either way round; tables square, 0.8-1.2 m a side; columns 0.4 m square,
-on a grid 4 m apart, at least 1.5 m from a hall's walls. A piece goes where its cells and a
-cell round them are room cells of its room, off the free zones in front of doors and off other
-pieces; a draw that does not fit is dropped (ten tries a piece).
+on a grid 4 m apart, at least 1.5 m from a hall's walls. A piece goes where its cells are room
+cells of its room (it may stand against a wall), off the free zones in front of doors, and a
+cell clear of other pieces; a draw that does not fit is dropped (ten tries a piece). A column
+is left out where it would stand in front of a door.
 """
 
 from __future__ import annotations
@@ -24,7 +25,7 @@ def furnish(rng, plan, cells, cfg) -> np.ndarray:
     taken = np.zeros_like(plan.keep_free)
     for k, box in enumerate(plan.rooms, start=1):  # tens of rooms per building, at build time
         if k in plan.halls:
-            _columns(box, cells, taken)
+            _columns(box, cells, taken, plan.keep_free)
             continue
         for _ in range(int(rng.integers(cfg.furniture[0], cfg.furniture[1] + 1))):
             size = _DESK if rng.random() < 0.5 else (rng.uniform(*_TABLE),) * 2
@@ -51,10 +52,11 @@ def _fits(plan, taken, room: int, u0: int, v0: int, su: int, sv: int) -> bool:
     )
 
 
-def _columns(box, cells, taken) -> None:
+def _columns(box, cells, taken, keep_free) -> None:
     """Columns on a grid in a hall, away from its walls."""
     u0, u1, v0, v1 = box
     side, gap, edge = cells.of(_COLUMN), cells.of(_COLUMN_SPACING), cells.of(_COLUMN_FROM_WALL)
     for v in range(v0 + edge, v1 - edge - side + 1, gap):  # a few columns a hall
         for u in range(u0 + edge, u1 - edge - side + 1, gap):
-            taken[v : v + side, u : u + side] = True
+            if not keep_free[v : v + side, u : u + side].any():
+                taken[v : v + side, u : u + side] = True

@@ -10,8 +10,9 @@ a box's edge falls on a cell centre.
 * The main corridor runs the building's length, its ends dead ends at the outer wall.
 * Each branch leaves it up, down or both ways (a T or an X junction); with ``dead_end`` it stops
   short of the outer wall, and the space beyond it is solid (a stair or service core).
-* Each block between corridors is one open hall (``hall``) or a grid of rooms, one or two rows
-  deep, each room ``room_size`` a side where the block allows it.
+* Each block between corridors is one open hall (``hall``) or a grid of rooms, in as many rows
+  and columns as fit rooms ``room_size`` a side; a room of an inner row is reached through
+  its neighbours.
 * Doors: a room next to a corridor opens onto it with ``corridor_door``; rooms are then joined
   through doors between neighbours until every room that can be reached is, and neighbours side
   by side share a door with ``connecting_door`` more. A door keeps a cell of wall at either end.
@@ -99,6 +100,7 @@ def _corridors(rng, nu: int, nv: int, cells: _Cells, cfg: FloorplanConfig):
         if len(placed) == count:
             break
         bw = cells.of(rng.uniform(*cfg.corridor_width))
+        # the high end is exclusive: a branch never starts at the last cell the check allows
         u0 = int(rng.integers(2 * wall + room, max(2 * wall + room + 1, nu - 2 * wall - room - bw)))
         spans = sorted([*placed, (u0, u0 + bw)])
         edges = [0, *(e for s in spans for e in s), nu]
