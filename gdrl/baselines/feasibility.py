@@ -97,7 +97,9 @@ def replace_infeasible(env, mode: str = "auto") -> Feasibility | None:
     pieces, size = [pool], pool.num_episodes
     bad = checked[~found].tolist()
     if bad and env.config.start is not None and env.config.goal is not None:
-        raise ScenarioError(f"env.feasibility: env.start -> env.goal has no lattice plan ({report})")
+        raise ScenarioError(
+            f"env.feasibility: env.start -> env.goal has no lattice plan ({report})"
+        )
     while bad and report.rounds < _ROUNDS:  # a few rounds, each a batched plan of many draws
         report.rounds += 1
         for kind in sorted({pool.scenario[i] for i in bad}):

@@ -98,6 +98,13 @@ class MapEpisodes:
             return None
         return Episode(self.map_id, start, np.asarray(goal_xy[:2], dtype=np.float64), path)
 
+    def drawn_episode(self, start_xy, goal_xy) -> Episode | None:
+        """:meth:`episode` for a drawn start, ``None`` where start and goal are not connected."""
+        try:
+            return self.episode(start_xy, goal_xy)
+        except NoPathError:
+            return None
+
     def random_episode(self, rng, min_goal_distance: float, tries: int | None = None, goal=None):
         cells = self.free_cells()
         if len(cells) == 0:
@@ -118,10 +125,7 @@ class MapEpisodes:
                 goal_xy = self.planner.centre_of(far[rng.integers(len(far))])
             else:
                 goal_xy = np.asarray(goal, dtype=np.float64)
-            try:
-                episode = self.episode(start_xy, goal_xy)
-            except NoPathError:
-                continue
+            episode = self.drawn_episode(start_xy, goal_xy)
             if episode is not None:
                 return episode
         return None

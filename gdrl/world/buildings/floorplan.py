@@ -17,7 +17,7 @@ from gdrl.world.buildings.doors import DOOR
 from gdrl.world.buildings.furniture import furnish
 from gdrl.world.buildings.layout import _Cells, draw_plan
 from gdrl.world.episodes import Episode, MapEpisodes
-from gdrl.world.planning import GridPlanner, NoPathError
+from gdrl.world.planning import GridPlanner
 
 __all__ = ["Building", "building_episode", "floorplan_map"]
 
@@ -88,10 +88,7 @@ def building_episode(
         if len(goals) == 0:
             continue
         goal_xy = planner.centre_of(goals[rng.integers(len(goals))])
-        try:
-            episode = on_map.episode(start_xy, goal_xy)
-        except NoPathError:
-            continue
+        episode = on_map.drawn_episode(start_xy, goal_xy)
         if episode is not None:
             return episode
     return None
