@@ -1,9 +1,20 @@
 """Checkpoints written atomically (a temporary file renamed over the old one), read as data:
-``torch.load(weights_only=True)``, which runs no code a file names."""
+``torch.load(weights_only=True)``, which runs no code a file names.
+
+A checkpoint is a dict: ``config`` (the run's config as plain containers), ``loss`` (the
+Q-network's and its target's tensors), and for resuming ``state`` (counters, learning curves),
+``optimizer`` and ``buffer`` (the replay buffer as a TensorDict). :func:`load_checkpoint` checks
+that shape and names the file and the part that is wrong in one line. A file that pickles other
+objects (one of an older gdrl, or a hostile one) is refused, unless the caller trusts it
+(``trust_checkpoint=true``): then it is unpickled as such, with a warning, and runs what it names.
+"""
 
 from __future__ import annotations
 
 import os
+import pickle
+import warnings
+from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
@@ -41,8 +52,13 @@ def save_checkpoint(path: str | Path, payload: dict[str, Any]) -> Path:
     return path
 
 
-def load_checkpoint(path: str | Path, *, key: str = "resume") -> dict[str, Any]:
-    """The payload of a checkpoint file; ``key`` is the config key that named it, for errors."""
+def load_checkpoint(
+    path: str | Path, *, key: str = "resume", trust: bool = False, resume: bool | None = None
+) -> dict[str, Any]:
+    """The payload of a checkpoint file, checked (:func:`check_payload`); ``key`` is the config
+    key that named it, for errors. ``trust`` unpickles a file that holds other objects than data
+    (it runs the code the file names: only for a file the user trusts). ``resume`` (default:
+    ``key == "resume"``) also requires the counters a resumed run needs."""
     path = Path(path).expanduser()
     if not path.is_file():
         raise CheckpointError(f"{key}: checkpoint {path} does not exist")
@@ -50,11 +66,62 @@ def load_checkpoint(path: str | Path, *, key: str = "resume") -> dict[str, Any]:
         with torch.serialization.safe_globals(_SAFE_GLOBALS):
             payload = torch.load(path, map_location="cpu", weights_only=True)
     except Exception as err:  # torch raises several kinds for a corrupt or unsafe file
-        reason = str(err).strip().splitlines()[-1] if str(err).strip() else type(err).__name__
-        raise CheckpointError(f"{key}: cannot read checkpoint {path} ({reason[:200]})") from err
-    if not isinstance(payload, dict) or "loss" not in payload:
-        raise CheckpointError(f"{key}: {path} is not a gdrl checkpoint")
+        if not (trust and isinstance(err, pickle.UnpicklingError)):
+            raise CheckpointError(_unreadable(key, path, err)) from err
+        payload = _load_trusted(path, key)
+    check_payload(payload, path, key=key, resume=key == "resume" if resume is None else resume)
     return payload
+
+
+def _unreadable(key: str, path: Path, err: Exception) -> str:
+    reason = str(err).strip().splitlines() or [type(err).__name__]
+    line = f"{key}: cannot read checkpoint {path} as data ({reason[-1][:200]})"
+    if isinstance(err, pickle.UnpicklingError):
+        line += (
+            "; if it is a checkpoint of an older gdrl that you trust, trust_checkpoint=true "
+            "loads it and runs the code it names"
+        )
+    return line
+
+
+def _load_trusted(path: Path, key: str) -> Any:
+    warnings.warn(
+        f"{key}: {path} holds pickled objects; trust_checkpoint=true unpickles it, which runs "
+        "any code it names",
+        stacklevel=3,
+    )
+    try:
+        return torch.load(path, map_location="cpu", weights_only=False)
+    except Exception as err:  # a file that is not even a pickle
+        raise CheckpointError(_unreadable(key, path, err)) from err
+
+
+def check_payload(payload: Any, path: Path | str, *, key: str, resume: bool = False) -> None:
+    """Raises :class:`CheckpointError`, naming ``path`` and the part, unless ``payload`` is a
+    gdrl checkpoint: a dict with a ``config`` mapping (with an ``env`` node) and a ``loss``
+    mapping of names to tensors; with ``resume``, ``state`` with integer ``frames`` and
+    ``updates`` and a ``history`` mapping."""
+
+    def fail(what: str):
+        raise CheckpointError(f"{key}: {path} is not a gdrl checkpoint: {what}")
+
+    if not isinstance(payload, Mapping):
+        fail(f"it holds a {type(payload).__name__}, not a dict")
+    for part in ("config", "loss", *(("state",) if resume else ())):
+        if not isinstance(payload.get(part), Mapping):
+            fail(f"'{part}' is missing" if part not in payload else f"'{part}' is not a mapping")
+    if not isinstance(payload["config"].get("env"), Mapping):
+        fail("its 'config' has no 'env' node")
+    bad = [k for k, v in payload["loss"].items() if not isinstance(v, torch.Tensor)]
+    if bad or not payload["loss"]:
+        fail(f"'loss' entries {bad[:3]} are not tensors" if bad else "'loss' is empty")
+    if resume:
+        state = payload["state"]
+        counters = [state.get(n) for n in ("frames", "updates")]
+        if not all(isinstance(c, int) and c >= 0 for c in counters):
+            fail("'state' lacks non-negative integer 'frames' and 'updates'")
+        if not isinstance(state.get("history"), Mapping):
+            fail("'state' has no 'history' mapping")
 
 
 def load_loss_state(loss: torch.nn.Module, payload: dict[str, Any], *, what: str) -> None:
@@ -62,4 +129,4 @@ def load_loss_state(loss: torch.nn.Module, payload: dict[str, Any], *, what: str
     try:
         loss.load_state_dict(payload["loss"])
     except (RuntimeError, ValueError, KeyError) as err:
-        raise CheckpointError(f"{what} ({str(err).splitlines()[0]})") from err
+        raise CheckpointError(f"{what} ({str(err).strip().splitlines()[0]})") from err

@@ -82,17 +82,19 @@ def evaluate_checkpoint(
     *,
     env_overrides: list[str] = (),
     variant: str | None = None,
+    trust: bool = False,
     **options,
 ) -> dict[str, Any]:
     """Greedy evaluation of ``checkpoint`` on held-out episodes; returns the summary.
 
     ``env_overrides`` are dot-list strings such as ``"env.scenario=corridor"``; ``variant``
-    names the agent in reports (default: :func:`agent_variant`); ``options`` are
+    names the agent in reports (default: :func:`agent_variant`); ``trust`` loads a checkpoint
+    that pickles objects (:func:`gdrl.checkpoint.load_checkpoint`); ``options`` are
     :class:`EvalOptions` keys (``episodes``, ``animate``, ...).
     """
     opts = EvalOptions(**options)
     opts.validate()
-    payload = load_checkpoint(checkpoint, key="checkpoint")
+    payload = load_checkpoint(checkpoint, key="checkpoint", trust=trust)
     cfg = run_config(payload, env_overrides, checkpoint)
     env = _held_out_env(cfg, opts)
     # the agent as the run built it; its loss module holds the trained Q-network's parameters
@@ -255,6 +257,7 @@ def _main(cfg: DictConfig) -> float:
             out_dir,
             env_overrides=env_overrides,
             variant=cfg.get("variant"),
+            trust=bool(cfg.trust_checkpoint),
             **common,
         )
     print(format_table(summary))  # the CLI's output; the library functions only log

@@ -14,7 +14,7 @@ from omegaconf import DictConfig, OmegaConf
 from torchrl.envs import EnvBase
 from torchrl.modules import QValueActor
 
-from gdrl.checkpoint import load_checkpoint, load_loss_state
+from gdrl.checkpoint import CheckpointError, load_checkpoint, load_loss_state
 
 __all__ = ["TrainedAgent", "load_policy", "load_trained", "run_config"]
 
@@ -35,7 +35,11 @@ def run_config(payload: dict, env_overrides: Sequence[str] = (), checkpoint="che
     applied; a key the schema lacks is an error."""
     from gdrl.evaluate import with_current_schema
 
-    cfg = with_current_schema(OmegaConf.create(payload["config"]))
+    try:
+        cfg = with_current_schema(OmegaConf.create(payload["config"]))
+    except Exception as err:  # omegaconf's validation errors run over several lines
+        reason = str(err).strip().splitlines()[0] if str(err).strip() else type(err).__name__
+        raise CheckpointError(f"{checkpoint}: its config does not fit gdrl's ({reason})") from err
     OmegaConf.set_struct(cfg, True)
     try:
         return OmegaConf.merge(cfg, OmegaConf.from_dotlist(list(env_overrides)))
@@ -46,13 +50,18 @@ def run_config(payload: dict, env_overrides: Sequence[str] = (), checkpoint="che
 
 
 def load_trained(
-    checkpoint: str | Path, device="cpu", *, env_overrides: Sequence[str] = ()
+    checkpoint: str | Path,
+    device="cpu",
+    *,
+    env_overrides: Sequence[str] = (),
+    trust: bool = False,
 ) -> TrainedAgent:
-    """The trained agent of ``checkpoint`` on ``device``, eager (no ``torch.compile``)."""
+    """The trained agent of ``checkpoint`` on ``device``, eager (no ``torch.compile``);
+    ``trust`` loads a checkpoint that pickles objects (:func:`gdrl.checkpoint.load_checkpoint`)."""
     from gdrl.agent import build_agent
     from gdrl.envs.factory import env_kind, make_env
 
-    payload = load_checkpoint(checkpoint, key="checkpoint")
+    payload = load_checkpoint(checkpoint, key="checkpoint", trust=trust)
     cfg = run_config(payload, env_overrides, checkpoint)
     cfg.compile = False
     one = {"batch_size": [1]}
@@ -65,9 +74,9 @@ def load_trained(
     return TrainedAgent(agent.actor, cfg, env, Path(checkpoint))
 
 
-def load_policy(checkpoint: str | Path, device="cpu") -> QValueActor:
+def load_policy(checkpoint: str | Path, device="cpu", *, trust: bool = False) -> QValueActor:
     """The greedy actor of ``checkpoint``, a TorchRL ``TensorDictModule``: it reads the
     observation key its env gives (``observation``, or ``pixels_stack`` for frames) and writes
     ``action`` and ``action_value``. Raises :class:`gdrl.checkpoint.CheckpointError` for a
-    missing or unreadable file."""
-    return load_trained(checkpoint, device).actor
+    missing, unreadable or malformed file, and for one that pickles objects unless ``trust``."""
+    return load_trained(checkpoint, device, trust=trust).actor

@@ -134,7 +134,8 @@ def train(cfg: DictConfig, run_dir: str | Path) -> dict[str, Any]:
     for stale in run_dir.glob("*.tmp"):  # a write that a kill interrupted; the last file stands
         stale.unlink()
     validate_train_config(cfg)
-    resume = load_checkpoint(cfg.resume) if cfg.resume else None
+    trust = bool(cfg.get("trust_checkpoint", False))
+    resume = load_checkpoint(cfg.resume, trust=trust) if cfg.resume else None
     torch.manual_seed(int(cfg.seed))
     device = resolve_device(str(cfg.device))
     env, eval_env = build_envs(cfg, device)

@@ -34,8 +34,79 @@ def test_a_checkpoint_is_data_and_one_that_names_code_is_refused(tmp_path):
     assert "\n" not in str(err.value) and not marker.exists()
     good = tmp_path / "good.pt"
     buffer = TensorDict({"obs": torch.arange(6.0).view(3, 2)}, batch_size=[3])
-    torch.save({"loss": {"w": torch.ones(2)}, "buffer": {"storage": buffer}}, good)
+    state = {"frames": 4, "updates": 1, "history": {}}
+    torch.save(_payload(buffer={"storage": buffer}, state=state), good)
     loaded = load_checkpoint(good)["buffer"]["storage"]
     assert isinstance(loaded, TensorDict) and torch.equal(loaded["obs"], buffer["obs"])
     with pytest.raises(TypeError, match="TensorDicts, not"):
         _tensordict_from_state(dict, {})
+
+
+def _payload(**parts):
+    base = {"config": {"env": {"scenario": "random"}}, "loss": {"w": torch.ones(2)}}
+    base.update(parts)
+    return {k: v for k, v in base.items() if v is not None}
+
+
+@pytest.mark.parametrize(
+    "content, reason",
+    [
+        ([1, 2], "it holds a list, not a dict"),
+        (_payload(config=None), "'config' is missing"),
+        (_payload(loss=None), "'loss' is missing"),
+        (_payload(config=[1]), "'config' is not a mapping"),
+        (_payload(config={"seed": 0}), "its 'config' has no 'env' node"),
+        (_payload(loss={"w": [1.0]}), r"'loss' entries \['w'\] are not tensors"),
+        (_payload(loss={}), "'loss' is empty"),
+    ],
+)
+def test_each_malformed_checkpoint_has_its_line(tmp_path, content, reason):
+    """A file torch reads as data but that is no gdrl checkpoint: one line, naming the file
+    and the part that is wrong."""
+    path = tmp_path / "odd.pt"
+    torch.save(content, path)
+    with pytest.raises(CheckpointError) as err:
+        load_checkpoint(path, key="checkpoint")
+    assert (
+        str(err.value)
+        == f"checkpoint: {path} is not a gdrl checkpoint: {reason.replace(chr(92), '')}"
+    )
+
+
+def test_a_resumed_checkpoint_needs_its_counters(tmp_path):
+    path = tmp_path / "run.pt"
+    torch.save(_payload(), path)
+    with pytest.raises(CheckpointError, match="'state' is missing"):
+        load_checkpoint(path)  # key resume: a resumed run needs the counters
+    assert load_checkpoint(path, key="checkpoint")["loss"]["w"].sum() == 2  # an evaluation does not
+    torch.save(_payload(state={"frames": -1, "updates": 0, "history": {}}), path)
+    with pytest.raises(CheckpointError, match="non-negative integer 'frames' and 'updates'"):
+        load_checkpoint(path)
+    torch.save(_payload(state={"frames": 5, "updates": 0}), path)
+    with pytest.raises(CheckpointError, match="no 'history' mapping"):
+        load_checkpoint(path)
+
+
+@pytest.mark.filterwarnings("ignore:.*holds pickled objects")
+@pytest.mark.parametrize("content", [b"", b"not a checkpoint at all", b"PK\x03\x04broken"])
+def test_a_corrupt_file_is_one_line_naming_it(tmp_path, content):
+    path = tmp_path / "corrupt.pt"
+    path.write_bytes(content)
+    for trust in (False, True):
+        with pytest.raises(CheckpointError, match=f"cannot read checkpoint {path} as data") as err:
+            load_checkpoint(path, trust=trust)
+        assert "\n" not in str(err.value)
+
+
+def test_trusting_a_pickling_checkpoint_is_an_explicit_opt_in(tmp_path):
+    """An older checkpoint that pickles an object is refused, and the refusal says how to opt
+    in; with ``trust`` it loads, warning that it ran the file's code."""
+    marker = tmp_path / "ran"
+    old = tmp_path / "old.pt"
+    torch.save(_payload(extra=_Planted(marker)), old)
+    with pytest.raises(CheckpointError, match="trust_checkpoint=true loads it"):
+        load_checkpoint(old, key="checkpoint")
+    assert not marker.exists()
+    with pytest.warns(UserWarning, match="runs any code it names"):
+        payload = load_checkpoint(old, key="checkpoint", trust=True)
+    assert marker.exists() and torch.equal(payload["loss"]["w"], torch.ones(2))

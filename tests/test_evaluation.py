@@ -176,6 +176,60 @@ def test_evaluate_bad_input(tmp_path, checkpoint):
         evaluate_checkpoint(checkpoint, tmp_path, episodes=2, animate=[0], animation_format="avi")
 
 
+def test_a_checkpoint_that_does_not_fit_is_one_line_and_exit_code_2(tmp_path, checkpoint):
+    """Wrong shapes, another network and a config gdrl cannot read: each one line naming the
+    file; through the CLI, ``error: ...`` and exit code 2, for a hostile pickle too."""
+    import torch
+
+    from gdrl.checkpoint import CheckpointError, load_checkpoint
+    from gdrl.evaluate import evaluate_checkpoint
+
+    payload = load_checkpoint(checkpoint, key="checkpoint")
+    name = next(k for k, v in payload["loss"].items() if v.dim() == 2)
+    cases = {
+        "shape": {**payload, "loss": {**payload["loss"], name: torch.zeros(3, 3)}},
+        "network": {**payload, "loss": {"other.weight": torch.zeros(2)}},
+        "config": {**payload, "config": {**payload["config"], "env": {"beams_": 3}}},
+    }
+    for case, content in cases.items():
+        path = tmp_path / f"{case}.pt"
+        torch.save(content, path)
+        with pytest.raises(CheckpointError, match=str(path)) as err:
+            evaluate_checkpoint(path, tmp_path / case, episodes=2, plot_episodes=0)
+        assert "\n" not in str(err.value), case
+    hostile = tmp_path / "hostile.pt"
+    torch.save({**payload, "config": _Spawns(tmp_path / "ran")}, hostile)
+    for path in (tmp_path / "network.pt", hostile):
+        result = subprocess.run(
+            [
+                sys.executable,
+                "-m",
+                "gdrl.evaluate",
+                f"checkpoint={path}",
+                f"hydra.run.dir={tmp_path / 'cli'}",
+            ],
+            capture_output=True,
+            text=True,
+            timeout=300,
+        )
+        assert result.returncode == 2, result.stderr
+        assert result.stderr.startswith("error: ") and str(path) in result.stderr
+        assert len(result.stderr.strip().splitlines()) == 1, result.stderr
+    assert not (tmp_path / "ran").exists()
+
+
+class _Spawns:
+    """Unpickling it would run a shell command that creates ``marker``."""
+
+    def __init__(self, marker):
+        self.marker = marker
+
+    def __reduce__(self):
+        import os
+
+        return (os.system, (f"touch {self.marker}",))
+
+
 def test_checkpoints_of_earlier_versions_keep_their_meaning(tmp_path, checkpoint):
     """A run config without the turn model or the jackknife settings (gdrl before rate turns)
     is evaluated as it was trained: arcs, no jackknife term, no episode end on it; and the new

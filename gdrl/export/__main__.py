@@ -25,7 +25,8 @@ def _main(cfg: DictConfig) -> None:
     if cfg.format not in FORMATS:
         raise ValueError(f"format: unknown export format {cfg.format!r}; choose one of {FORMATS}")
     output = cfg.output or Path(cfg.checkpoint).with_name(f"policy.{cfg.format}")
-    path = export_policy(cfg.checkpoint, output, format=str(cfg.format))
+    trust = bool(cfg.trust_checkpoint)
+    path = export_policy(cfg.checkpoint, output, format=str(cfg.format), trust=trust)
     print(f"wrote {path} and {path}.json")  # the CLI's output
 
 

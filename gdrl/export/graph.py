@@ -35,13 +35,16 @@ class GreedyPolicy(torch.nn.Module):
         return out["action"], out["action_value"]
 
 
-def export_policy(checkpoint: str | Path, output: str | Path, format: str = "onnx") -> Path:
+def export_policy(
+    checkpoint: str | Path, output: str | Path, format: str = "onnx", *, trust: bool = False
+) -> Path:
     """Exports ``checkpoint``'s greedy policy to ``output`` in ``format`` (``onnx`` or ``pt2``)
-    and writes its sidecar to ``output`` + ``.json``; returns ``output``."""
+    and writes its sidecar to ``output`` + ``.json``; returns ``output``. ``trust`` loads a
+    checkpoint that pickles objects (:func:`gdrl.checkpoint.load_checkpoint`)."""
     if format not in FORMATS:
         raise ValueError(f"format: unknown export format {format!r}; choose one of {FORMATS}")
     output = Path(output)
-    trained = load_trained(checkpoint)
+    trained = load_trained(checkpoint, trust=trust)
     program = trace(trained)
     output.parent.mkdir(parents=True, exist_ok=True)
     if format == "pt2":
