@@ -39,6 +39,7 @@ __all__ = [
     "EvalOptions",
     "agent_variant",
     "evaluate_checkpoint",
+    "evaluate_env",
     "evaluate_policy",
     "format_table",
     "main",
@@ -110,7 +111,7 @@ def evaluate_checkpoint(
         "variant": variant or agent_variant(payload["config"]),
     }
     title = f"{Path(checkpoint).parent.name}: greedy, {opts.episodes} episodes"
-    return _evaluate(env, agent.actor, cfg, Path(out_dir), opts, facts, title)
+    return evaluate_env(env, agent.actor, cfg, Path(out_dir), opts, facts, title)
 
 
 def evaluate_policy(cfg: DictConfig, out_dir: str | Path, **options) -> dict[str, Any]:
@@ -124,7 +125,7 @@ def evaluate_policy(cfg: DictConfig, out_dir: str | Path, **options) -> dict[str
     name = str(cfg.policy.name)
     facts = {"policy": name, "scenario_seed": opts.scenario_seed, "reward": str(cfg.reward.name)}
     title = f"{name}: {opts.episodes} episodes, scenario={cfg.env.scenario}"
-    return _evaluate(env, policy, cfg, Path(out_dir), opts, facts, title)
+    return evaluate_env(env, policy, cfg, Path(out_dir), opts, facts, title)
 
 
 def agent_variant(config: dict) -> str:
@@ -148,9 +149,13 @@ def _held_out_env(cfg: DictConfig, opts: EvalOptions):
     )
 
 
-def _evaluate(env, policy, cfg, out_dir: Path, opts: EvalOptions, facts, title) -> dict[str, Any]:
-    """Runs ``policy`` on every world of ``env`` once and writes eval.json, the picture and the
-    animations into ``out_dir``; returns the summary (with ``facts`` and the decision time)."""
+def evaluate_env(
+    env, policy, cfg, out_dir: Path, opts: EvalOptions, facts: dict, title: str
+) -> dict[str, Any]:
+    """Runs ``policy`` on every world of ``env`` once (world ``i`` on pool episode ``i``) and
+    writes eval.json, the picture and the animations into ``out_dir``; returns the summary
+    (with ``facts`` and the decision time). ``cfg.env.max_steps`` is the time limit unless
+    ``opts.max_steps`` sets one."""
     out_dir.mkdir(parents=True, exist_ok=True)
     steps = opts.max_steps if opts.max_steps is not None else cfg.env.get("max_steps", 300)
     timed = TimedPolicy(policy)

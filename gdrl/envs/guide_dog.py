@@ -28,6 +28,7 @@ from gdrl.envs.views import StateViews
 from gdrl.sim import kinematics
 from gdrl.sim.lidar import beam_angles, lidar_scan
 from gdrl.sim.robot import GuidePair
+from gdrl.world.pool import ScenarioPool
 
 __all__ = ["CaneSensorConfig", "GuideDogConfig", "GuideDogEnv", "LidarConfig"]
 
@@ -54,6 +55,8 @@ class GuideDogEnv(StepContinuingResets, StateViews, ScenarioPools, EnvBase):
             setting, its default and its unit is documented there. Default: the world of the
             default Hydra config, ``conf/env/guide_dog.yaml``.
         reward: a :class:`~gdrl.envs.rewards.RewardConfig` or a mapping; default ``paper``.
+        pool: the episodes to run, as they are (a frozen suite's, :mod:`gdrl.bench`); default:
+            drawn from ``scenario`` (``pool_size`` episodes) and checked (``feasibility``).
         **overrides: any :class:`GuideDogConfig` key, e.g. ``batch_size=[8]``,
             ``scenario="corridor"``, ``robot={"cane_length": 1.2}``.
 
@@ -89,6 +92,7 @@ class GuideDogEnv(StepContinuingResets, StateViews, ScenarioPools, EnvBase):
         config: GuideDogConfig | Mapping | None = None,
         *,
         reward: RewardConfig | Mapping | None = None,
+        pool: ScenarioPool | None = None,
         **overrides: Any,
     ) -> None:
         cfg = resolve_config(config, overrides)
@@ -103,7 +107,9 @@ class GuideDogEnv(StepContinuingResets, StateViews, ScenarioPools, EnvBase):
         self.config = cfg
         pair = GuidePair(cfg.robot, spacing=cfg.resolution / 2, collide_cane=cfg.collide_cane)
         self._pair_template = pair
-        self.pool = self.draw_pool(cfg.scenario, cfg.pool_size, self.pool_seed)
+        # a given pool (a frozen suite's, gdrl.bench) is used as it is: not drawn, not checked
+        given = pool is not None
+        self.pool = pool if given else self.draw_pool(cfg.scenario, cfg.pool_size, self.pool_seed)
         self.pair = pair.to(self.device)
         self._collision_keys = ("robot", "follower", "jackknife") + ("pedestrian",) * (
             cfg.pedestrians.count > 0
@@ -118,7 +124,7 @@ class GuideDogEnv(StepContinuingResets, StateViews, ScenarioPools, EnvBase):
         self.beams = beam_angles(cfg.lidar.beams, device=self.device)
         self.use_pool(self.pool)
         # what the lattice oracle rejected and replaced (env.feasibility; gdrl.envs.pools)
-        self.feasibility = self.check_feasibility(cfg.feasibility)
+        self.feasibility = None if given else self.check_feasibility(cfg.feasibility)
         self._make_specs()
         self._init_state()
         self.set_seed(cfg.seed)
