@@ -11,6 +11,8 @@ Importing :mod:`gdrl` registers them.
 
 from __future__ import annotations
 
+import math
+
 from hydra.core.config_store import ConfigStore
 from omegaconf import DictConfig
 
@@ -41,6 +43,8 @@ def _number(node: DictConfig, key: str, *, minimum: float, strict: bool = True, 
     value = node[key.rsplit(".", 1)[-1]]
     if isinstance(value, bool) or not isinstance(value, int | float):
         raise ConfigError(f"{key} must be a number, got {value!r}")
+    if not math.isfinite(value):
+        raise ConfigError(f"{key} must be finite, got {value!r}")
     if integer and int(value) != value:
         raise ConfigError(f"{key} must be an integer, got {value!r}")
     if (value <= minimum) if strict else (value < minimum):

@@ -5,8 +5,10 @@ from __future__ import annotations
 
 import json
 import math
+import re
 import subprocess
 import sys
+from pathlib import Path
 from types import SimpleNamespace
 
 import numpy as np
@@ -329,3 +331,64 @@ def test_the_runtime_builds_the_pedestrian_observation():
     going = ~td["next", "done"][:, 0].numpy()
     assert going.sum() >= 8
     np.testing.assert_allclose(built[going], td["next", "observation"].numpy()[going], atol=2e-6)
+
+
+def _broken(card, key, value):
+    """``card`` with the dotted ``key`` set to ``value`` (``...`` deletes it)."""
+    import copy
+
+    card = copy.deepcopy(card)
+    *parents, last = key.split(".")
+    node = card
+    for part in parents:
+        node = node[part]
+    if value is ...:
+        del node[last]
+    else:
+        node[last] = value
+    return card
+
+
+@pytest.mark.parametrize(
+    "key, value, says",
+    [
+        ("format", "exe", "'format' must be onnx or pt2"),
+        ("input", ..., "'input' is missing"),
+        ("input.shape", ["batch", -3], "'input.shape' must be"),
+        ("input.dtype", "object", "'input' needs a 'name' and a 'dtype'"),
+        ("actions.names", [], "'actions.names' must be a list of 1 to 64"),
+        ("actions.turn", [0.0], "'actions.turn' must be"),
+        ("actions.speed_change", [5] * 5, "'actions.speed_change' must be"),
+        ("actions.dt_s", float("inf"), "'actions.dt_s' must be a number > 0"),
+        ("actions.initial_speed_level", 9, "'actions.initial_speed_level' must be a level"),
+        ("lidar.angles_rad", [0.0], "'lidar.angles_rad' must be"),
+        ("lidar.max_range_m", float("nan"), "'lidar.max_range_m' must be a finite range"),
+        ("pair.cane_length_m", "1.5", "'pair' needs"),
+        ("observation.layout", [{"name": "x", "size": 3, "scale": 1.0}], "add up to 3"),
+    ],
+)
+def test_a_malformed_sidecar_names_its_key(exported, tmp_path, key, value, says):
+    """The runtime reads a sidecar as data: each broken key is one SidecarError naming it."""
+    from gdrl.deploy.runtime import load_card
+    from gdrl.deploy.sidecar import SidecarError
+
+    card = json.loads(Path(f"{exported['vector']}.json").read_text())
+    path = tmp_path / "policy.onnx.json"
+    path.write_text(json.dumps(_broken(card, key, value)))
+    with pytest.raises(SidecarError, match=re.escape(says)) as err:
+        load_card(path)
+    assert str(err.value).startswith(f"policy sidecar {path}: ") and "\n" not in str(err.value)
+
+
+def test_a_sidecar_that_is_not_json_or_too_large(tmp_path, monkeypatch):
+    import gdrl.deploy.sidecar as sidecar
+    from gdrl.deploy.runtime import load_card
+
+    path = tmp_path / "p.onnx.json"
+    for text, says in (("{oops", "not JSON"), ("[1, 2]", "not a JSON object")):
+        path.write_text(text)
+        with pytest.raises(sidecar.SidecarError, match=says):
+            load_card(path)
+    monkeypatch.setattr(sidecar, "MAX_SIDECAR_BYTES", 4)
+    with pytest.raises(sidecar.SidecarError, match="larger than 4 bytes"):
+        load_card(path)

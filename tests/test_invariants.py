@@ -3,6 +3,8 @@ length, hitch offset, map sizes, scenarios, pedestrians) driven by random action
 
 from __future__ import annotations
 
+import copy
+import functools
 import math
 
 import pytest
@@ -186,3 +188,131 @@ def builds_the_same_pool(env, config: dict) -> None:
 def test_a_non_finite_setting_is_refused_by_name(value):
     with pytest.raises((ValueError, ScenarioError), match=r"dt|cane_length"):
         gdrl.make_env(batch_size=[1], pool_size=1, dt=value)
+
+
+# The training config's ranges: each key, and what a value must be to be accepted
+def _integral(v, low):
+    return isinstance(v, int | float) and math.isfinite(v) and v == int(v) and v >= low
+
+
+TRAIN_RANGES = {
+    "algo.lr": lambda v: 0 < v < math.inf,
+    "algo.gamma": lambda v: 0 < v <= 1,
+    "algo.max_grad_norm": lambda v: 0 < v < math.inf,
+    "algo.num_updates": lambda v: _integral(v, 1),
+    "algo.n_steps": lambda v: _integral(v, 1),
+    "algo.init_random_frames": lambda v: _integral(v, 0),
+    "algo.batch_size": lambda v: _integral(v, 1) and v <= 100_000,  # the buffer's size
+    "algo.exploration.eps_init": lambda v: 0 <= v <= 1,
+    "algo.exploration.eps_end": lambda v: 0 <= v <= 1,
+    "algo.target_update.tau": lambda v: 0 < v <= 1,
+    "eval.episodes": lambda v: _integral(v, 1),
+}
+HOSTILE = st.sampled_from([math.nan, math.inf, -math.inf, 0, -1, 0.5, 1, 1e9, True, "1", None])
+ANY_VALUE = st.one_of(
+    HOSTILE,
+    st.floats(allow_nan=True, allow_infinity=True),
+    st.integers(-(10**7), 10**7),
+    st.booleans(),
+    st.text(max_size=3),
+    st.none(),
+)
+
+
+@functools.cache
+def _train_config():
+    from tests.conftest import composed
+
+    return composed("algo.buffer_size=100000", "algo.target_update.kind=soft")
+
+
+@given(key=st.sampled_from(sorted(TRAIN_RANGES)), value=ANY_VALUE)
+@settings(FUZZ, max_examples=200)
+def test_the_training_config_accepts_exactly_its_ranges(key, value):
+    """``validate_train_config`` accepts a value in the key's range and refuses any other (a
+    string, None, a bool, NaN, infinity, out of range) with a ConfigError naming the key."""
+    from omegaconf import OmegaConf
+    from omegaconf.errors import ValidationError
+
+    from gdrl.config import ConfigError, validate_train_config
+
+    cfg = copy.deepcopy(_train_config())
+    try:
+        OmegaConf.update(cfg, key, value, force_add=False)
+    except ValidationError:  # the schema's own type refuses it, naming the key
+        event("refused by the schema")
+        return
+    number = isinstance(value, int | float) and not isinstance(value, bool)
+    valid = number and not math.isnan(value) and TRAIN_RANGES[key](value)
+    if valid:
+        validate_train_config(cfg)
+        event("accepted")
+    else:
+        with pytest.raises(ConfigError, match=key.rsplit(".", 1)[-1]):
+            validate_train_config(cfg)
+        event("refused")
+
+
+ANY_NUMBER = st.floats(allow_nan=True, allow_infinity=True)
+VALID_MAP = st.fixed_dictionaries(
+    {
+        "resolution": st.floats(0.01, 1.0),
+        "origin": st.lists(st.floats(-50, 50), min_size=3, max_size=3),
+        "negate": st.sampled_from([0, 1]),
+        "occupied_thresh": st.floats(0.5, 1.0),
+        "free_thresh": st.floats(0.0, 0.5),
+        "mode": st.sampled_from(["trinary", "scale", "raw"]),
+        "image": st.just("map.pgm"),
+    }
+)
+BROKEN_MAP = {  # one key at a time, with any value
+    "resolution": st.one_of(HOSTILE, ANY_NUMBER, st.text(max_size=2)),
+    "origin": st.one_of(st.lists(st.one_of(HOSTILE, ANY_NUMBER), max_size=4), st.none()),
+    "negate": st.sampled_from([2, "yes", None]),
+    "occupied_thresh": st.one_of(ANY_NUMBER, st.text(max_size=2)),
+    "free_thresh": st.one_of(ANY_NUMBER, st.booleans()),
+    "mode": st.sampled_from(["quantum", 3]),
+    "image": st.sampled_from(["absent.pgm", "junk.pgm", 7, None]),
+}
+
+
+@pytest.mark.parametrize("broken", [None, *BROKEN_MAP])
+@given(
+    meta=VALID_MAP,
+    data=st.data(),
+    pixels=st.lists(
+        st.lists(st.integers(0, 255), min_size=2, max_size=12), min_size=2, max_size=12
+    ),
+)
+@FUZZ
+def test_a_map_file_loads_or_is_refused_naming_it(broken, meta, data, pixels):
+    """A map YAML with one key given any value, and any image: a map whose values are all in
+    range, or a MapFileError naming the file; never another exception."""
+    import tempfile
+    from pathlib import Path
+
+    import numpy as np
+    import yaml
+    from PIL import Image
+
+    from gdrl.world.ros_map import MapFileError, load_ros_map
+
+    if broken is not None:
+        meta = {**meta, broken: data.draw(BROKEN_MAP[broken], label=broken)}
+    width = min(len(row) for row in pixels)
+    image = np.array([row[:width] for row in pixels], dtype=np.uint8)
+    with tempfile.TemporaryDirectory() as folder:
+        folder = Path(folder)
+        Image.fromarray(image, mode="L").save(folder / "map.pgm")
+        (folder / "junk.pgm").write_bytes(b"P5 not an image")
+        path = folder / "map.yaml"
+        path.write_text(yaml.safe_dump(meta))
+        try:
+            loaded = load_ros_map(path)
+        except MapFileError as err:
+            assert str(folder) in str(err) and "\n" not in str(err), err
+            event(f"refused: {str(err).split(': ', 1)[1].replace(str(folder), '')[:40]}")
+            return
+    event("loaded")
+    assert 0 < loaded.resolution < math.inf and all(map(math.isfinite, loaded.origin))
+    assert loaded.occupied.shape == image.shape and min(image.shape) >= 2

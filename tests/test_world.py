@@ -263,3 +263,20 @@ def test_scenario_settings_errors(tmp_path):
         build_pool("random", pair=PAIR, pool_size=2, seed=0, start=[1.0, 1.0, 0.0])
     with pytest.raises(ScenarioError, match="pool_size"):
         build_pool("random", pair=PAIR, pool_size=0, seed=0)
+
+
+def test_a_map_is_sized_before_it_is_parsed_or_decoded(tmp_path, monkeypatch):
+    """A map from someone else: a YAML over its limit is not parsed, an image over its pixel
+    limit is refused from its header, before it is decoded."""
+    import gdrl.world.ros_map as ros_map
+
+    path = write_ros_map(tmp_path, room())
+    monkeypatch.setattr(ros_map, "MAX_MAP_PIXELS", 100)
+    decoded = []
+    monkeypatch.setattr(ros_map.Image.Image, "load", lambda self: decoded.append(self))
+    with pytest.raises(MapFileError, match=r"map.pgm: \d+ x \d+ pixels, more than a map's 100"):
+        load_ros_map(path)
+    assert not decoded
+    monkeypatch.setattr(ros_map, "MAX_YAML_BYTES", 10)
+    with pytest.raises(MapFileError, match="larger than a map YAML's 10 bytes"):
+        load_ros_map(path)

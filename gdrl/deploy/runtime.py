@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import json
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -11,6 +10,7 @@ import numpy as np
 
 from gdrl.deploy.commands import Commander
 from gdrl.deploy.observation import ObservationBuilder, resample_scan
+from gdrl.deploy.sidecar import read_card
 
 __all__ = ["Decision", "GuidePolicy", "load_card"]
 
@@ -29,15 +29,15 @@ class Decision:
 
 
 def load_card(path: str | Path) -> dict[str, Any]:
-    """The sidecar of an exported policy: ``path`` itself if it is the ``.json``, else
-    ``path`` + ``.json``."""
+    """The sidecar of an exported policy, checked (:func:`gdrl.deploy.sidecar.check_card`):
+    ``path`` itself if it is the ``.json``, else ``path`` + ``.json``."""
     path = Path(path)
     card = path if path.suffix == ".json" else Path(f"{path}.json")
     if not card.is_file():
         raise FileNotFoundError(
             f"policy sidecar {card} does not exist (python -m gdrl.export writes it)"
         )
-    return json.loads(card.read_text())
+    return read_card(card)  # checked as data: SidecarError names the file and the key
 
 
 class GuidePolicy:

@@ -28,6 +28,11 @@ __all__ = ["MapFileError", "RosMap", "load_ros_map", "map_paths", "stack_maps"]
 
 log = logging.getLogger(__name__)
 
+# A map may come from someone else: its YAML and its image are sized before they are parsed or
+# decoded (8192 x 8192 pixels: 410 m a side at 5 cm)
+MAX_YAML_BYTES = 1 << 20
+MAX_MAP_PIXELS = 1 << 26
+
 
 class MapFileError(ValueError):
     """A map file that is missing or malformed; the message names the file and what is wrong."""
@@ -57,22 +62,25 @@ def load_ros_map(yaml_path: str | Path) -> RosMap:
     path = Path(yaml_path).expanduser()
     if not path.is_file():
         raise MapFileError(f"env.map_file: {path} does not exist")
+    if path.stat().st_size > MAX_YAML_BYTES:
+        raise MapFileError(f"{path}: larger than a map YAML's {MAX_YAML_BYTES} bytes")
     try:
         meta = yaml.safe_load(path.read_text())
-    except yaml.YAMLError as err:
+    except (yaml.YAMLError, UnicodeDecodeError) as err:
         raise MapFileError(f"{path}: not valid YAML ({err})") from err
     if not isinstance(meta, dict):
         raise MapFileError(f"{path}: expected a mapping with 'image', 'resolution', 'origin'")
     if "image" not in meta or not isinstance(meta["image"], str):
         raise MapFileError(f"{path}: missing 'image' (the PGM/PNG file name)")
     resolution = _number(meta, "resolution", path)
-    if not resolution > 0:
+    if not 0 < resolution < math.inf:
         raise MapFileError(f"{path}: 'resolution' must be > 0 [m/pixel], got {resolution}")
     origin = meta.get("origin")
     if (
         not isinstance(origin, list | tuple)
         or len(origin) != 3
         or not all(isinstance(v, int | float) and not isinstance(v, bool) for v in origin)
+        or not all(math.isfinite(v) for v in origin)
     ):
         raise MapFileError(f"{path}: 'origin' must be [x, y, yaw], got {origin!r}")
     if origin[2] != 0:
@@ -96,9 +104,17 @@ def load_ros_map(yaml_path: str | Path) -> RosMap:
         raise MapFileError(f"{path}: image {image_path} does not exist")
     try:
         with Image.open(image_path) as image:
+            if image.width * image.height > MAX_MAP_PIXELS:  # known from the header alone
+                raise MapFileError(
+                    f"{image_path}: {image.width} x {image.height} pixels, more than a map's "
+                    f"{MAX_MAP_PIXELS}"
+                )
             image.load()  # decode now: a truncated file fails here, not later
             pixels = np.asarray(image.convert("L") if image.mode != "L" else image)
-    except (OSError, UnidentifiedImageError) as err:
+    except MapFileError:
+        raise
+    # PIL raises ValueError for a malformed header (a PGM's size that is not a number)
+    except (OSError, ValueError, UnidentifiedImageError, Image.DecompressionBombError) as err:
         raise MapFileError(f"{image_path}: cannot read the map image ({err})") from err
     if pixels.ndim != 2 or min(pixels.shape) < 2:
         raise MapFileError(
