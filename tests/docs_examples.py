@@ -25,6 +25,7 @@ NOT_HERE = ("device=cuda", "submitit_slurm", "logger=wandb")
 # the budget of every command (conf/debug/tiny.yaml, and a few evaluation episodes)
 TINY_TRAIN = {"debug": "tiny"}
 TINY_EVAL = {"eval.episodes": "4", "eval.max_steps": "20", "eval.plot_episodes": "1"}
+TINY_BENCH = {"suite.suites": "[random-v1]", "plot_episodes": "0"}  # one suite of the set
 
 
 def python_blocks(path: Path) -> list[str]:
@@ -84,7 +85,7 @@ def tiny_command(
             options["hydra.run.dir"] = str(out)
         options.update(TINY_TRAIN)
     else:
-        options.update(TINY_EVAL if app == "gdrl.evaluate" else {})
+        options.update({"gdrl.evaluate": TINY_EVAL, "gdrl.bench": TINY_BENCH}.get(app, {}))
         options["hydra.run.dir"] = str(out)
     overrides = [f"{k}={v}" for k, v in options.items()]
     return variables, ["-m", app, *flags, *overrides]

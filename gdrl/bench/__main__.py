@@ -44,11 +44,18 @@ def _main(cfg: DictConfig) -> float:
         set_name=str(cfg.suite.name),
         device=resolve_device(str(cfg.device)),
         plot_episodes=int(cfg.plot_episodes),
+        command=" ".join(["python -m gdrl.bench", *_overrides()]),
     )
     print((out_dir / "bench.md").read_text())  # the CLI's output
     log.info("wrote %s", out_dir / "bench.json")
     rates = [s["summary"]["safe_success_rate"] for s in record["suites"].values()]
     return sum(rates) / len(rates)
+
+
+def _overrides() -> list[str]:
+    """The command line's overrides, but where the run went (the board knows its folders)."""
+    task = hydra.core.hydra_config.HydraConfig.get().overrides.task
+    return [o for o in task if not o.startswith("hydra.run.dir=")]
 
 
 if __name__ == "__main__":

@@ -73,7 +73,20 @@ def board(benches: list[tuple[Path, dict[str, Any]]], title: str = "gdrl-bench")
                 continue
             cells = [_cell(rows[key], suite, column, bootstrap_ci) for column in COLUMNS]
             lines.append(f"| {key[1]} | {_n(rows[key], [suite])} | " + " | ".join(cells) + " |")
-    return "\n".join(lines) + "\n"
+    return "\n".join(lines + _commands(rows, order)) + "\n"
+
+
+def _commands(rows, order) -> list[str]:
+    """How each row was made: its training and bench command lines, as the runs recorded them."""
+    lines = ["", "## The commands", ""]
+    for key in order:
+        made = []
+        for record in rows[key]:
+            made += [record["agent"].get("trained_by"), record.get("command")]
+        made = [c for c in dict.fromkeys(made) if c]
+        if made:
+            lines += [f"{key[1]}:", "", "```bash", *made, "```", ""]
+    return lines if len(lines) > 3 else []
 
 
 def _suites(benches) -> list[str]:

@@ -69,7 +69,23 @@ def checkpoint_contender(
 
     name = variant or agent_variant(payload["config"])
     facts = {"checkpoint": str(path), "seed": payload["config"].get("seed")}
+    facts["trained_by"] = _training_command(Path(path))
     return Contender(name=name, kind="agent", cfg=cfg, build=build, facts=facts)
+
+
+def _training_command(checkpoint: Path) -> str | None:
+    """``python -m gdrl.train OVERRIDES`` from the Hydra record next to a checkpoint, if any."""
+    import yaml
+
+    record = checkpoint.parent / ".hydra" / "overrides.yaml"
+    try:
+        overrides = yaml.safe_load(record.read_text()) if record.is_file() else None
+    except (OSError, yaml.YAMLError):
+        return None
+    if not isinstance(overrides, list) or not all(isinstance(o, str) for o in overrides):
+        return None
+    kept = [o for o in overrides if not o.startswith("hydra.run.dir=")]
+    return " ".join(["python -m gdrl.train", *kept])
 
 
 def policy_contender(cfg: DictConfig) -> Contender:
@@ -122,9 +138,11 @@ def run_bench(
     set_name: str = "",
     device="cpu",
     plot_episodes: int = 0,
+    command: str | None = None,
 ) -> dict[str, Any]:
     """Scores ``contender`` on ``suites``; writes ``bench.json``, ``bench.md`` and a folder per
-    suite into ``out_dir``; returns what ``bench.json`` holds."""
+    suite into ``out_dir``; returns what ``bench.json`` holds. ``command``: the command line
+    that ran it, for the board."""
     from gdrl import __version__
 
     out_dir = Path(out_dir)
@@ -133,6 +151,7 @@ def run_bench(
         "gdrl_version": __version__,
         "set": set_name,
         "agent": {"name": contender.name, "kind": contender.kind, **contender.facts},
+        "command": command,
         "suites": {},
     }
     for suite in suites:

@@ -1,11 +1,12 @@
 """A frozen suite: a named, versioned set of episodes, stored as data.
 
 A suite file (``<name>.npz``) holds the episodes themselves, not a recipe for drawing them: the
-maps (occupancy, bit-packed; their resolution and origin), each episode's start, goal, local targets and global path, the
-walkways people walk, and the difficulty measures; and a ``meta`` JSON document with the world
-settings the episodes are evaluated under (the time limit, the people), the recipe it was frozen
-from, and the SHA-256 of the content. So a suite does not change when a generator does: a
-regenerated suite that differs is a new version, under a new name (``random-v2``).
+maps (occupancy, bit-packed; their resolution and origin), each episode's start, goal, local
+targets and global path, the walkways people walk, and the difficulty measures; and a ``meta``
+JSON document with the world settings the episodes are evaluated under (the time limit, the
+people), the recipe it was frozen from, and the SHA-256 of the content. So a suite does not
+change when a generator does: a regenerated suite that differs is a new version, under a new
+name (``random-v2``).
 
 It is read with ``numpy.load(allow_pickle=False)``, its members' sizes are checked before they
 are inflated, and every array's dtype, shape and range is checked (:mod:`gdrl.bench.checks`):
