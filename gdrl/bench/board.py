@@ -90,9 +90,10 @@ def _commands(rows, order) -> list[str]:
 
 
 def _suites(benches) -> list[str]:
-    """The suites in the order first seen; an error if one was scored on two versions."""
+    """The suites in the order of the run that scored the most (its set's order), then any
+    others as first seen; an error if one was scored on two versions."""
     hashes: dict[str, dict[str, list[str]]] = defaultdict(lambda: defaultdict(list))
-    for path, record in benches:
+    for path, record in sorted(benches, key=lambda b: -len(b[1]["suites"])):
         for name, result in record["suites"].items():
             hashes[name][result["hash"]].append(str(path))
     for name, versions in hashes.items():
