@@ -9,7 +9,7 @@ STAMP := $(VENV)/.installed
 BENCH_STAMP := $(VENV)/.installed-bench
 BENCH := outputs/bench
 
-.PHONY: install train demo test test-all docs-check reliability-check lint format bench clean
+.PHONY: install train demo test test-all docs-check reliability-check suites-check lint format bench clean
 
 $(STAMP): pyproject.toml
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
@@ -41,6 +41,10 @@ docs-check: $(STAMP)
 ## The slow reliability tests (SIGKILL and resume, the same seed the same run); CI runs them too.
 reliability-check: $(STAMP)
 	$(PY) -m pytest -m slow tests/test_reliability.py $(ARGS)
+
+## Every frozen suite regenerated from its recipe: a generator change that alters one fails (CI).
+suites-check: $(STAMP)
+	$(PY) -m pytest -m slow tests/test_bench.py $(ARGS)
 
 lint: $(STAMP)
 	$(VENV)/bin/ruff check .

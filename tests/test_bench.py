@@ -26,8 +26,8 @@ FROZEN = {
     "junction-v1": "sha256:d71e58a78da6fec187322255aa32e027db5ecd46448eeff6c35698b876918eee",
     "doorway-v1": "sha256:712731b4a48ff655a4a9d6dd29ecefa31de30e060eda61e3778bdf10d6be7300",
 }
-# regenerated in the default run: the ones without the lattice oracle's minute of planning
-QUICK = ("random-v1", "corridor-v1", "circle_crossing-v1", "doorway-v1")
+# regenerated in the default run; the two the lattice plans (half a minute each) in `make suites-check`
+QUICK = ("random-v1", "corridor-v1", "circle_crossing-v1", "flow-v1", "junction-v1", "doorway-v1")
 
 
 def test_every_shipped_suite_is_frozen_with_its_hash():
