@@ -46,8 +46,17 @@ def test_every_shipped_suite_is_frozen_with_its_hash():
     [n if n in QUICK else pytest.param(n, marks=pytest.mark.slow) for n in FROZEN],
 )
 def test_the_generators_still_give_each_frozen_suite(name):
-    """A generator change that alters a frozen suite fails here: freeze a new version."""
-    assert freeze(name, recipes()[name]).hash == FROZEN[name]
+    """A generator change that alters a frozen suite fails here: freeze a new version. The maps,
+    counts and settings must be equal, the coordinates within 0.1 mm (the last bits of a float
+    may round otherwise on another CPU; the file's own hash is exact)."""
+    frozen, drawn = read_suite(SUITES_DIR / f"{name}.npz"), freeze(name, recipes()[name])
+    for key in ("world", "reward", "episodes", "map_shape", "grid"):
+        assert drawn.meta[key] == frozen.meta[key], key
+    for key, array in frozen.arrays.items():
+        if array.dtype.kind == "f":
+            np.testing.assert_allclose(drawn.arrays[key], array, atol=1e-4, err_msg=key)
+        else:
+            assert np.array_equal(drawn.arrays[key], array), key
 
 
 @pytest.fixture(scope="module")
