@@ -42,7 +42,8 @@ docs-check: $(STAMP)
 reliability-check: $(STAMP)
 	$(PY) -m pytest -m slow tests/test_reliability.py $(ARGS)
 
-## Every frozen suite regenerated from its recipe: a generator change that alters one fails (CI).
+## The frozen suites the lattice plans (floor plans, the office) regenerated from their recipes,
+## as make test does the others: a generator change that alters a suite fails (CI).
 suites-check: $(STAMP)
 	$(PY) -m pytest -m slow tests/test_bench.py $(ARGS)
 

@@ -109,7 +109,7 @@ class Agent:
 
     def load_state_dict(self, payload: Mapping[str, Any], *, what: str) -> None:
         """The inverse of :meth:`state_dict`; ``what`` names a network that does not fit."""
-        from gdrl.checkpoint import load_loss_state
+        from gdrl.checkpoint import CheckpointError, load_loss_state
 
         load_loss_state(self.loss, payload, what=what)
         self.optimizer.load_state_dict(payload["optimizer"])
@@ -117,6 +117,8 @@ class Agent:
         if self.scheduler is not None and payload.get("scheduler") is not None:
             self.scheduler.load_state_dict(payload["scheduler"])
         for part, part_state in (payload.get("buffer") or {}).items():
+            if part not in ("filled", *_BUFFER_PARTS):  # a file names no other attribute
+                raise CheckpointError(f"{what}: its buffer has an unknown part {part!r}")
             if part == "filled":  # the storage's filled part, written back in place
                 self.buffer.storage.set(torch.arange(len(part_state)), part_state)
             else:

@@ -24,6 +24,10 @@ from tensordict import TensorDict
 __all__ = ["CheckpointError", "load_checkpoint", "load_loss_state", "save_checkpoint"]
 
 
+# the learning curves a resumed run continues (gdrl.training.state.LearningCurves)
+HISTORY = ("frames", "episode_reward", "success", "updates", "loss")
+
+
 class CheckpointError(ValueError):
     """A checkpoint that is missing, unreadable or does not fit the run."""
 
@@ -99,15 +103,15 @@ def _load_trusted(path: Path, key: str) -> Any:
 def check_payload(payload: Any, path: Path | str, *, key: str, resume: bool = False) -> None:
     """Raises :class:`CheckpointError`, naming ``path`` and the part, unless ``payload`` is a
     gdrl checkpoint: a dict with a ``config`` mapping (with an ``env`` node) and a ``loss``
-    mapping of names to tensors; with ``resume``, ``state`` with integer ``frames`` and
-    ``updates`` and a ``history`` mapping."""
+    mapping of names to tensors; with ``resume``, ``optimizer`` and ``egreedy`` mappings and
+    ``state`` with integer ``frames`` and ``updates`` and a ``history`` of learning curves."""
 
     def fail(what: str):
         raise CheckpointError(f"{key}: {path} is not a gdrl checkpoint: {what}")
 
     if not isinstance(payload, Mapping):
         fail(f"it holds a {type(payload).__name__}, not a dict")
-    for part in ("config", "loss", *(("state",) if resume else ())):
+    for part in ("config", "loss", *(("state", "optimizer", "egreedy") if resume else ())):
         if not isinstance(payload.get(part), Mapping):
             fail(f"'{part}' is missing" if part not in payload else f"'{part}' is not a mapping")
     if not isinstance(payload["config"].get("env"), Mapping):
@@ -120,8 +124,11 @@ def check_payload(payload: Any, path: Path | str, *, key: str, resume: bool = Fa
         counters = [state.get(n) for n in ("frames", "updates")]
         if not all(isinstance(c, int) and c >= 0 for c in counters):
             fail("'state' lacks non-negative integer 'frames' and 'updates'")
-        if not isinstance(state.get("history"), Mapping):
-            fail("'state' has no 'history' mapping")
+        history = state.get("history")
+        if not isinstance(history, Mapping) or not set(history) <= set(HISTORY):
+            fail(f"'state' has no 'history' mapping of {list(HISTORY)}")
+        if not all(isinstance(v, list) for v in history.values()):
+            fail("'state' 'history' entries are not lists")
 
 
 def load_loss_state(loss: torch.nn.Module, payload: dict[str, Any], *, what: str) -> None:

@@ -43,8 +43,12 @@ def _number(node: DictConfig, key: str, *, minimum: float, strict: bool = True, 
     value = node[key.rsplit(".", 1)[-1]]
     if isinstance(value, bool) or not isinstance(value, int | float):
         raise ConfigError(f"{key} must be a number, got {value!r}")
-    if not math.isfinite(value):
-        raise ConfigError(f"{key} must be finite, got {value!r}")
+    try:
+        finite = math.isfinite(value)
+    except OverflowError:  # an integer beyond any float
+        finite = False
+    if not finite:
+        raise ConfigError(f"{key} must be finite, got {str(value)[:40]}")
     if integer and int(value) != value:
         raise ConfigError(f"{key} must be an integer, got {value!r}")
     if (value <= minimum) if strict else (value < minimum):

@@ -132,10 +132,17 @@ def _meta(source, **keys):
     return np.array(json.dumps(meta))
 
 
+def _digits(source, grid):
+    """``source``'s meta with a 5000-digit origin (JSON allows it; Python refuses to read it)."""
+    text = str(_meta(source, grid={**grid, "origin": [12345.5, 0.0]}))
+    return np.array(text.replace("12345.5", "9" * 5000))
+
+
 def test_each_malformed_suite_file_has_its_line(tmp_path, tiny_suite):
     """Read as data: each way a file can be wrong is one SuiteError naming the file and what."""
     with np.load(tiny_suite, allow_pickle=False) as npz:
-        map_index, start = npz["map_index"], npz["start"]
+        map_index, start, meta = npz["map_index"], npz["start"], json.loads(str(npz["meta"]))
+    world, grid = meta["world"], meta["grid"]
     nudged = start.copy()
     nudged[0, 0] += 0.01
     cases = {
@@ -143,19 +150,30 @@ def test_each_malformed_suite_file_has_its_line(tmp_path, tiny_suite):
         "missing": ({"goal": None}, r"missing \['goal'\]"),
         "extra": ({"payload": np.zeros(3)}, r"unknown \['payload'\]"),
         "dtype": ({"start": start.astype(np.int64)}, "'start' is int64"),
+        "float64": ({"start": start.astype(np.float64)}, "'start' is float64 of 2 dims, not <f4"),
+        "float16": ({"start": start.astype(np.float16)}, "'start' is float16"),
+        "length": ({"path_length": np.zeros(8, np.float32)}, "'path_length' holds lengths"),
+        "keys": ({"meta": _meta(tiny_suite, world={**world, "dt": 9.0})}, "a suite sets the world"),
+        "ends": (
+            {"meta": _meta(tiny_suite, reward={"terminate_on_jackknife": 1})},
+            "true or false",
+        ),
+        "huge": ({"meta": _meta(tiny_suite, grid={**grid, "origin": [10**400, 0]})}, "grid origin"),
+        "digits": ({"meta": _digits(tiny_suite, grid)}, "'meta' is not JSON"),
         "index": ({"map_index": map_index + 99}, r"'map_index' holds values outside \[0, 7\]"),
         "rows": ({"goal": np.zeros((3, 2), np.float32)}, "are not its 8 episodes"),
         "meta": ({"meta": np.array("{not json")}, "'meta' is not JSON"),
         "name": ({"meta": _meta(tiny_suite, name="../../etc")}, "is not NAME-vN"),
         "format": ({"meta": _meta(tiny_suite, format="other/9")}, "format 'other/9'"),
         "world": ({"meta": _meta(tiny_suite, world={"scenario": "random"})}, "world 'resolution'"),
-        "pickled": ({"goal": np.array([object()] * 8)}, "not a suite file"),
+        "pickled": ({"goal": np.array([object()] * 8)}, r"goal.npy holds objects \(pickles\)"),
     }
     for case, (changes, reason) in cases.items():
         path = _rewrite(tiny_suite, tmp_path / f"{case}.npz", **changes)
         with pytest.raises(SuiteError, match=reason) as err:
             read_suite(path)
         assert str(err.value).startswith(f"suite {path}: ") and "\n" not in str(err.value), case
+        assert str(err.value).count(str(path)) == 1, err.value  # said once, not wrapped
 
 
 def test_a_suite_file_is_sized_before_it_is_inflated(tmp_path, tiny_suite, monkeypatch):
@@ -175,6 +193,17 @@ def test_a_suite_file_is_sized_before_it_is_inflated(tmp_path, tiny_suite, monke
     monkeypatch.setattr(checks, "MAX_MEMBER_BYTES", 1 << 16)
     with pytest.raises(SuiteError, match="goal.npy inflates to 1048576 bytes, over the limit"):
         read_suite(bomb)
+    liar = tmp_path / "liar.npz"  # goal.npy declares 2**42 floats and holds 16 bytes
+    header = {"descr": "<f4", "fortran_order": False, "shape": (2**40, 2)}
+    with zipfile.ZipFile(tiny_suite) as src, zipfile.ZipFile(liar, "w") as z:
+        for info in src.infolist():
+            if info.filename != "goal.npy":
+                z.writestr(info.filename, src.read(info))
+        with z.open("goal.npy", "w") as member:
+            np.lib.format.write_array_header_1_0(member, header)
+            member.write(b"\0" * 16)
+    with pytest.raises(SuiteError, match=r"goal.npy declares 8796093022208 bytes but holds \d+$"):
+        read_suite(liar)
     monkeypatch.setattr(checks, "MAX_FILE_BYTES", 100)
     with pytest.raises(SuiteError, match="more than a suite's 100"):
         read_suite(tiny_suite)

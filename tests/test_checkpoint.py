@@ -34,12 +34,15 @@ def test_a_checkpoint_is_data_and_one_that_names_code_is_refused(tmp_path):
     assert "\n" not in str(err.value) and not marker.exists()
     good = tmp_path / "good.pt"
     buffer = TensorDict({"obs": torch.arange(6.0).view(3, 2)}, batch_size=[3])
-    state = {"frames": 4, "updates": 1, "history": {}}
-    torch.save(_payload(buffer={"storage": buffer}, state=state), good)
+    state = {"frames": 4, "updates": 1, "history": {"frames": [4]}}
+    torch.save(_payload(buffer={"storage": buffer}, state=state, **RESUMABLE), good)
     loaded = load_checkpoint(good)["buffer"]["storage"]
     assert isinstance(loaded, TensorDict) and torch.equal(loaded["obs"], buffer["obs"])
     with pytest.raises(TypeError, match="TensorDicts, not"):
         _tensordict_from_state(dict, {})
+
+
+RESUMABLE = {"optimizer": {"state": {}}, "egreedy": {"eps": torch.tensor(0.1)}}
 
 
 def _payload(**parts):
@@ -79,12 +82,22 @@ def test_a_resumed_checkpoint_needs_its_counters(tmp_path):
     with pytest.raises(CheckpointError, match="'state' is missing"):
         load_checkpoint(path)  # key resume: a resumed run needs the counters
     assert load_checkpoint(path, key="checkpoint")["loss"]["w"].sum() == 2  # an evaluation does not
-    torch.save(_payload(state={"frames": -1, "updates": 0, "history": {}}), path)
+    counters = {"frames": 5, "updates": 0, "history": {}}
+    torch.save(_payload(state=counters), path)
+    with pytest.raises(CheckpointError, match="'optimizer' is missing"):
+        load_checkpoint(path)
+    torch.save(_payload(state={**counters, "frames": -1}, **RESUMABLE), path)
     with pytest.raises(CheckpointError, match="non-negative integer 'frames' and 'updates'"):
         load_checkpoint(path)
-    torch.save(_payload(state={"frames": 5, "updates": 0}), path)
-    with pytest.raises(CheckpointError, match="no 'history' mapping"):
+    for history in (None, {"rewards": []}):
+        torch.save(_payload(state={**counters, "history": history}, **RESUMABLE), path)
+        with pytest.raises(CheckpointError, match="no 'history' mapping of"):
+            load_checkpoint(path)
+    torch.save(_payload(state={**counters, "history": {"loss": 3}}, **RESUMABLE), path)
+    with pytest.raises(CheckpointError, match="entries are not lists"):
         load_checkpoint(path)
+    torch.save(_payload(state=counters, **RESUMABLE), path)
+    assert load_checkpoint(path)["state"]["frames"] == 5
 
 
 @pytest.mark.filterwarnings("ignore:.*holds pickled objects")

@@ -334,11 +334,12 @@ def test_the_runtime_builds_the_pedestrian_observation():
 
 
 def _broken(card, key, value):
-    """``card`` with the dotted ``key`` set to ``value`` (``...`` deletes it)."""
+    """``card`` with the dotted ``key`` (numbers index lists) set to ``value`` (``...``
+    deletes it)."""
     import copy
 
     card = copy.deepcopy(card)
-    *parents, last = key.split(".")
+    *parents, last = [int(k) if k.lstrip("-").isdigit() else k for k in key.split(".")]
     node = card
     for part in parents:
         node = node[part]
@@ -364,7 +365,9 @@ def _broken(card, key, value):
         ("lidar.angles_rad", [0.0], "'lidar.angles_rad' must be"),
         ("lidar.max_range_m", float("nan"), "'lidar.max_range_m' must be a finite range"),
         ("pair.cane_length_m", "1.5", "'pair' needs"),
-        ("observation.layout", [{"name": "x", "size": 3, "scale": 1.0}], "add up to 3"),
+        ("observation.layout", [{"name": "x", "size": 3, "scale": 1.0}], "lacks the parts"),
+        ("observation.layout.0.size", 999, "add up to"),
+        ("observation.layout.-1", {"name": "pedestrian_0", "size": 3, "scale": 4.0}, "two scales"),
     ],
 )
 def test_a_malformed_sidecar_names_its_key(exported, tmp_path, key, value, says):

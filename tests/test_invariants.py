@@ -208,7 +208,9 @@ TRAIN_RANGES = {
     "algo.target_update.tau": lambda v: 0 < v <= 1,
     "eval.episodes": lambda v: _integral(v, 1),
 }
-HOSTILE = st.sampled_from([math.nan, math.inf, -math.inf, 0, -1, 0.5, 1, 1e9, True, "1", None])
+HOSTILE = st.sampled_from(
+    [math.nan, math.inf, -math.inf, 0, -1, 0.5, 1, 1e9, 10**400, True, "1", None]
+)
 ANY_VALUE = st.one_of(
     HOSTILE,
     st.floats(allow_nan=True, allow_infinity=True),
@@ -243,6 +245,7 @@ def test_the_training_config_accepts_exactly_its_ranges(key, value):
         event("refused by the schema")
         return
     number = isinstance(value, int | float) and not isinstance(value, bool)
+    number = number and abs(value) < 1e300  # an integer beyond any float is no setting
     valid = number and not math.isnan(value) and TRAIN_RANGES[key](value)
     if valid:
         validate_train_config(cfg)

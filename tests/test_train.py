@@ -483,3 +483,17 @@ def test_ablation_multirun_through_joblib(tmp_path):
             if json.loads((r / "eval.json").read_text())["summary"]["reward"] == variant
         ]
         assert f"{sum(rates) / len(rates):.3f}" in report
+
+
+def test_a_resumed_checkpoint_names_no_other_part_of_the_buffer(tmp_path):
+    """The buffer's parts a file holds are the storage, sampler and writer: any other name (an
+    attribute of the buffer to call) is refused, naming the file."""
+    import torch
+
+    train(composed(*TINY), tmp_path / "a")
+    payload = load_checkpoint(tmp_path / "a" / "checkpoint.pt")
+    payload["buffer"]["_transform"] = {}
+    odd = tmp_path / "odd.pt"
+    torch.save(payload, odd)
+    with pytest.raises(CheckpointError, match="its buffer has an unknown part '_transform'"):
+        train(composed(*TINY, f"resume={odd}"), tmp_path / "b")

@@ -278,5 +278,8 @@ def test_a_map_is_sized_before_it_is_parsed_or_decoded(tmp_path, monkeypatch):
         load_ros_map(path)
     assert not decoded
     monkeypatch.setattr(ros_map, "MAX_YAML_BYTES", 10)
+    parsed = []
+    monkeypatch.setattr(ros_map.yaml, "safe_load", lambda text: parsed.append(text))
     with pytest.raises(MapFileError, match="larger than a map YAML's 10 bytes"):
         load_ros_map(path)
+    assert not parsed

@@ -43,10 +43,31 @@ def find_benches(roots: list[str | Path]) -> list[tuple[Path, dict[str, Any]]]:
                 raise BoardError(f"{path}: not a bench.json ({err})") from err
             if not isinstance(record, dict) or record.get("format") != BENCH_FORMAT:
                 raise BoardError(f"{path}: not a {BENCH_FORMAT} record")
+            _check_record(record, path)
             found.append((path, record))
     if not found:
         raise BoardError(f"no bench.json under {[str(r) for r in roots]}")
     return found
+
+
+def _check_record(record: dict[str, Any], path: Path) -> None:
+    """The parts of a bench.json the board reads, typed; a BoardError naming the file if not."""
+    agent, suites = record.get("agent"), record.get("suites")
+    if not isinstance(agent, dict) or not all(
+        isinstance(agent.get(k), str) for k in ("name", "kind")
+    ):
+        raise BoardError(f"{path}: 'agent' lacks its 'name' and 'kind'")
+    if not isinstance(suites, dict) or not isinstance(record.get("gdrl_version"), str):
+        raise BoardError(f"{path}: lacks 'suites' or 'gdrl_version'")
+    for name, result in suites.items():
+        parts = (result.get(k) if isinstance(result, dict) else None for k in PARTS)
+        if not all(isinstance(p, t) for p, t in zip(parts, PARTS.values(), strict=True)):
+            raise BoardError(f"{path}: suite {name} lacks {list(PARTS)}")
+        if not all(isinstance(row, dict) for row in result["rows"]):
+            raise BoardError(f"{path}: suite {name}'s rows are not episodes")
+
+
+PARTS = {"hash": str, "episodes": int, "summary": dict, "rows": list}  # of a suite's result
 
 
 def board(benches: list[tuple[Path, dict[str, Any]]], title: str = "gdrl-bench") -> str:
@@ -72,7 +93,8 @@ def board(benches: list[tuple[Path, dict[str, Any]]], title: str = "gdrl-bench")
             if not any(suite in r["suites"] for r in rows[key]):
                 continue
             cells = [_cell(rows[key], suite, column, bootstrap_ci) for column in COLUMNS]
-            lines.append(f"| {key[1]} | {_n(rows[key], [suite])} | " + " | ".join(cells) + " |")
+            scored = [r for r in rows[key] if suite in r["suites"]]
+            lines.append(f"| {key[1]} | {_n(scored, [suite])} | " + " | ".join(cells) + " |")
     return "\n".join(lines + _commands(rows, order)) + "\n"
 
 

@@ -17,31 +17,33 @@ from typing import Any
 
 import numpy as np
 
-from gdrl.bench.suite import FORMAT, Suite, SuiteError, content_hash
+from gdrl.bench.suite import END_RULES, FORMAT, WORLD_KEYS, Suite, SuiteError, content_hash
 
 __all__ = ["MAX_FILE_BYTES", "MAX_MEMBER_BYTES", "read_suite", "write_suite"]
 
 MAX_FILE_BYTES = 64 << 20  # a suite file on disk
 MAX_MEMBER_BYTES = 256 << 20  # one array, inflated
+MAX_MAP_CELLS = 1 << 26  # one map (8192 x 8192 cells), as a ROS map's image
+MAX_CELLS = 1 << 28  # all the maps: the env builds float fields of each
 NAME = re.compile(r"^[a-z0-9_]+-v[0-9]+$")  # random-v1: a new version is a new name
 
-# array -> (dtype kind, ndim): u unsigned, i integer, f float, U text
+# array -> (dtype, ndim), exactly as a suite is written (little-endian; U: text of any width)
 ARRAYS = {
-    "occupied_bits": ("u", 1),
-    "map_index": ("i", 1),
-    "start": ("f", 2),
-    "goal": ("f", 2),
-    "targets": ("f", 3),
-    "num_targets": ("i", 1),
-    "path_length": ("f", 1),
-    "path_points": ("f", 2),
-    "path_offsets": ("i", 1),
-    "walkways": ("f", 4),
-    "num_walkways": ("i", 1),
+    "occupied_bits": ("|u1", 1),
+    "map_index": ("<i8", 1),
+    "start": ("<f4", 2),
+    "goal": ("<f4", 2),
+    "targets": ("<f4", 3),
+    "num_targets": ("<i8", 1),
+    "path_length": ("<f4", 1),
+    "path_points": ("<f4", 2),
+    "path_offsets": ("<i8", 1),
+    "walkways": ("<f4", 4),
+    "num_walkways": ("<i8", 1),
     "scenario": ("U", 1),
-    "narrowest": ("f", 1),
-    "sharp_turns": ("i", 1),
-    "difficulty": ("i", 1),
+    "narrowest": ("<f4", 1),
+    "sharp_turns": ("<i8", 1),
+    "difficulty": ("<i8", 1),
 }
 META = {  # key -> type
     "format": str,
@@ -78,6 +80,8 @@ def read_suite(path: str | Path) -> Suite:
         fail(f"{path.stat().st_size} bytes, more than a suite's {MAX_FILE_BYTES}")
     try:
         members = _read_members(path, fail)
+    except SuiteError:
+        raise
     except (OSError, ValueError, EOFError, zipfile.BadZipFile) as err:
         fail(f"not a suite file ({_first_line(err)})")
     meta = _meta(members.pop("meta", None), fail)
@@ -96,7 +100,27 @@ def _read_members(path: Path, fail) -> dict[str, np.ndarray]:
         for info in npz.zip.infolist():
             if info.file_size > MAX_MEMBER_BYTES:
                 fail(f"{info.filename} inflates to {info.file_size} bytes, over the limit")
+            _check_header(npz.zip, info, fail)
         return {name: npz[name] for name in names}
+
+
+def _check_header(archive: zipfile.ZipFile, info: zipfile.ZipInfo, fail) -> None:
+    """An array's header, read before the array: numpy allocates the shape it declares, so a
+    header that declares more than the member holds (or objects, which unpickle) is refused."""
+    with archive.open(info) as member:
+        version = np.lib.format.read_magic(member)
+        readers = {
+            (1, 0): np.lib.format.read_array_header_1_0,
+            (2, 0): np.lib.format.read_array_header_2_0,
+        }
+        if version not in readers:
+            fail(f"{info.filename}: an .npy format {version} a suite is not written in")
+        shape, _, dtype = readers[version](member)
+    if dtype.hasobject:
+        fail(f"{info.filename} holds objects (pickles), not data")
+    declared = math.prod(shape) * dtype.itemsize
+    if declared > info.file_size:
+        fail(f"{info.filename} declares {declared} bytes but holds {info.file_size}")
 
 
 def _first_line(err: Exception) -> str:
@@ -109,7 +133,7 @@ def _meta(raw: np.ndarray | None, fail) -> dict[str, Any]:
         fail("'meta' is not a JSON text")
     try:
         meta = json.loads(str(raw))
-    except json.JSONDecodeError as err:
+    except ValueError as err:  # JSONDecodeError, or an integer too long to convert
         fail(f"'meta' is not JSON ({err})")
     if not isinstance(meta, dict):
         fail("'meta' is not a JSON object")
@@ -123,7 +147,7 @@ def _meta(raw: np.ndarray | None, fail) -> dict[str, Any]:
     shape, grid = meta["map_shape"], meta["grid"]
     if len(shape) != 3 or not all(isinstance(n, int) and n >= 1 for n in shape):
         fail(f"map_shape {shape} is not three positive integers (K, H, W)")
-    if min(shape[1:]) < 2 or math.prod(shape) > MAX_MEMBER_BYTES:
+    if min(shape[1:]) < 2 or shape[1] * shape[2] > MAX_MAP_CELLS or math.prod(shape) > MAX_CELLS:
         fail(f"map_shape {shape} is smaller than 2 x 2 cells or too large")
     origin = grid.get("origin")
     if not isinstance(origin, list) or len(origin) != 2 or not all(map(_finite, origin)):
@@ -133,6 +157,10 @@ def _meta(raw: np.ndarray | None, fail) -> dict[str, Any]:
         if not _finite(value) or value < (1e-6 if key == "resolution" else 0):
             fail(f"{part} '{key}' is missing or out of range")
     world = meta["world"]
+    if not set(world) <= set(WORLD_KEYS) or not set(meta["reward"]) <= set(END_RULES):
+        fail(f"a suite sets the world {list(WORLD_KEYS)} and the episode ends {list(END_RULES)}")
+    if not all(isinstance(v, bool) for v in meta["reward"].values()):
+        fail("the episode-end rules are not true or false")
     if not isinstance(world.get("max_steps"), int) or world["max_steps"] < 1:
         fail("world 'max_steps' is missing or not a positive integer")
     if not isinstance(world.get("scenario"), str):
@@ -141,15 +169,21 @@ def _meta(raw: np.ndarray | None, fail) -> dict[str, Any]:
 
 
 def _finite(value) -> bool:
-    return isinstance(value, int | float) and not isinstance(value, bool) and math.isfinite(value)
+    if isinstance(value, bool) or not isinstance(value, int | float):
+        return False
+    try:
+        return math.isfinite(value)
+    except OverflowError:  # an integer beyond any float
+        return False
 
 
 def _check_arrays(a: dict[str, np.ndarray], meta: dict[str, Any], fail) -> None:
     e, (k, h, w) = meta["episodes"], meta["map_shape"]
-    for name, (kind, ndim) in ARRAYS.items():
-        if a[name].dtype.kind != kind or a[name].ndim != ndim:
-            fail(f"'{name}' is {a[name].dtype} of {a[name].ndim} dims, not {kind}/{ndim}")
-        if kind == "f" and not np.isfinite(a[name]).all() and name != "narrowest":
+    for name, (dtype, ndim) in ARRAYS.items():
+        have = a[name].dtype
+        if (have.kind != "U" if dtype == "U" else have.str != dtype) or a[name].ndim != ndim:
+            fail(f"'{name}' is {have} of {a[name].ndim} dims, not {dtype} of {ndim}")
+        if have.kind == "f" and not np.isfinite(a[name]).all() and name != "narrowest":
             fail(f"'{name}' holds values that are not finite")
     rows = {n: a[n].shape[0] for n in ARRAYS if n not in ("occupied_bits", "path_points")}
     rows["path_offsets"] -= 1
@@ -161,6 +195,8 @@ def _check_arrays(a: dict[str, np.ndarray], meta: dict[str, Any], fail) -> None:
             fail(f"'{name}' rows are {a[name].shape[1:]}, not {tail}")
     if a["walkways"].shape[2:] != (2, 2):
         fail(f"'walkways' rows are {a['walkways'].shape[1:]}, not (W, 2, 2)")
+    if not (a["path_length"] > 0).all():
+        fail("'path_length' holds lengths that are not > 0 [m]")
     if a["occupied_bits"].size != (k * h * w + 7) // 8:
         fail(f"'occupied_bits' holds {a['occupied_bits'].size} bytes, not {k} maps of {h} x {w}")
     ranges = {

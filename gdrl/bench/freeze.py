@@ -19,29 +19,13 @@ import yaml
 from omegaconf import DictConfig, OmegaConf
 
 from gdrl.bench.checks import read_suite, write_suite
-from gdrl.bench.suite import Suite, SuiteError, suite_from_pool
+from gdrl.bench.suite import END_RULES, WORLD_KEYS, Suite, SuiteError, suite_from_pool
 
 __all__ = ["CONF_DIR", "RECIPES", "SUITES_DIR", "compose", "freeze", "recipes"]
 
 SUITES_DIR = Path(__file__).resolve().parent / "suites"
 RECIPES = SUITES_DIR / "recipes.yaml"
 CONF_DIR = Path(__file__).resolve().parents[2] / "conf"
-# the env keys a suite fixes: the episodes' world and how they are scored; the agent's own
-# (observation, actions, robot, sensors, dt) stay its
-WORLD_KEYS = (
-    "scenario",
-    "map_file",
-    "resolution",
-    "safety_margin",
-    "target_radius",
-    "max_steps",
-    "pedestrians",
-)
-END_RULES = (
-    "terminate_on_follower_collision",
-    "terminate_on_jackknife",
-    "terminate_on_pedestrian_collision",
-)
 
 
 def recipes(path: str | Path = RECIPES) -> dict[str, dict[str, Any]]:
@@ -80,7 +64,7 @@ def freeze(name: str, recipe: dict[str, Any]) -> Suite:
     )
     node = OmegaConf.to_container(cfg.env, resolve=True)
     world = {k: node[k] for k in WORLD_KEYS if node.get(k) is not None}
-    world["seed"] = int(recipe["seed"])
+    world["seed"] = int(recipe["seed"])  # the people's draws and the sensor noise
     if not world["pedestrians"].get("count"):  # no people: their settings mean nothing here
         world["pedestrians"] = {"count": 0}
     meta = {

@@ -170,8 +170,7 @@ def _run_suite(contender, suite: Suite, out_dir: Path, device, plot_episodes) ->
     world = suite.meta["world"]
     opts = EvalOptions(
         episodes=suite.num_episodes,
-        max_steps=int(world["max_steps"]),
-        seed=int(world.get("seed", 0)),
+        max_steps=int(world["max_steps"]),  # the env's seed is the world's, set in suite_env
         plot_episodes=min(plot_episodes, suite.num_episodes),
     )
     facts = {"suite": suite.name, "suite_hash": suite.hash, "variant": contender.name}

@@ -26,9 +26,34 @@ import torch
 from gdrl.sim.grid import GridStack
 from gdrl.world.pool import ScenarioPool
 
-__all__ = ["FORMAT", "Suite", "SuiteError", "content_hash", "suite_from_pool"]
+__all__ = [
+    "END_RULES",
+    "FORMAT",
+    "WORLD_KEYS",
+    "Suite",
+    "SuiteError",
+    "content_hash",
+    "suite_from_pool",
+]
 
 FORMAT = "gdrl-suite/1"
+# the env keys a suite fixes: the episodes' world and how they are scored; the agent's own
+# (observation, actions, robot, sensors, dt) stay its
+WORLD_KEYS = (
+    "scenario",
+    "map_file",
+    "resolution",
+    "safety_margin",
+    "target_radius",
+    "max_steps",
+    "pedestrians",
+    "seed",
+)
+END_RULES = (
+    "terminate_on_follower_collision",
+    "terminate_on_jackknife",
+    "terminate_on_pedestrian_collision",
+)
 
 
 class SuiteError(ValueError):

@@ -27,7 +27,7 @@ def read_card(card: Path) -> dict[str, Any]:
         raise SidecarError(f"policy sidecar {card}: larger than {MAX_SIDECAR_BYTES} bytes")
     try:
         data = json.loads(card.read_text())
-    except (UnicodeDecodeError, json.JSONDecodeError) as err:
+    except ValueError as err:  # not UTF-8, not JSON, or an integer too long to convert
         raise SidecarError(f"policy sidecar {card}: not JSON ({err})") from err
     check_card(data, card)
     return data
@@ -66,9 +66,13 @@ def _count(value, most: int = 1 << 20) -> bool:
 
 
 def _number(value, low: float = -math.inf, finite: bool = True) -> bool:
-    if isinstance(value, bool) or not isinstance(value, int | float) or math.isnan(value):
+    if isinstance(value, bool) or not isinstance(value, int | float):
         return False
-    return value >= low and (math.isfinite(value) or not finite)
+    try:
+        value = float(value)
+    except OverflowError:  # an integer beyond any float
+        return False
+    return not math.isnan(value) and value >= low and (math.isfinite(value) or not finite)
 
 
 def _numbers(value, length: int | None = None, low: float = -math.inf) -> bool:
@@ -126,10 +130,22 @@ def _check_vector(card: dict, observation: dict, shape: list, fail) -> None:
         fail("observation.layout", "must list the vector's parts")
     for part in layout:
         scale = part.get("scale") if isinstance(part, dict) else None
-        scale = scale if isinstance(scale, list) else [scale]
+        scale = scale if isinstance(scale, list) and scale else [scale]
         good = isinstance(part, dict) and isinstance(part.get("name"), str)
         if not (good and _count(part.get("size")) and _numbers(scale) and all(scale)):
             fail("observation.layout", f"part {part!r} needs a name, a size and scales != 0")
+    names = [p["name"] for p in layout]
+    missing = [n for n in ("lidar_ranges", "follower_xy", "speed", "turn_rate") if n not in names]
+    if missing:
+        fail("observation.layout", f"lacks the parts {missing} the runtime builds")
+    for part in layout:
+        scale = part["scale"]
+        if part["name"].startswith("pedestrian_") and not (
+            isinstance(scale, list) and len(scale) == 2
+        ):
+            fail("observation.layout", f"part {part['name']} needs two scales [m, m/s]")
+        if not part["name"].startswith("pedestrian_") and isinstance(scale, list):
+            fail("observation.layout", f"part {part['name']} needs one scale")
     if sum(p["size"] for p in layout) != shape[-1]:
         fail(
             "observation.layout",

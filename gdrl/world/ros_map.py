@@ -52,9 +52,20 @@ def _number(meta: dict, key: str, path: Path, default=None) -> float:
     value = meta.get(key, default)
     if value is None:
         raise MapFileError(f"{path}: missing '{key}'")
-    if isinstance(value, bool) or not isinstance(value, int | float):
-        raise MapFileError(f"{path}: '{key}' must be a number, got {value!r}")
+    if not _is_number(value):
+        raise MapFileError(f"{path}: '{key}' must be a number, got {str(value)[:40]}")
     return float(value)
+
+
+def _is_number(value) -> bool:
+    """A bool is no number, nor is an integer no float can hold."""
+    if isinstance(value, bool) or not isinstance(value, int | float):
+        return False
+    try:
+        float(value)
+    except OverflowError:
+        return False
+    return True
 
 
 def load_ros_map(yaml_path: str | Path) -> RosMap:
@@ -79,10 +90,9 @@ def load_ros_map(yaml_path: str | Path) -> RosMap:
     if (
         not isinstance(origin, list | tuple)
         or len(origin) != 3
-        or not all(isinstance(v, int | float) and not isinstance(v, bool) for v in origin)
-        or not all(math.isfinite(v) for v in origin)
+        or not all(_is_number(v) and math.isfinite(v) for v in origin)
     ):
-        raise MapFileError(f"{path}: 'origin' must be [x, y, yaw], got {origin!r}")
+        raise MapFileError(f"{path}: 'origin' must be [x, y, yaw], finite, got {str(origin)[:80]}")
     if origin[2] != 0:
         log.warning("%s: origin yaw %s ignored, as map_server does", path, origin[2])
     negate = meta.get("negate", 0)
