@@ -14,7 +14,7 @@ defaults:
 
 task_name: bench
 checkpoint: null           # PATH of a checkpoint.pt written by gdrl.train
-trust_checkpoint: false    # true: load a checkpoint that pickles objects (it runs their code)
+trust_checkpoint: false    # true: also rebuild an older checkpoint's OmegaConf and numpy containers
 variant: null              # the agent's name on the board; null: the one it trained as
 seed: 0                    # a baseline env's seed where a suite sets none (each shipped one does)
 device: cpu                # cpu | cuda | auto

@@ -12,7 +12,7 @@ defaults:
 
 task_name: evaluate
 checkpoint: null           # PATH of a checkpoint.pt written by gdrl.train
-trust_checkpoint: false    # true: load a checkpoint that pickles objects (it runs their code)
+trust_checkpoint: false    # true: also rebuild an older checkpoint's OmegaConf and numpy containers
 variant: null              # the agent's name in gdrl.report's tables; null: the one it trained as
 seed: 0                    # env generator (sensor noise) of the evaluation
 device: cpu                # cpu | cuda | auto

@@ -7,7 +7,7 @@ defaults:
 
 checkpoint: null     # PATH of a checkpoint.pt written by gdrl.train
 format: onnx         # onnx | pt2
-trust_checkpoint: false  # true: load a checkpoint that pickles objects (runs its code)
+trust_checkpoint: false  # true: also rebuild an older checkpoint's OmegaConf and numpy containers
 output: null         # FILE; default: policy.<format> next to the checkpoint
 
 hydra:

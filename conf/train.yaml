@@ -15,7 +15,7 @@ seed: 0
 device: cpu              # cpu | cuda | auto
 compile: true            # torch.compile the loss (a failed compile warns and runs eagerly)
 resume: null             # PATH of a checkpoint.pt: continue that run, counters and buffer included
-trust_checkpoint: false  # true: resume from a checkpoint that pickles objects (it runs their code)
+trust_checkpoint: false  # true: also rebuild an older checkpoint's OmegaConf and numpy containers
 progress_bar: true       # tqdm; silent anyway when stderr is not a terminal
 time_limit_min: null     # [min] of the training loop: then stop collecting and end as at
                          # algo.total_frames (select, evaluate), the lr and epsilon schedules

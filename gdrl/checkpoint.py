@@ -5,8 +5,8 @@ A checkpoint is a dict: ``config`` (the run's config as plain containers), ``los
 Q-network's and its target's tensors), and for resuming ``state`` (counters, learning curves),
 ``optimizer`` and ``buffer`` (the replay buffer as a TensorDict). :func:`load_checkpoint` checks
 that shape and names the file and the part that is wrong in one line. A file that pickles other
-objects (one of an older gdrl, or a hostile one) is refused, unless the caller trusts it
-(``trust_checkpoint=true``): then it is unpickled as such, with a warning, and runs what it names.
+objects is refused; one of an older gdrl that holds OmegaConf or numpy containers loads with
+``trust_checkpoint=true`` (a warning), still under ``weights_only``: no file runs code.
 """
 
 from __future__ import annotations
@@ -60,8 +60,9 @@ def load_checkpoint(
     path: str | Path, *, key: str = "resume", trust: bool = False, resume: bool | None = None
 ) -> dict[str, Any]:
     """The payload of a checkpoint file, checked (:func:`check_payload`); ``key`` is the config
-    key that named it, for errors. ``trust`` unpickles a file that holds other objects than data
-    (it runs the code the file names: only for a file the user trusts). ``resume`` (default:
+    key that named it, for errors. ``trust`` also rebuilds the OmegaConf and numpy containers
+    an older checkpoint may hold (:data:`OLDER_FORMATS`); nothing a file names is ever called
+    otherwise. ``resume`` (default:
     ``key == "resume"``) also requires the counters a resumed run needs."""
     path = Path(path).expanduser()
     if not path.is_file():
@@ -82,22 +83,76 @@ def _unreadable(key: str, path: Path, err: Exception) -> str:
     line = f"{key}: cannot read checkpoint {path} as data ({reason[-1][:200]})"
     if isinstance(err, pickle.UnpicklingError):
         line += (
-            "; if it is a checkpoint of an older gdrl that you trust, trust_checkpoint=true "
-            "loads it and runs the code it names"
+            "; if it is a checkpoint of an older gdrl, trust_checkpoint=true also rebuilds "
+            "the OmegaConf and numpy containers it may hold"
         )
     return line
 
 
+# What an older gdrl's checkpoint may hold besides tensors and plain containers: OmegaConf's
+# containers and numpy's scalars and arrays, by the names pickle records them under. With
+# trust_checkpoint=true these, and only these, may be rebuilt: still under weights_only, so a
+# file that names anything else (a function to call) is refused, trusted or not.
+OLDER_FORMATS = (
+    "builtins.dict",
+    "builtins.int",
+    "builtins.list",
+    "collections.defaultdict",
+    "typing.Any",
+    "omegaconf.base.ContainerMetadata",
+    "omegaconf.base.Metadata",
+    "omegaconf.dictconfig.DictConfig",
+    "omegaconf.listconfig.ListConfig",
+    "omegaconf.nodes.AnyNode",
+    "numpy.dtype",
+    "numpy.ndarray",
+    "numpy._core.multiarray._reconstruct",
+    "numpy._core.multiarray.scalar",
+)
+
+
 def _load_trusted(path: Path, key: str) -> Any:
+    """An older checkpoint under ``weights_only`` with :data:`OLDER_FORMATS` allowed too; the
+    names it needs are read from its pickle without running it."""
+    try:
+        needed = set(torch.serialization.get_unsafe_globals_in_checkpoint(path))
+    except Exception as err:  # not even a pickle
+        raise CheckpointError(_unreadable(key, path, err)) from err
+    needed -= {"tensordict._reductions._make_td", "tensordict._td.TensorDict"}
+    other = sorted(needed - set(OLDER_FORMATS))
+    if other:
+        raise CheckpointError(
+            f"{key}: {path} names {other[:3]}, which no gdrl checkpoint holds: refused, even "
+            "with trust_checkpoint=true"
+        )
     warnings.warn(
-        f"{key}: {path} holds pickled objects; trust_checkpoint=true unpickles it, which runs "
-        "any code it names",
+        f"{key}: {path} is an older checkpoint; trust_checkpoint=true rebuilds its "
+        f"{sorted(needed)[:3]}... (OmegaConf and numpy containers)",
         stacklevel=3,
     )
+    allowed = [*_SAFE_GLOBALS, *_numpy_dtypes(), *(_named(name) for name in sorted(needed))]
     try:
-        return torch.load(path, map_location="cpu", weights_only=False)
-    except Exception as err:  # a file that is not even a pickle
+        with torch.serialization.safe_globals(allowed):
+            return torch.load(path, map_location="cpu", weights_only=True)
+    except Exception as err:
         raise CheckpointError(_unreadable(key, path, err)) from err
+
+
+def _numpy_dtypes() -> list:
+    """numpy's dtype classes (``numpy.dtypes.Float64DType``, ...), which a pickled array builds
+    its dtype with and which no pickle lists as a global."""
+    import numpy as np
+
+    kinds = ("bool", "int8", "int16", "int32", "int64", "uint8", "uint16", "uint32", "uint64")
+    return [type(np.dtype(k)) for k in (*kinds, "float16", "float32", "float64")]
+
+
+def _named(name: str):
+    """The object ``module.qualname`` of :data:`OLDER_FORMATS` names (no other is imported)."""
+    import importlib
+
+    module, _, attribute = name.rpartition(".")
+    return getattr(importlib.import_module(module), attribute)
 
 
 def check_payload(payload: Any, path: Path | str, *, key: str, resume: bool = False) -> None:

@@ -111,15 +111,25 @@ def test_a_corrupt_file_is_one_line_naming_it(tmp_path, content):
         assert "\n" not in str(err.value)
 
 
-def test_trusting_a_pickling_checkpoint_is_an_explicit_opt_in(tmp_path):
-    """An older checkpoint that pickles an object is refused, and the refusal says how to opt
-    in; with ``trust`` it loads, warning that it ran the file's code."""
-    marker = tmp_path / "ran"
+def test_trusting_an_older_checkpoint_is_an_explicit_opt_in_that_runs_no_code(tmp_path):
+    """An older checkpoint holding OmegaConf and numpy containers is refused, the refusal says
+    how to opt in, and with ``trust`` it loads with a warning; a file that names a function to
+    call is refused even with ``trust``, and nothing runs."""
+    import numpy as np
+    from omegaconf import DictConfig, OmegaConf
+
     old = tmp_path / "old.pt"
-    torch.save(_payload(extra=_Planted(marker)), old)
-    with pytest.raises(CheckpointError, match="trust_checkpoint=true loads it"):
+    config = OmegaConf.create({"env": {"scenario": "random"}, "seeds": [0, 1]})
+    torch.save(_payload(config=config, score=np.float64(0.5), steps=np.arange(3)), old)
+    with pytest.raises(CheckpointError, match="trust_checkpoint=true also rebuilds"):
         load_checkpoint(old, key="checkpoint")
-    assert not marker.exists()
-    with pytest.warns(UserWarning, match="runs any code it names"):
+    with pytest.warns(UserWarning, match="is an older checkpoint"):
         payload = load_checkpoint(old, key="checkpoint", trust=True)
-    assert marker.exists() and torch.equal(payload["loss"]["w"], torch.ones(2))
+    assert isinstance(payload["config"], DictConfig) and payload["config"].env.scenario == "random"
+    assert payload["score"] == 0.5 and list(payload["steps"]) == [0, 1, 2]
+    marker = tmp_path / "ran"
+    hostile = tmp_path / "hostile.pt"
+    torch.save(_payload(config=config, extra=_Planted(marker)), hostile)
+    with pytest.raises(CheckpointError, match=r"names \['io.open'\].*even with trust") as err:
+        load_checkpoint(hostile, key="checkpoint", trust=True)
+    assert not marker.exists() and "\n" not in str(err.value)
