@@ -18,7 +18,9 @@ from typing import Any
 from gdrl.envs.actions import ActionConfig
 from gdrl.envs.observations import OBSERVATION_TYPES
 from gdrl.sim.crowd import PedestrianConfig
+from gdrl.sim.followers import FollowerConfig
 from gdrl.sim.kernels import BACKENDS
+from gdrl.sim.perturbations import PerturbationConfig
 from gdrl.sim.robot import RobotConfig
 from gdrl.world.buildings import FloorplanConfig
 from gdrl.world.passages import DoorwayConfig, JunctionConfig
@@ -130,6 +132,8 @@ class GuideDogConfig:
     cane_sensor: CaneSensorConfig = field(default_factory=CaneSensorConfig)
     actions: ActionConfig = field(default_factory=ActionConfig)
     pedestrians: PedestrianConfig = field(default_factory=PedestrianConfig)
+    follower: FollowerConfig = field(default_factory=FollowerConfig)  # the person's motion
+    perturbations: PerturbationConfig = field(default_factory=PerturbationConfig)  # faults
 
     @property
     def worlds(self) -> int:
@@ -180,6 +184,13 @@ class GuideDogConfig:
         self.doorway.validate(f"{prefix}.doorway")
         self.floorplan.validate(f"{prefix}.floorplan")
         self.pedestrians.validate(f"{prefix}.pedestrians")
+        self.follower.validate(f"{prefix}.follower", self.robot)
+        self.perturbations.validate(f"{prefix}.perturbations")
+        if self.follower.model != "rigid" and self.pedestrians.count:
+            raise ValueError(
+                f"{prefix}.follower.model={self.follower.model}: the crowd models read the rigid "
+                "cane's follower; use follower.model=rigid with pedestrians"
+            )
         step = self.robot.max_speed * self.dt
         if step > self.robot.min_extent / 2:
             raise ValueError(

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import copy
 from collections.abc import Mapping
 from typing import Any
 
@@ -18,22 +19,25 @@ from gdrl.envs.config import (
     from_mapping,
     resolve_config,
 )
-from gdrl.envs.observations import OBSERVATION_TYPES, Percept
+from gdrl.envs.observations import OBSERVATION_TYPES
 from gdrl.envs.pools import ScenarioPools
 from gdrl.envs.resets import StepContinuingResets, observe_rows, reset_rows
 from gdrl.envs.rewards import PEDESTRIAN_TERMS, RewardConfig, RewardContext
+from gdrl.envs.sensing import Sensing
 from gdrl.envs.specs import guide_dog_specs
 from gdrl.envs.targets import TargetProgress, advance_targets
 from gdrl.envs.views import StateViews
 from gdrl.sim import kinematics
-from gdrl.sim.lidar import beam_angles, lidar_scan
+from gdrl.sim.followers import cane_points, make_follower
+from gdrl.sim.lidar import beam_angles
+from gdrl.sim.perturbations import Perturbations
 from gdrl.sim.robot import GuidePair
 from gdrl.world.pool import ScenarioPool
 
 __all__ = ["CaneSensorConfig", "GuideDogConfig", "GuideDogEnv", "LidarConfig"]
 
 
-class GuideDogEnv(StepContinuingResets, StateViews, ScenarioPools, EnvBase):
+class GuideDogEnv(StepContinuingResets, StateViews, Sensing, ScenarioPools, EnvBase):
     """A guide robot leading a person on a rigid cane through a 2D world, ``B`` worlds at once.
 
     Each world draws an episode (map, start, goal, local targets) from a pool built once by the
@@ -115,6 +119,17 @@ class GuideDogEnv(StepContinuingResets, StateViews, ScenarioPools, EnvBase):
             cfg.pedestrians.count > 0
         )
         self._init_actions()
+        n = self.batch_size[0]
+        # the person behind the cane (env.follower) and the robot's faults (env.perturbations)
+        self.follower = make_follower(cfg.follower, cfg.robot, n, self.device)
+        if cfg.perturbations.active:
+            acts = self.action_set  # a late command's place is held by "keep going"
+            idle = int(((acts.speed_change == 0) & (acts.turn == 0)).nonzero()[0, 0])
+            self.perturb = Perturbations(cfg.perturbations, n, idle, self.device)
+        self._bodies = None  # the robot and person without the cane, for a non-rigid person
+        if not self.follower.rigid and pair.collide_cane:
+            self._bodies = copy.copy(self.pair)
+            self._bodies.collide_cane = False
         self.observation_type = OBSERVATION_TYPES[cfg.observation](
             cfg,
             speed_scale=self.max_speed,
@@ -202,57 +217,6 @@ class GuideDogEnv(StepContinuingResets, StateViews, ScenarioPools, EnvBase):
         self.rng = torch.Generator(device=self.device)
         self.rng.manual_seed(int(seed) if seed is not None else torch.seed())
 
-    # --------------------------------------------------------------------------------- sensing
-    def _scan(self, poses, map_index, *, noise: bool = True, discs=None):
-        return lidar_scan(
-            self.pool.grids,
-            map_index,
-            poses,
-            self.beams,
-            self.lidar.max_range,
-            noise_std=self.lidar.noise_std if noise else 0.0,
-            generator=self.rng if noise else None,
-            max_iterations=self.lidar.max_iterations,
-            compile=self.lidar.compile,
-            backend=self.config.backend,
-            discs=discs,
-        )
-
-    def _add_range_noise(self, ranges):
-        if self.lidar.noise_std <= 0:
-            return ranges
-        noise = torch.randn(ranges.shape, generator=self.rng, device=self.device)
-        return (ranges + self.lidar.noise_std * noise).clamp(0.0, self.lidar.max_range)
-
-    def _upcoming_targets(self) -> Tensor:
-        """``(B, K, 2)``: the current local target and the ``observed_targets - 1`` after it
-        (the goal repeated past the last)."""
-        ahead = torch.arange(self.config.observed_targets, device=self.device)
-        last = self.pool.num_targets[self._episode].unsqueeze(1) - 1
-        index = torch.minimum(self._target_index.unsqueeze(1) + ahead, last)
-        return self.pool.targets[self._episode.unsqueeze(1), index]
-
-    def _percept(self, phi: Tensor) -> Percept:
-        """What the robot senses now: LiDAR, the follower from the (noisy) hitch angle ``phi``
-        ``(B,)``, and the upcoming local targets ``(B, K, 2)`` in its own frame."""
-        sensed = phi
-        if self.cane_sensor.noise_std > 0:
-            noise = torch.randn(phi.shape, generator=self.rng, device=self.device)
-            sensed = phi + self.cane_sensor.noise_std * noise
-        h, length = self.robot.hitch, self.robot.cane_length
-        follower = torch.stack((-h - length * torch.cos(sensed), length * torch.sin(sensed)), -1)
-        state = self._state
-        cos, sin = torch.cos(state[:, 2:3]), torch.sin(state[:, 2:3])
-        delta = self._upcoming_targets() - state[:, None, :2]
-        targets = torch.stack(
-            (cos * delta[..., 0] + sin * delta[..., 1], -sin * delta[..., 0] + cos * delta[..., 1]),
-            dim=-1,
-        )
-        sees = self.crowd is not None and self.observation_type.uses_pedestrians
-        people = self.crowd.relative(state, self._speed) if sees else None
-        ranges, speed, turn = self._lidar_ranges, self._speed, self._turn_rate
-        return Percept(ranges, follower, targets[:, 0], speed, turn, targets, people)
-
     def _observe(self, rows: Tensor | None = None) -> dict[str, Any]:
         """The observation (of the worlds ``rows`` only, if given) and the ground truth."""
         state = self._state
@@ -303,6 +267,9 @@ class GuideDogEnv(StepContinuingResets, StateViews, ScenarioPools, EnvBase):
         self._turn_rate = torch.where(mask, 0.0, self._turn_rate)
         self._target_index = torch.where(mask, 0, self._target_index)
         self._steps = torch.where(mask, 0, self._steps)
+        self.follower.reset(mask, self._state, self._speed, self.rng)
+        if self.perturb is not None:
+            self.perturb.reset(mask, self.rng)
         scans = self._start_scans[self._episode]
         if self.crowd is not None:
             crowd, reach = self.crowd, self.lidar.max_range
@@ -333,7 +300,8 @@ class GuideDogEnv(StepContinuingResets, StateViews, ScenarioPools, EnvBase):
 
     # ------------------------------------------------------------------------------------ step
     def _step(self, tensordict: TensorDictBase) -> TensorDictBase:
-        self._apply_action(tensordict.get("action").reshape(-1).long())
+        action = tensordict.get("action").reshape(-1).long()
+        self._apply_action(action if self.perturb is None else self.perturb.delayed(action))
         old_state = self._state
         old_xy = self._move()
         if self.crowd is not None:
@@ -378,11 +346,13 @@ class GuideDogEnv(StepContinuingResets, StateViews, ScenarioPools, EnvBase):
 
     def _move(self) -> Tensor:
         """Moves the pair by one ``dt``; returns the robot's position before, ``(B, 2)``."""
-        old_xy = self._state[:, :2]
+        old_state, speed, turn_rate = self._state, self._speed, self._turn_rate
+        if self.perturb is not None:  # wheel slip: the pair moves less than commanded
+            speed, turn_rate = speed * self.perturb.speed_gain, turn_rate * self.perturb.turn_gain
         self._state = kinematics.step(
-            self._state,
-            self._speed,
-            self._turn_rate,
+            old_state,
+            speed,
+            turn_rate,
             self.dt,
             cane_length=self.robot.cane_length,
             hitch_offset=self.robot.hitch,
@@ -390,13 +360,23 @@ class GuideDogEnv(StepContinuingResets, StateViews, ScenarioPools, EnvBase):
             backend=self.config.backend,
         )
         self._steps = self._steps + 1
-        return old_xy
+        self.follower.step(old_state, self._state, self.dt, self.rng)
+        return old_state[:, :2]
 
     def _contacts(self) -> dict[str, Tensor]:
         grids, state, backend = self.pool.grids, self._state, self.config.backend
-        contact = self.pair.contacts(
-            grids, self._map_index(), state, backend=backend, follower_pose=self._follower_pose()
-        )
+        follower, map_index = self._follower_pose(), self._map_index()
+        bodies = self.pair if self._bodies is None else self._bodies
+        contact = bodies.contacts(grids, map_index, state, backend=backend, follower_pose=follower)
+        if self._bodies is not None:  # the cane from the hitch to wherever the person is
+            index, inside = grids.flat_index(
+                map_index, cane_points(self.pair, state, follower[:, :2])
+            )
+            for key, cells in (
+                ("follower", grids.occupied),
+                ("follower_in_margin", grids.inflated),
+            ):
+                contact[key] = contact[key] | (cells.reshape(-1)[index] | ~inside).any(dim=-1)
         contact["jackknife"] = self._hitch_angle().abs() > self.robot.max_hitch_angle
         if self.crowd is not None:
             contact.update(self.crowd.contacts(self.pair, self._state))
@@ -433,13 +413,6 @@ class GuideDogEnv(StepContinuingResets, StateViews, ScenarioPools, EnvBase):
         )
         self._target_index = progress.index
         return progress
-
-    def _sense(self) -> None:
-        """The LiDAR scan from the new poses (with its noise)."""
-        poses, map_index = self._state[:, :3], self._map_index()
-        # the walls, then the pedestrians in front of them, then the sensor's noise
-        discs = None if self.crowd is None else (self.crowd.position, self.crowd.radius)
-        self._lidar_ranges = self._scan(poses, map_index, discs=discs)
 
     def _end_conditions(self, contact, progress: TargetProgress):
         """``(terminated, truncated, success)``, ``(B,)`` bool each."""

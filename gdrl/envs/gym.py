@@ -62,7 +62,8 @@ class GuideDogGymEnv(gym.Env):
         people = None if env.crowd is None else (env.crowd.position, env.crowd.radius)
         state = torch.cat((td.get("robot_pose"), td.get("follower_pose")[:, 2:]), dim=-1)
         map_index = td.get("map_index").reshape(-1)
-        cane = cane_contacts(env.pair, env.pool.grids, map_index, state, people)
+        person = None if env.follower.rigid else td.get("follower_pose")[:, :2]
+        cane = cane_contacts(env.pair, env.pool.grids, map_index, state, people, person)
         flags["cane_collision"] = bool(cane["obstacle"][0] | cane["person"][0])
         return flags
 

@@ -36,12 +36,24 @@ class StateViews:
         return self._of_state("map_index", (episode,), lambda: self.pool.map_index[episode])
 
     def _follower_pose(self) -> Tensor:
-        state = self._state
-        return self._of_state("follower_pose", (state,), lambda: self.pair.follower_pose(state))
+        """The person's pose: where the cane puts them, or their follower model
+        (``env.follower``) says they are."""
+        state, model = self._state, self.follower
+        if model.rigid:
+            return self._of_state("follower_pose", (state,), lambda: self.pair.follower_pose(state))
+        inputs = (state, *model.token())
+        return self._of_state("follower_pose", inputs, lambda: model.pose(state))
 
     def _hitch_angle(self) -> Tensor:
+        """The angle between the robot's heading and the cane to the person."""
         state = self._state
-        return self._of_state("hitch_angle", (state,), lambda: kinematics.hitch_angle(state))
+        if self.follower.rigid:
+            return self._of_state("hitch_angle", (state,), lambda: kinematics.hitch_angle(state))
+        pose = self._follower_pose()
+        inputs = (state, pose)
+        return self._of_state(
+            "hitch_angle", inputs, lambda: kinematics.wrap_angle(state[:, 2] - pose[:, 2])
+        )
 
     def _current_target(self) -> Tensor:
         episode, index = self._episode, self._target_index

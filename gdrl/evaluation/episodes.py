@@ -365,7 +365,8 @@ def _cane_collisions(base, nxt, within, episode_index) -> torch.Tensor:
     n, t = within.shape
     state = torch.cat((nxt["robot_pose"], nxt["follower_pose"][..., 2:]), dim=-1).reshape(n * t, 4)
     map_index = base.pool.map_index[episode_index].repeat_interleave(t)
-    contact = cane_contacts(base.pair, base.pool.grids, map_index, state)
+    person = None if base.follower.rigid else nxt["follower_pose"][..., :2].reshape(n * t, 2)
+    contact = cane_contacts(base.pair, base.pool.grids, map_index, state, follower_xy=person)
     return (contact["obstacle"].reshape(n, t) & within).any(1)
 
 

@@ -1,0 +1,98 @@
+"""Settings of the follower models (``env.follower``); every value says its unit and source."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+__all__ = [
+    "FOLLOWER_MODELS",
+    "CompliantConfig",
+    "FollowerConfig",
+    "LeashConfig",
+    "WalkerConfig",
+]
+
+FOLLOWER_MODELS = ("rigid", "compliant", "leash", "walker", "mixed")
+
+
+@dataclass
+class CompliantConfig:
+    """The handle held by a compliant arm: the person a mass on a spring-damper around the
+    rigid cane's follower position, stiffer along the cane than across it."""
+
+    mass: float = 70.0  # [kg] an adult
+    # [N/m] along the cane and across it: the order of the human arm's endpoint stiffness in
+    # the horizontal plane (hundreds of N/m; Mussa-Ivaldi, Hogan and Bizzi 1985)
+    stiffness: tuple[float, float] = (600.0, 300.0)
+    damping_ratio: float = 0.7  # [1] per axis; 1 is critical
+
+    def validate(self, prefix: str) -> None:
+        if not self.mass > 0 or len(self.stiffness) != 2 or not min(self.stiffness) > 0:
+            raise ValueError(f"{prefix}: mass and both stiffness values must be > 0")
+        if not self.damping_ratio >= 0:
+            raise ValueError(f"{prefix}.damping_ratio must be >= 0, got {self.damping_ratio}")
+
+
+@dataclass
+class LeashConfig:
+    """A tether of at most ``robot.cane_length``: taut, it pulls the person along it as the cane
+    would; slack, the person walks towards the robot at their own speed (Xiao et al., ICRA 2021,
+    leash-guided hybrid physical interaction)."""
+
+    slack: float = 0.3  # [m] the person walks up to cane_length - slack from the hitch
+    walking_speed: float = 0.5  # [m/s] the person's own pace while the leash is slack
+
+    def validate(self, prefix: str, cane_length: float, follower_radius: float) -> None:
+        if not 0 <= self.slack < cane_length - follower_radius:
+            raise ValueError(
+                f"{prefix}.slack must be in [0, cane_length - follower_radius) = "
+                f"[0, {cane_length - follower_radius:.3f}) m, got {self.slack}"
+            )
+        if not self.walking_speed >= 0:
+            raise ValueError(f"{prefix}.walking_speed must be >= 0, got {self.walking_speed}")
+
+
+@dataclass
+class WalkerConfig:
+    """A person who walks after the handle's pull with a reaction lag, up to their own top
+    speed, swaying sideways with their gait."""
+
+    reaction_lag: float = 0.35  # [s] time constant of the response to the pull (0.2-0.5 s)
+    top_speed: float = 1.0  # [m/s] the person's fastest walk, to catch up after a lag
+    # [m] and [Hz]: sideways sway of the body with each stride, a few centimetres at about the
+    # stride frequency of a slow walk
+    sway_amplitude: float = 0.03
+    sway_frequency: float = 0.6
+
+    def validate(self, prefix: str) -> None:
+        if not self.reaction_lag > 0 or not self.top_speed > 0:
+            raise ValueError(f"{prefix}: reaction_lag and top_speed must be > 0")
+        if not self.sway_amplitude >= 0 or not self.sway_frequency >= 0:
+            raise ValueError(f"{prefix}: sway_amplitude and sway_frequency must be >= 0")
+
+
+@dataclass
+class FollowerConfig:
+    """How the person moves behind the robot (``env.follower``): ``model`` is one of
+    :data:`FOLLOWER_MODELS`; ``mixed`` draws one of ``mixture`` per world and episode."""
+
+    model: str = "rigid"
+    mixture: tuple[str, ...] = ("rigid", "compliant", "leash", "walker")
+    substeps: int = 8  # [count] integration steps of the compliant and leash models per dt
+    compliant: CompliantConfig = field(default_factory=CompliantConfig)
+    leash: LeashConfig = field(default_factory=LeashConfig)
+    walker: WalkerConfig = field(default_factory=WalkerConfig)
+
+    def validate(self, prefix: str, robot) -> None:
+        if self.model not in FOLLOWER_MODELS:
+            raise ValueError(f"{prefix}.model must be one of {FOLLOWER_MODELS}, got {self.model!r}")
+        bad = [m for m in self.mixture if m not in FOLLOWER_MODELS[:-1]]
+        if self.model == "mixed" and (bad or not self.mixture):
+            raise ValueError(
+                f"{prefix}.mixture must name some of {FOLLOWER_MODELS[:-1]}, got {self.mixture}"
+            )
+        if int(self.substeps) != self.substeps or self.substeps < 1:
+            raise ValueError(f"{prefix}.substeps must be an integer >= 1, got {self.substeps}")
+        self.compliant.validate(f"{prefix}.compliant")
+        self.leash.validate(f"{prefix}.leash", robot.cane_length, robot.follower_radius)
+        self.walker.validate(f"{prefix}.walker")
