@@ -16,13 +16,13 @@ levels:                    # env.perturbations per level; each value drawn per e
     latency: [1, 1]
     speed_gain: [0.85, 1.0]
     turn_gain: [0.85, 1.0]
-    lidar_dropout: 0.05
-    lidar_spurious: 0.01
-    cane_bias: 0.05
+    lidar_dropout: [0.05, 0.05]
+    lidar_spurious: [0.01, 0.01]
+    cane_bias: [-0.05, 0.05]
   strong:
     latency: [2, 2]
     speed_gain: [0.7, 1.0]
     turn_gain: [0.7, 1.0]
-    lidar_dropout: 0.15
-    lidar_spurious: 0.03
-    cane_bias: 0.1
+    lidar_dropout: [0.15, 0.15]
+    lidar_spurious: [0.03, 0.03]
+    cane_bias: [-0.1, 0.1]

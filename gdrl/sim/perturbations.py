@@ -1,6 +1,7 @@
 """Actuation and sensing perturbations (``env.perturbations``): what a real robot adds to the
-model. Each draws its value per world and episode, from ``[low, high]``; the defaults perturb
-nothing, and then the env does not consult this module at all.
+model. Each is a range ``[low, high]`` its value is drawn from, uniformly, per world and
+episode (domain randomisation draws wide ranges; a fixed level gives ``low = high``). The
+defaults perturb nothing, and then the env does not consult this module at all.
 
 * ``latency`` [steps]: a command takes effect this many decision steps late (the robot holds
   ``IDLE`` until the first arrives).
@@ -8,7 +9,7 @@ nothing, and then the env does not consult this module at all.
   turn rate the robot commands and its odometry reports.
 * ``lidar_dropout`` [probability per beam and scan]: the beam returns nothing (its maximum
   range); ``lidar_spurious``: the beam returns a false echo, uniform between 0 and its range.
-* ``cane_bias`` [rad]: the cane-angle sensor reads this much off, drawn in ``[-b, b]``.
+* ``cane_bias`` [rad]: the cane-angle sensor reads this much off (either sign).
 """
 
 from __future__ import annotations
@@ -26,21 +27,17 @@ class PerturbationConfig:
     latency: tuple[int, int] = (0, 0)
     speed_gain: tuple[float, float] = (1.0, 1.0)
     turn_gain: tuple[float, float] = (1.0, 1.0)
-    lidar_dropout: float = 0.0
-    lidar_spurious: float = 0.0
-    cane_bias: float = 0.0
+    lidar_dropout: tuple[float, float] = (0.0, 0.0)
+    lidar_spurious: tuple[float, float] = (0.0, 0.0)
+    cane_bias: tuple[float, float] = (0.0, 0.0)
 
     @property
     def active(self) -> bool:
         return self != PerturbationConfig()
 
     def validate(self, prefix: str = "env.perturbations") -> None:
-        ranges = {
-            "latency": self.latency,
-            "speed_gain": self.speed_gain,
-            "turn_gain": self.turn_gain,
-        }
-        for name, pair in ranges.items():
+        for name in ("latency", "speed_gain", "turn_gain", "lidar_dropout", "lidar_spurious"):
+            pair = getattr(self, name)
             if len(pair) != 2 or not 0 <= pair[0] <= pair[1]:
                 raise ValueError(f"{prefix}.{name} must be [low, high], 0 <= low <= high: {pair}")
         if any(int(v) != v for v in self.latency) or self.latency[1] > 10:
@@ -48,10 +45,11 @@ class PerturbationConfig:
         if not (self.speed_gain[0] > 0 and self.turn_gain[0] > 0):
             raise ValueError(f"{prefix}: speed_gain and turn_gain must be > 0")
         for name in ("lidar_dropout", "lidar_spurious"):
-            if not 0 <= getattr(self, name) <= 1:
-                raise ValueError(f"{prefix}.{name} must be a probability in [0, 1]")
-        if not 0 <= self.cane_bias < 1.0:
-            raise ValueError(f"{prefix}.cane_bias must be in [0, 1) [rad], got {self.cane_bias}")
+            if not getattr(self, name)[1] <= 1:
+                raise ValueError(f"{prefix}.{name} must be probabilities in [0, 1]")
+        bias = self.cane_bias
+        if len(bias) != 2 or not -1 < bias[0] <= bias[1] < 1:
+            raise ValueError(f"{prefix}.cane_bias must be [low, high] within (-1, 1) rad: {bias}")
 
 
 class Perturbations:
@@ -66,6 +64,8 @@ class Perturbations:
         self.speed_gain = torch.ones(batch, device=self.device)
         self.turn_gain = torch.ones(batch, device=self.device)
         self.cane_bias = torch.zeros(batch, device=self.device)
+        self.dropout = torch.zeros(batch, 1, device=self.device)
+        self.spurious = torch.zeros(batch, 1, device=self.device)
 
     def reset(self, mask: Tensor, rng) -> None:
         """New draws for worlds ``mask`` ``(B,)``; their queued commands are cleared."""
@@ -79,7 +79,10 @@ class Perturbations:
         self.latency = torch.where(mask, drawn, self.latency)
         self.speed_gain = torch.where(mask, uniform(*c.speed_gain), self.speed_gain)
         self.turn_gain = torch.where(mask, uniform(*c.turn_gain), self.turn_gain)
-        self.cane_bias = torch.where(mask, uniform(-c.cane_bias, c.cane_bias), self.cane_bias)
+        self.cane_bias = torch.where(mask, uniform(*c.cane_bias), self.cane_bias)
+        keep = mask.unsqueeze(-1)
+        self.dropout = torch.where(keep, uniform(*c.lidar_dropout).unsqueeze(-1), self.dropout)
+        self.spurious = torch.where(keep, uniform(*c.lidar_spurious).unsqueeze(-1), self.spurious)
         self.queue = torch.where(mask.unsqueeze(-1), self.idle, self.queue)
 
     def delayed(self, action: Tensor) -> Tensor:
@@ -90,11 +93,11 @@ class Perturbations:
     def scan(self, ranges: Tensor, max_range: float, rng) -> Tensor:
         """``ranges`` ``(B, R)`` with dropped beams at ``max_range`` and false echoes."""
         c = self.cfg
-        if c.lidar_spurious > 0:
+        if c.lidar_spurious[1] > 0:
             echo = ranges * torch.rand(ranges.shape, generator=rng, device=self.device)
-            hit = torch.rand(ranges.shape, generator=rng, device=self.device) < c.lidar_spurious
+            hit = torch.rand(ranges.shape, generator=rng, device=self.device) < self.spurious
             ranges = torch.where(hit, echo, ranges)
-        if c.lidar_dropout > 0:
-            lost = torch.rand(ranges.shape, generator=rng, device=self.device) < c.lidar_dropout
+        if c.lidar_dropout[1] > 0:
+            lost = torch.rand(ranges.shape, generator=rng, device=self.device) < self.dropout
             ranges = torch.where(lost, torch.full_like(ranges, max_range), ranges)
         return ranges
