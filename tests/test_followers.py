@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import itertools
 import math
 
 import numpy as np
@@ -73,7 +74,7 @@ def test_compliant_person_walking_with_the_cane_stays_on_it():
     person = _person(model="compliant")
     states = _drive(torch.zeros(1, 4), 10)
     person.reset(ALL, states[0], torch.tensor([0.36]), None)
-    for before, after in zip(states, states[1:], strict=False):
+    for before, after in itertools.pairwise(states):
         person.step(before, after, 0.5, None)
     assert torch.allclose(person.position, person.reference(states[-1]), atol=1e-5)
 
@@ -85,7 +86,7 @@ def test_taut_leash_is_the_trailer():
     states = _drive(torch.tensor([[0.0, 0.0, 0.0, 0.6]]), 20)
     person.reset(ALL, states[0], torch.zeros(1), None)
     person.position = person.reference(states[0])  # the hitch angle of 0.6 rad, not straight
-    for before, after in zip(states, states[1:], strict=False):
+    for before, after in itertools.pairwise(states):
         person.step(before, after, 0.5, None)
     assert (person.position - person.reference(states[-1])).norm() < 3e-3
     hitch = kinematics.hitch_position(states[-1], hitch_offset=ROBOT.hitch)
@@ -111,7 +112,7 @@ def test_walker_lags_a_steady_walk_by_speed_times_lag():
     person = _person(model="walker", walker=walker)
     states = _drive(torch.zeros(1, 4), 30)
     person.reset(ALL, states[0], torch.tensor([0.36]), None)
-    for before, after in zip(states, states[1:], strict=False):
+    for before, after in itertools.pairwise(states):
         person.step(before, after, 0.5, None)
     lag = person.reference(states[-1]) - person.position
     assert lag[0, 0].item() == pytest.approx(0.36 * 0.4, abs=1e-4)
@@ -123,7 +124,7 @@ def test_walker_is_no_faster_than_their_top_speed_and_sways_sideways():
     states = _drive(torch.zeros(1, 4), 6)
     person.reset(ALL, states[0], torch.zeros(1), None)
     moves = []
-    for before, after in zip(states, states[1:], strict=False):
+    for before, after in itertools.pairwise(states):
         start = person.position.clone()
         person.step(before, after, 0.5, None)
         moves.append((person.position - start).norm().item())
@@ -258,16 +259,12 @@ def test_bad_follower_and_fault_settings_are_refused(overrides, message):
         gdrl.GuideDogEnv(batch_size=[2], pool_size=2, **overrides)
 
 
-def test_env_checks_the_cane_to_where_the_person_is():
-    """With the cane checked (``collide_cane``), a person on a leash who walked up to 0.7-1.3 m
-    from the hitch is clear where the rigid cane to 1.5 m would touch a wall, and touches one
-    their own cane touches."""
+def _cane_cases(env):
+    """Random poses on ``env``'s first map with a person 0.7-1.3 m from the hitch (a leash
+    walked up): ``state``, the person ``near``, and the poses where robot and person are clear
+    and the rigid cane touches but theirs does not (``missed``), or theirs touches (``touched``)."""
     from gdrl.safety import cane_contacts
 
-    env = gdrl.GuideDogEnv(
-        batch_size=[1], pool_size=1, seed=0, collide_cane=True, follower={"model": "leash"}
-    )
-    env.reset()
     g = torch.Generator().manual_seed(0)
     x0, x1, y0, y1 = env.pool.grids.extent
     n = 20000
@@ -278,19 +275,50 @@ def test_env_checks_the_cane_to_where_the_person_is():
     state[:, 3] = state[:, 2] + 2.4 * (torch.rand(n, generator=g) - 0.5)  # hitch angles +-1.2
     hitch = kinematics.hitch_position(state, hitch_offset=ROBOT.hitch)
     cane = torch.stack((torch.cos(state[:, 3]), torch.sin(state[:, 3])), dim=-1)
-    near = hitch - (0.7 + 0.6 * torch.rand(n, 1, generator=g)) * cane  # 0.7-1.3 m: walked up
-    maps = torch.zeros(n, dtype=torch.long)
-    robot, _ = env.pair.collisions(env.pool.grids, maps, state)
-    walked = env._bodies.contacts(  # the robot and the person, without the cane
-        env.pool.grids, maps, state, follower_pose=torch.cat((near, state[:, 3:]), dim=-1)
+    near = hitch - (0.7 + 0.6 * torch.rand(n, 1, generator=g)) * cane
+    maps, grids = torch.zeros(n, dtype=torch.long), env.pool.grids
+    bodies = GuidePair(ROBOT, spacing=env.config.resolution / 2)  # the robot and the person
+    walked = bodies.contacts(grids, maps, state, follower_pose=torch.cat((near, state[:, 3:]), -1))
+    rigid_cane = cane_contacts(env.pair, grids, maps, state)["obstacle"]
+    short_cane = cane_contacts(env.pair, grids, maps, state, follower_xy=near)["obstacle"]
+    clear = ~walked["robot"] & ~walked["follower"]
+    return state, near, clear & rigid_cane & ~short_cane, clear & short_cane
+
+
+def test_env_checks_the_cane_to_where_the_person_is():
+    """With the cane checked (``collide_cane``), a person on a leash who walked up is clear
+    where the rigid cane to 1.5 m would touch a wall, and touches one their own cane touches."""
+    env = gdrl.GuideDogEnv(
+        batch_size=[1], pool_size=1, seed=0, collide_cane=True, follower={"model": "leash"}
     )
-    rigid_cane = cane_contacts(env.pair, env.pool.grids, maps, state)["obstacle"]
-    short_cane = cane_contacts(env.pair, env.pool.grids, maps, state, follower_xy=near)["obstacle"]
-    clear = ~robot & ~walked["follower"]
-    missed, touched = clear & rigid_cane & ~short_cane, clear & short_cane
+    env.reset()
+    state, near, missed, touched = _cane_cases(env)
     assert missed.any() and touched.any()
     for chosen, expected in ((missed, False), (touched, True)):
         i = int(chosen.nonzero()[0, 0])
         env._state = state[i : i + 1]
         env.follower.position = near[i : i + 1]
         assert env._contacts()["follower"].item() == expected
+
+
+def test_evaluation_measures_the_cane_to_where_the_person_is():
+    """The safety rule's cane check in the evaluation reads the person's pose, not the rigid
+    cane's: the same poses count as a cane collision for a rigid follower only."""
+    from tensordict import TensorDict
+
+    from gdrl.evaluation.episodes import _cane_collisions
+
+    flags = {}
+    for model in ("rigid", "leash"):
+        env = gdrl.GuideDogEnv(batch_size=[1], pool_size=1, seed=0, follower={"model": model})
+        state, near, missed, _ = _cane_cases(env)
+        i = int(missed.nonzero()[0, 0])
+        pose = torch.cat((near[i], state[i, 3:]))
+        if model == "rigid":
+            pose = env.pair.follower_pose(state[i : i + 1])[0]
+        nxt = TensorDict(
+            {"robot_pose": state[i, :3].view(1, 1, 3), "follower_pose": pose.view(1, 1, 3)}, [1, 1]
+        )
+        within = torch.ones(1, 1, dtype=torch.bool)
+        flags[model] = _cane_collisions(env, nxt, within, torch.zeros(1, dtype=torch.long)).item()
+    assert flags == {"rigid": True, "leash": False}

@@ -51,6 +51,20 @@ def run_cell(contender, suite, follower: str, level: dict, device="cpu") -> dict
             "wall_s": round(time.perf_counter() - began, 2)}  # fmt: skip
 
 
+def check_grid(followers: list[str], levels: dict) -> None:
+    """ValueError naming the first follower model or level setting gdrl does not know."""
+    from gdrl.envs.config import from_mapping
+    from gdrl.sim.followers import FOLLOWER_MODELS
+    from gdrl.sim.perturbations import PerturbationConfig
+
+    unknown = [f for f in followers if f not in FOLLOWER_MODELS]
+    if unknown or not followers:
+        raise ValueError(f"robustness.followers: {unknown or 'none'}; known: {FOLLOWER_MODELS}")
+    for name, level in levels.items():
+        where = f"robustness.levels.{name}"
+        from_mapping(PerturbationConfig, level or {}, where).validate(where)
+
+
 def run_grid(contender, suites, followers, levels: dict, device="cpu") -> dict[str, Any]:
     """Every ``(suite, follower, level)`` cell: ``{suite: {follower: {level: cell}}}``."""
     grid: dict[str, Any] = {}
@@ -121,6 +135,7 @@ def _main(cfg: DictConfig) -> None:
         trust = bool(cfg.trust_checkpoint)
         contender = checkpoint_contender(cfg.checkpoint, trust=trust, variant=cfg.get("variant"))
     levels = OmegaConf.to_container(cfg.levels, resolve=True)
+    check_grid(list(cfg.followers), levels)
     suites = resolve_suites([str(s) for s in cfg.suites])
     grid = run_grid(contender, suites, list(cfg.followers), levels, resolve_device(str(cfg.device)))
     task = hydra.core.hydra_config.HydraConfig.get().overrides.task

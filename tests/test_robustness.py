@@ -1,0 +1,60 @@
+"""The robustness grid: a contender on frozen suites under follower models and fault levels."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+
+import pytest
+
+from gdrl.bench import read_suite
+from gdrl.bench.freeze import SUITES_DIR, compose
+from gdrl.bench.robustness import grid_table, plot_grid, run_grid
+from gdrl.bench.run import policy_contender, run_bench
+
+
+@pytest.fixture(scope="module")
+def pursuit():
+    return policy_contender(compose(["policy=pursuit"]))
+
+
+def test_the_nominal_cell_is_the_bench_and_each_cell_its_own_world(pursuit, tmp_path):
+    """Known answer: (rigid, none) is the suite as gdrl.bench scores it. The pursuit steers by
+    the targets alone, so a LiDAR that returns nothing changes none of its episodes; a person on
+    a leash changes some."""
+    suite = read_suite(SUITES_DIR / "random-v1.npz")
+    levels = {"none": {}, "blind": {"lidar_dropout": [1.0, 1.0]}}
+    grid = run_grid(pursuit, [suite], ["rigid", "leash"], levels)
+    bench = run_bench(pursuit, [suite], tmp_path / "b")["suites"]["random-v1"]["summary"]
+    cells = grid["random-v1"]
+    assert cells["rigid"]["none"]["safe_success"][0] == bench["safe_success_rate"]
+    assert cells["rigid"]["none"]["summary"]["success_rate"] == bench["success_rate"]
+    low, high = cells["rigid"]["none"]["safe_success"][1:]
+    assert low <= bench["safe_success_rate"] <= high
+    assert cells["rigid"]["blind"]["safe_success"][0] == bench["safe_success_rate"]
+    assert cells["leash"]["none"]["safe_success"][0] != bench["safe_success_rate"]
+    table = grid_table(grid)
+    assert "| leash |" in table and "| follower | none | blind |" in table
+    plot_grid(grid, tmp_path / "grid.png", "pursuit")
+    assert (tmp_path / "grid.png").stat().st_size > 0
+
+
+def _robustness(*overrides, cwd):
+    command = [sys.executable, "-m", "gdrl.bench.robustness", *overrides, f"hydra.run.dir={cwd}"]
+    return subprocess.run(command, capture_output=True, text=True, cwd=cwd)
+
+
+def test_robustness_cli_writes_the_grid_and_refuses_bad_levels_in_one_line(tmp_path):
+    run = _robustness(
+        "policy=pursuit", "followers=[walker]", "~levels.mild", "~levels.strong", cwd=tmp_path
+    )
+    assert run.returncode == 0, run.stderr[-2000:]
+    record = json.loads((tmp_path / "robustness.json").read_text())
+    assert list(record["grid"]["random-v1"]) == ["walker"]
+    assert (tmp_path / "robustness.png").is_file()
+    assert "policy=pursuit" in record["command"]
+    bad = _robustness("policy=pursuit", "+levels.mild.wheel=[1,2]", cwd=tmp_path)
+    assert bad.returncode == 2
+    assert "robustness.levels.mild: unknown key(s) ['wheel']" in bad.stderr
+    assert len(bad.stderr.strip().splitlines()) == 1
