@@ -65,4 +65,3 @@ def cane_points(pair, state: Tensor, follower_xy: Tensor | None = None) -> Tenso
     gap = hitch - follower_xy
     rim = follower_xy + robot.follower_radius * gap / gap.norm(dim=-1, keepdim=True).clamp_min(1e-9)
     return hitch.unsqueeze(1) + fraction * (rim - hitch).unsqueeze(1)
-
