@@ -214,6 +214,24 @@ def test_wheel_slip_moves_the_pair_by_the_gain_and_faults_reach_the_scan():
     assert (blind.reset()["lidar_ranges"] == blind.lidar.max_range).all()
 
 
+def test_lidar_faults_drop_beams_or_echo_short_never_both():
+    truth = torch.full((64, 32), 5.0)
+    faults = Perturbations(
+        PerturbationConfig(lidar_dropout=(0.25, 0.25), lidar_spurious=(0.5, 0.5)), 64, 1, "cpu"
+    )
+    faults.reset(torch.ones(64, dtype=torch.bool), torch.Generator().manual_seed(0))
+    seen = faults.scan(truth, 10.0, torch.Generator().manual_seed(1))
+    lost, echo = seen == 10.0, seen < 5.0
+    assert not (lost & echo).any() and ((seen == 5.0) | lost | echo).all()
+    assert lost.float().mean().item() == pytest.approx(0.25, abs=0.02)
+    assert echo.float().mean().item() == pytest.approx(0.5, abs=0.02)
+    assert seen[echo].mean().item() == pytest.approx(2.5, abs=0.1)  # uniform below the truth
+    assert seen[echo].min().item() < 0.1 and seen[echo].max().item() > 4.9
+    clean = Perturbations(PerturbationConfig(latency=(1, 1)), 64, 1, "cpu")
+    clean.reset(torch.ones(64, dtype=torch.bool), torch.Generator())
+    assert torch.equal(clean.scan(truth, 10.0, torch.Generator()), truth)
+
+
 def test_cane_bias_shifts_the_sensed_follower():
     kw = dict(batch_size=[2], pool_size=2, seed=0, cane_sensor={"noise_std": 0.0})
     plain = gdrl.GuideDogEnv(**kw)

@@ -92,12 +92,11 @@ class Perturbations:
 
     def scan(self, ranges: Tensor, max_range: float, rng) -> Tensor:
         """``ranges`` ``(B, R)`` with dropped beams at ``max_range`` and false echoes."""
-        c = self.cfg
-        if c.lidar_spurious[1] > 0:
-            echo = ranges * torch.rand(ranges.shape, generator=rng, device=self.device)
-            hit = torch.rand(ranges.shape, generator=rng, device=self.device) < self.spurious
-            ranges = torch.where(hit, echo, ranges)
-        if c.lidar_dropout[1] > 0:
-            lost = torch.rand(ranges.shape, generator=rng, device=self.device) < self.dropout
-            ranges = torch.where(lost, torch.full_like(ranges, max_range), ranges)
+        # one uniform per beam: below the dropout probability the beam is lost; in the next
+        # band of width lidar_spurious it echoes, at the uniform's place in that band
+        draw = torch.rand(ranges.shape, generator=rng, device=self.device)
+        echo = (draw - self.dropout) / self.spurious.clamp_min(1e-12)
+        false = (echo >= 0) & (echo < 1) & (self.spurious > 0)
+        ranges = torch.where(false, ranges * echo, ranges)
+        ranges = torch.where(draw < self.dropout, torch.full_like(ranges, max_range), ranges)
         return ranges

@@ -78,7 +78,7 @@ class FollowerConfig:
 
     model: str = "rigid"
     mixture: tuple[str, ...] = ("rigid", "compliant", "leash", "walker")
-    substeps: int = 8  # [count] integration steps of the compliant and leash models per dt
+    substeps: int = 8  # [count] the leash model's steps per dt
     compliant: CompliantConfig = field(default_factory=CompliantConfig)
     leash: LeashConfig = field(default_factory=LeashConfig)
     walker: WalkerConfig = field(default_factory=WalkerConfig)

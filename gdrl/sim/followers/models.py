@@ -10,8 +10,9 @@ rigid cane's does. The collisions, the sensing and the rewards read that pose.
 * ``rigid``: the paper's cane (eq. 1).
 * ``compliant``: the person a mass ``m`` on a spring-damper around the rigid follower position
   ``r(t)``, stiffness ``k_a`` along the cane and ``k_t`` across it, damping ratio ``zeta`` on
-  each: ``e'' = -(k / m) e - 2 zeta sqrt(k / m) (e' )`` per axis, ``e = p - r``, integrated with
-  RK4 over ``substeps`` steps of each dt with ``r`` moving linearly through the step.
+  each: ``e'' = -(k / m) e - 2 zeta sqrt(k / m) e'`` per axis, ``e = p - r``. With ``r`` moving
+  linearly through a step and the axes at their mid-step direction this has no forcing, and a
+  step is its exact solution, ``exp(A dt)``.
 * ``leash``: a tether of at most ``L`` (``robot.cane_length``). While slack the person walks
   towards the hitch at ``walking_speed`` until ``L - slack`` from it; where the hitch pulls it
   past ``L`` the person is drawn along the tether onto the circle of radius ``L`` (a taut leash
@@ -53,6 +54,7 @@ class FollowerModel:
     def __init__(self, cfg: FollowerConfig, robot, batch: int, device) -> None:
         self.cfg, self.robot, self.device = cfg, robot, torch.device(device)
         self.position: Tensor | None = None  # (B, 2) [m]: the person, where a model moves one
+        self._seen: list = []  # (state, its hitch and rigid follower position), the last two
 
     @property
     def rigid(self) -> bool:
@@ -60,11 +62,24 @@ class FollowerModel:
 
     def reference(self, state: Tensor) -> Tensor:
         """``(B, 2)``: where the rigid cane of pair states ``state`` puts the follower."""
-        r = self.robot
-        return kinematics.follower_position(state, cane_length=r.cane_length, hitch_offset=r.hitch)
+        return self._points(state)[1]
 
     def hitch(self, state: Tensor) -> Tensor:
-        return kinematics.hitch_position(state, hitch_offset=self.robot.hitch)
+        """``(B, 2)``: the cane's attachment point on the robot."""
+        return self._points(state)[0]
+
+    def _points(self, state: Tensor) -> tuple[Tensor, Tensor]:
+        """The hitch and the rigid follower position of ``state``, kept for the last two states
+        (a step reads the one before and the one after; the env replaces, never edits, them)."""
+        for seen, points in self._seen:
+            if seen is state:
+                return points
+        r = self.robot
+        hitch = kinematics.hitch_position(state, hitch_offset=r.hitch)
+        cane = torch.stack((torch.cos(state[..., 3]), torch.sin(state[..., 3])), dim=-1)
+        points = (hitch, hitch - r.cane_length * cane)
+        self._seen = [(state, points), *self._seen[:1]]
+        return points
 
     def reset(self, mask: Tensor, state: Tensor, speed: Tensor, rng) -> None:
         """Worlds ``mask`` start with the person at the rigid position of straight ``state``,
@@ -105,31 +120,30 @@ class CompliantFollower(_Moving):
     name = "compliant"
 
     def step(self, before, after, dt, rng) -> None:
-        c = self.cfg.compliant
-        w2 = torch.tensor(c.stiffness, device=self.device) / c.mass  # (2,) [1/s^2]
-        damp = 2 * c.damping_ratio * w2.sqrt()
         r0, r1 = self.reference(before), self.reference(after)
         v_ref = (r1 - r0) / dt
-        a0, a1 = _unit(self.hitch(before) - r0), _unit(self.hitch(after) - r1)
+        # the cane's axes through the step: along it (to the hitch) and across it, at mid-step
+        along = _unit(_unit(self.hitch(before) - r0) + _unit(self.hitch(after) - r1))
+        axes = torch.stack((along, _perp(along)), dim=1)  # (B, 2 axes, 2)
+        e = torch.einsum("bij,bj->bi", axes, self.position - r0)  # (B, 2) off the reference
+        de = torch.einsum("bij,bj->bi", axes, self.velocity - v_ref)
+        m = self._transition(dt)  # (2 axes, 2, 2): exp(A dt) of each axis's oscillator
+        e, de = m[:, 0, 0] * e + m[:, 0, 1] * de, m[:, 1, 0] * e + m[:, 1, 1] * de
+        self.position = r1 + torch.einsum("bi,bij->bj", e, axes)
+        self.velocity = v_ref + torch.einsum("bi,bij->bj", de, axes)
 
-        def accel(t: float, p: Tensor, u: Tensor) -> Tensor:
-            along = _unit(a0 + (a1 - a0) * (t / dt))
-            axes = torch.stack((along, _perp(along)), dim=1)  # (B, 2 axes, 2)
-            e = torch.einsum("bij,bj->bi", axes, p - (r0 + v_ref * t))
-            de = torch.einsum("bij,bj->bi", axes, u - v_ref)
-            return -torch.einsum("bi,bij->bj", w2 * e + damp * de, axes)
-
-        p, u, n = self.position, self.velocity, int(self.cfg.substeps)
-        h = dt / n
-        for i in range(n):  # RK4 stages over all worlds at once, not a loop over worlds
-            t = i * h
-            k1p, k1u = u, accel(t, p, u)
-            k2p, k2u = u + 0.5 * h * k1u, accel(t + 0.5 * h, p + 0.5 * h * k1p, u + 0.5 * h * k1u)
-            k3p, k3u = u + 0.5 * h * k2u, accel(t + 0.5 * h, p + 0.5 * h * k2p, u + 0.5 * h * k2u)
-            k4p, k4u = u + h * k3u, accel(t + h, p + h * k3p, u + h * k3u)
-            p = p + (h / 6) * (k1p + 2 * k2p + 2 * k3p + k4p)
-            u = u + (h / 6) * (k1u + 2 * k2u + 2 * k3u + k4u)
-        self.position, self.velocity = p, u
+    def _transition(self, dt: float) -> Tensor:
+        """The exact step of ``e'' = -w^2 e - 2 zeta w e'`` over ``dt`` for each axis: the error
+        to a reference moving linearly through the step obeys it with no forcing."""
+        if getattr(self, "_cached", (None,))[0] != dt:
+            c = self.cfg.compliant
+            w2 = torch.tensor(c.stiffness, dtype=torch.float64) / c.mass  # (2,) [1/s^2]
+            a = torch.zeros(2, 2, 2, dtype=torch.float64)
+            a[:, 0, 1] = 1.0
+            a[:, 1, 0] = -w2
+            a[:, 1, 1] = -2 * c.damping_ratio * w2.sqrt()
+            self._cached = (dt, torch.linalg.matrix_exp(a * dt).float().to(self.device))
+        return self._cached[1]
 
 
 class LeashFollower(_Moving):
@@ -144,10 +158,9 @@ class LeashFollower(_Moving):
             hitch = h0 + (h1 - h0) * ((i + 1) / n)
             gap = hitch - p
             dist = gap.norm(dim=-1, keepdim=True).clamp_min(1e-9)
-            p = p + gap / dist * (dist - rest).clamp(0.0, walk)  # walks up while farther
-            gap = hitch - p
-            dist = gap.norm(dim=-1, keepdim=True).clamp_min(1e-9)
-            p = p + gap / dist * (dist - length).clamp_min(0.0)  # a taut leash pulls it in
+            walked = (dist - rest).clamp(0.0, walk)  # walks up while farther than rest
+            pulled = (dist - walked - length).clamp_min(0.0)  # then a taut leash pulls it in
+            p = p + gap * ((walked + pulled) / dist)  # both along the leash
         self.velocity = (p - self.position) / dt
         self.position = p
 
