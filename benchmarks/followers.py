@@ -15,19 +15,14 @@ import time
 from pathlib import Path
 
 import torch
+import yaml
 from _records import write_records  # benchmarks/ is on sys.path when run as a script
 
 import gdrl
 from gdrl.sim.followers import FOLLOWER_MODELS
 
-RANDOMISED = {
-    "latency": [0, 2],
-    "speed_gain": [0.7, 1.0],
-    "turn_gain": [0.7, 1.0],
-    "lidar_dropout": [0.0, 0.15],
-    "lidar_spurious": [0.0, 0.03],
-    "cane_bias": [-0.1, 0.1],
-}
+EXPERIMENT = Path(__file__).resolve().parents[1] / "conf" / "experiment" / "randomised.yaml"
+RANDOMISED = yaml.safe_load(EXPERIMENT.read_text())["env"]["perturbations"]
 
 
 def make(model: str, batch: int, faults: bool):

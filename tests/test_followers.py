@@ -154,12 +154,15 @@ def test_mixed_draws_a_model_per_world():
     assert set(person.choice.tolist()) == {0, 1, 2, 3}
     for _ in range(4):
         person.step(state, state, 0.5, None)
-    leash = person.choice == 2  # the leash's people walked up; the rigid ones did not move
+    # the robot standing: the leash's people walked up, the walkers swayed, the others stayed
     hitch = kinematics.hitch_position(state, hitch_offset=ROBOT.hitch)
-    gap = (hitch - person.pose(state)[:, :2]).norm(dim=-1)
-    assert torch.allclose(gap[leash], torch.tensor(1.2)) and torch.allclose(
-        gap[person.choice == 0], torch.tensor(1.5)
-    )
+    pose = person.pose(state)
+    gap = (hitch - pose[:, :2]).norm(dim=-1)
+    rigid, compliant, leash, walker = (person.choice == k for k in range(4))
+    assert torch.allclose(gap[leash], torch.tensor(1.2))
+    assert torch.allclose(gap[rigid | compliant], torch.tensor(1.5))
+    sideways = pose[walker, 1].abs()
+    assert (sideways <= 0.03 + 1e-6).all() and (sideways > 1e-4).any()
 
 
 def test_cane_runs_from_the_hitch_to_the_persons_rim():
@@ -212,6 +215,40 @@ def test_wheel_slip_moves_the_pair_by_the_gain_and_faults_reach_the_scan():
     assert torch.allclose(moved[1], 0.5 * moved[0], atol=1e-5)
     blind = gdrl.GuideDogEnv(batch_size=[4], pool_size=4, perturbations={"lidar_dropout": [1, 1]})
     assert (blind.reset()["lidar_ranges"] == blind.lidar.max_range).all()
+    seen = blind.rollout(3, break_when_any_done=False)["next", "lidar_ranges"]
+    assert (seen == blind.lidar.max_range).all()  # every step's scan, not the start's alone
+
+
+def test_turn_slip_turns_the_robot_by_the_gain():
+    left = lambda td: td.set("action", torch.zeros(4, dtype=torch.long))  # noqa: E731
+    turned = []
+    for gain in (1.0, 0.5):
+        env = gdrl.GuideDogEnv(
+            batch_size=[4], pool_size=4, seed=1, perturbations={"turn_gain": [gain, gain]}
+        )
+        td = env.rollout(2, left)
+        change = td["next", "robot_pose"][:, -1, 2] - td["robot_pose"][:, 0, 2]
+        turned.append(kinematics.wrap_angle(change))
+    assert (turned[0].abs() > 0.1).all()
+    assert torch.allclose(turned[1], 0.5 * turned[0], atol=1e-5)
+
+
+def test_a_partial_reset_leaves_the_other_worlds_person_and_faults_alone():
+    from tensordict import TensorDict
+
+    faults = {"latency": [0, 2], "speed_gain": [0.7, 1.0], "cane_bias": [-0.1, 0.1]}
+    env = gdrl.GuideDogEnv(
+        batch_size=[8], pool_size=8, follower={"model": "mixed"}, perturbations=faults
+    )
+    td = env.rollout(4, break_when_any_done=False)
+    kept = torch.arange(8) >= 4
+    person = env.follower.pose(env._state)[kept].clone()
+    choice, bias = env.follower.choice[kept].clone(), env.perturb.cane_bias[kept].clone()
+    env.reset(TensorDict({"_reset": (~kept).view(-1, 1)}, [8]))
+    assert torch.equal(env.follower.pose(env._state)[kept], person)
+    assert torch.equal(env.follower.choice[kept], choice)
+    assert torch.equal(env.perturb.cane_bias[kept], bias)
+    assert td is not None
 
 
 def test_lidar_faults_drop_beams_or_echo_short_never_both():
@@ -263,11 +300,14 @@ def test_env_reports_the_models_person_and_the_hitch_angle_to_them():
     "overrides, message",
     [
         ({"follower": {"model": "trailer"}}, "follower.model"),
-        ({"follower": {"leash": {"slack": 1.3}}}, "leash.slack"),
         ({"follower": {"model": "mixed", "mixture": ["mixed"]}}, "mixture"),
         ({"perturbations": {"latency": [2, 1]}}, "latency"),
         ({"perturbations": {"latency": [0.5, 1]}}, "whole steps"),
-        ({"perturbations": {"lidar_dropout": [0, 2]}}, "probabilities"),
+        ({"perturbations": {"lidar_dropout": [0, 0.6], "lidar_spurious": [0, 0.5]}}, "sum"),
+        ({"perturbations": {"speed_gain": [1.0, 3.0]}}, "tunnelling"),
+        ({"follower": {"walker": {"top_speed": 2.0}}}, "walker.top_speed"),
+        ({"follower": {"leash": {"slack": 0.5}}}, "leash.slack"),
+        ({"follower": {"mixture": ["nonsense"]}}, "mixture"),
         ({"perturbations": {"speed_gain": [0, 1]}}, "speed_gain"),
         ({"follower": {"model": "leash"}, "pedestrians": {"count": 2}}, "rigid"),
     ],

@@ -40,6 +40,34 @@ def test_the_nominal_cell_is_the_bench_and_each_cell_its_own_world(pursuit, tmp_
     assert (tmp_path / "grid.png").stat().st_size > 0
 
 
+def test_a_cell_runs_its_own_faults_and_the_bench_the_nominal_world(pursuit, tmp_path):
+    """A contender whose env has faults and a person on a leash (as an agent trained with
+    ``experiment=randomised`` has) is benched in the nominal world, and the grid's ``none``
+    level has no faults: both score what the plain pursuit scores."""
+    faulty = policy_contender(
+        compose(["policy=pursuit", "env.follower.model=leash", "env.perturbations.latency=[2,2]"])
+    )
+    suite = read_suite(SUITES_DIR / "random-v1.npz")
+    plain = run_bench(pursuit, [suite], tmp_path / "a")["suites"]["random-v1"]
+    benched = run_bench(faulty, [suite], tmp_path / "b")["suites"]["random-v1"]
+    assert benched["rows"] == plain["rows"]
+    grid = run_grid(faulty, [suite], ["rigid"], {"none": {}, "late": {"latency": [2, 2]}})
+    cells = grid["random-v1"]["rigid"]
+    assert cells["none"]["safe_success"][0] == plain["summary"]["safe_success_rate"]
+    assert cells["late"]["safe_success"][0] != cells["none"]["safe_success"][0]
+
+
+def test_crowd_suites_and_empty_grids_are_refused_up_front():
+    from gdrl.bench.robustness import check_grid
+
+    with pytest.raises(ValueError, match="people"):
+        check_grid(["rigid", "leash"], {"none": {}}, [read_suite(SUITES_DIR / "flow-v1.npz")])
+    with pytest.raises(ValueError, match="levels"):
+        check_grid(["rigid"], {})
+    with pytest.raises(ValueError, match="followers"):
+        check_grid(["trailer"], {"none": {}})
+
+
 def _robustness(*overrides, cwd):
     command = [sys.executable, "-m", "gdrl.bench.robustness", *overrides, f"hydra.run.dir={cwd}"]
     return subprocess.run(command, capture_output=True, text=True, cwd=cwd)

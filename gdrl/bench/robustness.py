@@ -10,7 +10,6 @@ suite as :mod:`gdrl.bench` scores it. Writes ``robustness.json`` (every cell's s
 
 from __future__ import annotations
 
-import copy
 import json
 import logging
 import time
@@ -37,11 +36,9 @@ def run_cell(contender, suite, follower: str, level: dict, device="cpu") -> dict
     from gdrl.report import bootstrap_ci
     from gdrl.safety import is_safe_success
 
-    cfg = copy.deepcopy(contender.cfg)
-    cell = {"follower": {"model": follower}, "perturbations": dict(level)}
-    cfg.env = OmegaConf.merge(cfg.env, cell)
     began = time.perf_counter()
-    env = suite_env(cfg, suite, device)
+    level = dict(level or {})  # the level's faults replace the contender's own
+    env = suite_env(contender.cfg, suite, device, follower={"model": follower}, perturbations=level)
     policy = contender.build(env, suite)
     results = run_episodes(env, policy, max_steps=int(suite.meta["world"]["max_steps"]))
     safe = np.array([float(is_safe_success(r)) for r in results])
@@ -51,8 +48,9 @@ def run_cell(contender, suite, follower: str, level: dict, device="cpu") -> dict
             "wall_s": round(time.perf_counter() - began, 2)}  # fmt: skip
 
 
-def check_grid(followers: list[str], levels: dict) -> None:
-    """ValueError naming the first follower model or level setting gdrl does not know."""
+def check_grid(followers: list[str], levels: dict, suites=()) -> None:
+    """ValueError naming the first follower model, level setting or suite that cannot run
+    (a crowd suite: the crowd models read the rigid cane)."""
     from gdrl.envs.config import from_mapping
     from gdrl.sim.followers import FOLLOWER_MODELS
     from gdrl.sim.perturbations import PerturbationConfig
@@ -60,9 +58,16 @@ def check_grid(followers: list[str], levels: dict) -> None:
     unknown = [f for f in followers if f not in FOLLOWER_MODELS]
     if unknown or not followers:
         raise ValueError(f"robustness.followers: {unknown or 'none'}; known: {FOLLOWER_MODELS}")
+    if not levels:
+        raise ValueError("robustness.levels: none given")
     for name, level in levels.items():
         where = f"robustness.levels.{name}"
         from_mapping(PerturbationConfig, level or {}, where).validate(where)
+    crowded = [s.name for s in suites if s.meta["world"].get("pedestrians", {}).get("count")]
+    if crowded and set(followers) - {"rigid"}:
+        raise ValueError(
+            f"robustness.suites: {crowded} have people; the crowd reads the rigid cane"
+        )
 
 
 def run_grid(contender, suites, followers, levels: dict, device="cpu") -> dict[str, Any]:
@@ -135,8 +140,8 @@ def _main(cfg: DictConfig) -> None:
         trust = bool(cfg.trust_checkpoint)
         contender = checkpoint_contender(cfg.checkpoint, trust=trust, variant=cfg.get("variant"))
     levels = OmegaConf.to_container(cfg.levels, resolve=True)
-    check_grid(list(cfg.followers), levels)
     suites = resolve_suites([str(s) for s in cfg.suites])
+    check_grid(list(cfg.followers), levels, suites)
     grid = run_grid(contender, suites, list(cfg.followers), levels, resolve_device(str(cfg.device)))
     task = hydra.core.hydra_config.HydraConfig.get().overrides.task
     command = " ".join(["python -m gdrl.bench.robustness", *(o for o in task if "hydra." not in o)])

@@ -114,13 +114,18 @@ def resolve_suites(names: list[str]) -> list[Suite]:
     return suites
 
 
-def suite_env(cfg: DictConfig, suite: Suite, device="cpu"):
+def suite_env(cfg: DictConfig, suite: Suite, device="cpu", *, follower=None, perturbations=None):
     """One world per episode of ``suite``, the contender's ``cfg.env`` under the suite's world,
-    ``cfg.reward`` under its episode-end rules."""
+    ``cfg.reward`` under its episode-end rules. The person is on the rigid cane and the robot
+    has no faults, unless ``follower`` (``env.follower`` keys) and ``perturbations`` say."""
     from gdrl.envs.factory import make_env
 
     env = OmegaConf.to_container(cfg.env, resolve=True)
     env.update(copy.deepcopy(suite.meta["world"]))
+    # the suite's world is the nominal one: the rigid cane, no faults (gdrl.bench.robustness
+    # sets its own), whatever the contender trained among
+    env["follower"] = {**env.get("follower", {}), "model": "rigid", **(follower or {})}
+    env["perturbations"] = dict(perturbations or {})
     n = suite.num_episodes
     env.update(batch_size=[n], pool_size=n, feasibility="none", device=str(device))
     reward = {**OmegaConf.to_container(cfg.reward, resolve=True), **suite.meta["reward"]}

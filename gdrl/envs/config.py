@@ -191,13 +191,16 @@ class GuideDogConfig:
                 f"{prefix}.follower.model={self.follower.model}: the crowd models read the rigid "
                 "cane's follower; use follower.model=rigid with pedestrians"
             )
-        step = self.robot.max_speed * self.dt
+        gain = self.perturbations.speed_gain[1]  # wheels that slip forwards carry it further
+        step = self.robot.max_speed * gain * self.dt
         if step > self.robot.min_extent / 2:
             raise ValueError(
-                f"{prefix}.dt={self.dt} s: a step of robot.max_speed * dt = {step:.3f} m exceeds "
+                f"{prefix}.dt={self.dt} s: a step of robot.max_speed * dt"
+                f"{' * perturbations.speed_gain' if gain != 1 else ''} = {step:.3f} m exceeds "
                 f"half the smallest body extent ({self.robot.min_extent / 2:.3f} m); collisions "
                 "could be missed (tunnelling)"
             )
+        self.follower.check_step(f"{prefix}.follower", self.dt, self.robot.min_extent / 2)
         arcs = self.actions
         swing = 2 * max(arcs.target_speeds) / arcs.turn_radius  # [rad/s] LEFT at top speed to RIGHT
         if arcs.turn_model == "arc" and self.robot.angular_accel_limit * self.dt < swing:

@@ -437,6 +437,7 @@ class GuideDogEnv(StepContinuingResets, StateViews, Sensing, ScenarioPools, EnvB
             progress=progress,
             target=self._current_target(),
             follower_position=self._follower_pose()[:, :2],
+            hitch_angle=self._hitch_angle(),
             lidar_ranges=self._lidar_ranges,
         )
 

@@ -92,12 +92,24 @@ class RewardContext:
 
     @classmethod
     def of_step(
-        cls, *, state, speed, turn_rate, speeds, dt, contact, progress, target, **sensed
+        cls,
+        *,
+        state,
+        speed,
+        turn_rate,
+        speeds,
+        dt,
+        contact,
+        progress,
+        target,
+        hitch_angle=None,
+        **sensed,
     ) -> RewardContext:
         """The context of an env step: pair ``state`` ``(B, 4)``, commands, the
         ``(min, max)`` target ``speeds``, the step's ``contact`` flags and target ``progress``
         (:class:`~gdrl.envs.targets.TargetProgress`), the current local ``target`` ``(B, 2)``,
-        and ``follower_position`` and ``lidar_ranges``."""
+        and ``follower_position`` and ``lidar_ranges``; ``hitch_angle`` ``(B,)``: the angle to
+        the person (default: the rigid cane's, from ``state``)."""
         to_target = target - state[:, :2]
         heading_error = wrap_angle(torch.atan2(to_target[:, 1], to_target[:, 0]) - state[:, 2])
         return cls(
@@ -114,7 +126,9 @@ class RewardContext:
             goal_reached=progress.goal,
             target_distance_before=progress.distance_before,
             target_distance_after=progress.distance_after,
-            hitch_angle=wrap_angle(state[:, 2] - state[:, 3]),
+            hitch_angle=wrap_angle(state[:, 2] - state[:, 3])
+            if hitch_angle is None
+            else hitch_angle,
             robot_in_margin=contact["robot_in_margin"],
             follower_in_margin=contact["follower_in_margin"],
             state=state,

@@ -44,9 +44,11 @@ class PerturbationConfig:
             raise ValueError(f"{prefix}.latency must be whole steps in [0, 10], got {self.latency}")
         if not (self.speed_gain[0] > 0 and self.turn_gain[0] > 0):
             raise ValueError(f"{prefix}: speed_gain and turn_gain must be > 0")
-        for name in ("lidar_dropout", "lidar_spurious"):
-            if not getattr(self, name)[1] <= 1:
-                raise ValueError(f"{prefix}.{name} must be probabilities in [0, 1]")
+        if not self.lidar_dropout[1] + self.lidar_spurious[1] <= 1:
+            raise ValueError(
+                f"{prefix}: lidar_dropout and lidar_spurious are shares of the beams; their highs "
+                f"must sum to at most 1, got {self.lidar_dropout[1]} + {self.lidar_spurious[1]}"
+            )
         bias = self.cane_bias
         if len(bias) != 2 or not -1 < bias[0] <= bias[1] < 1:
             raise ValueError(f"{prefix}.cane_bias must be [low, high] within (-1, 1) rad: {bias}")

@@ -60,8 +60,8 @@ def cane_points(pair, state: Tensor, follower_xy: Tensor | None = None) -> Tenso
         return transform_points(pair.cane_points, pair.cane_pose(state))
     robot = pair.robot
     hitch = kinematics.hitch_position(state, hitch_offset=robot.hitch)
-    visible = max(robot.cane_length - robot.follower_radius, 1e-9)
-    fraction = (-pair.cane_points[:, 0] / visible).view(1, -1, 1)  # 0 at the hitch, 1 at the rim
+    along = pair.cane_points[:, 0]  # 0 at the hitch to -(L - r) at the rigid person's rim
+    fraction = (along / along.min()).view(1, -1, 1)
     gap = hitch - follower_xy
     rim = follower_xy + robot.follower_radius * gap / gap.norm(dim=-1, keepdim=True).clamp_min(1e-9)
     return hitch.unsqueeze(1) + fraction * (rim - hitch).unsqueeze(1)

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 __all__ = [
@@ -42,11 +43,15 @@ class LeashConfig:
     slack: float = 0.3  # [m] the person walks up to cane_length - slack from the hitch
     walking_speed: float = 0.5  # [m/s] the person's own pace while the leash is slack
 
-    def validate(self, prefix: str, cane_length: float, follower_radius: float) -> None:
-        if not 0 <= self.slack < cane_length - follower_radius:
+    def validate(self, prefix: str, robot) -> None:
+        # walked up to L - slack, the person must clear the robot's rear edge (the hitch's line)
+        # at every hitch angle short of the jackknife: (L - slack) cos(phi_max) >= radius
+        phi = min(robot.max_hitch_angle, 1.5)
+        longest = robot.cane_length - robot.follower_radius / math.cos(phi)
+        if not 0 <= self.slack <= longest:
             raise ValueError(
-                f"{prefix}.slack must be in [0, cane_length - follower_radius) = "
-                f"[0, {cane_length - follower_radius:.3f}) m, got {self.slack}"
+                f"{prefix}.slack must be in [0, {longest:.3f}] m (the person walked up to "
+                f"cane_length - slack stays clear of the robot short of a jackknife), got {self.slack}"
             )
         if not self.walking_speed >= 0:
             raise ValueError(f"{prefix}.walking_speed must be >= 0, got {self.walking_speed}")
@@ -58,7 +63,7 @@ class WalkerConfig:
     speed, swaying sideways with their gait."""
 
     reaction_lag: float = 0.35  # [s] time constant of the response to the pull (0.2-0.5 s)
-    top_speed: float = 1.0  # [m/s] the person's fastest walk, to catch up after a lag
+    top_speed: float = 0.5  # [m/s] the person's fastest walk, to catch up after a lag
     # [m] and [Hz]: sideways sway of the body with each stride, a few centimetres at about the
     # stride frequency of a slow walk
     sway_amplitude: float = 0.03
@@ -87,12 +92,23 @@ class FollowerConfig:
         if self.model not in FOLLOWER_MODELS:
             raise ValueError(f"{prefix}.model must be one of {FOLLOWER_MODELS}, got {self.model!r}")
         bad = [m for m in self.mixture if m not in FOLLOWER_MODELS[:-1]]
-        if self.model == "mixed" and (bad or not self.mixture):
+        if bad or not self.mixture:
             raise ValueError(
                 f"{prefix}.mixture must name some of {FOLLOWER_MODELS[:-1]}, got {self.mixture}"
             )
         if int(self.substeps) != self.substeps or self.substeps < 1:
             raise ValueError(f"{prefix}.substeps must be an integer >= 1, got {self.substeps}")
         self.compliant.validate(f"{prefix}.compliant")
-        self.leash.validate(f"{prefix}.leash", robot.cane_length, robot.follower_radius)
+        self.leash.validate(f"{prefix}.leash", robot)
         self.walker.validate(f"{prefix}.walker")
+
+    def check_step(self, prefix: str, dt: float, limit: float) -> None:
+        """The person's own pace must not carry them past ``limit`` [m] a step (half the
+        smallest body: no tunnelling through a wall between two checks)."""
+        for key, speed in (("leash.walking_speed", self.leash.walking_speed),
+                           ("walker.top_speed", self.walker.top_speed)):  # fmt: skip
+            if speed * dt > limit:
+                raise ValueError(
+                    f"{prefix}.{key}={speed} m/s: {speed * dt:.3f} m a step exceeds {limit:.3f} "
+                    "m, half the smallest body extent (tunnelling)"
+                )
