@@ -305,11 +305,12 @@ def test_env_reports_the_models_person_and_the_hitch_angle_to_them():
         ({"perturbations": {"latency": [0.5, 1]}}, "whole steps"),
         ({"perturbations": {"lidar_dropout": [0, 0.6], "lidar_spurious": [0, 0.5]}}, "sum"),
         ({"perturbations": {"speed_gain": [1.0, 3.0]}}, "tunnelling"),
-        ({"follower": {"walker": {"top_speed": 2.0}}}, "walker.top_speed"),
-        ({"follower": {"leash": {"slack": 0.5}}}, "leash.slack"),
+        ({"follower": {"model": "walker", "walker": {"top_speed": 2.0}}}, "walker.top_speed"),
+        ({"follower": {"model": "mixed", "leash": {"slack": 0.5}}}, "leash.slack"),
         ({"follower": {"mixture": ["nonsense"]}}, "mixture"),
         ({"perturbations": {"speed_gain": [0, 1]}}, "speed_gain"),
         ({"follower": {"model": "leash"}, "pedestrians": {"count": 2}}, "rigid"),
+        ({"follower": {"model": "compliant", "compliant": {"mass": 0}}}, "mass"),
     ],
 )
 def test_bad_follower_and_fault_settings_are_refused(overrides, message):

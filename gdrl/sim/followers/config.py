@@ -98,16 +98,25 @@ class FollowerConfig:
             )
         if int(self.substeps) != self.substeps or self.substeps < 1:
             raise ValueError(f"{prefix}.substeps must be an integer >= 1, got {self.substeps}")
-        self.compliant.validate(f"{prefix}.compliant")
-        self.leash.validate(f"{prefix}.leash", robot)
-        self.walker.validate(f"{prefix}.walker")
+        used = self.used  # a model's settings are checked where it runs
+        if "compliant" in used:
+            self.compliant.validate(f"{prefix}.compliant")
+        if "leash" in used:
+            self.leash.validate(f"{prefix}.leash", robot)
+        if "walker" in used:
+            self.walker.validate(f"{prefix}.walker")
+
+    @property
+    def used(self) -> set[str]:
+        """The models that move people: ``model``, or the ``mixture`` of ``mixed``."""
+        return set(self.mixture) if self.model == "mixed" else {self.model}
 
     def check_step(self, prefix: str, dt: float, limit: float) -> None:
         """The person's own pace must not carry them past ``limit`` [m] a step (half the
         smallest body: no tunnelling through a wall between two checks)."""
         for key, speed in (("leash.walking_speed", self.leash.walking_speed),
                            ("walker.top_speed", self.walker.top_speed)):  # fmt: skip
-            if speed * dt > limit:
+            if key.split(".")[0] in self.used and speed * dt > limit:
                 raise ValueError(
                     f"{prefix}.{key}={speed} m/s: {speed * dt:.3f} m a step exceeds {limit:.3f} "
                     "m, half the smallest body extent (tunnelling)"
