@@ -26,6 +26,7 @@ NOT_HERE = ("device=cuda", "submitit_slurm", "logger=wandb")
 TINY_TRAIN = {"debug": "tiny"}
 TINY_EVAL = {"eval.episodes": "4", "eval.max_steps": "20", "eval.plot_episodes": "1"}
 TINY_BENCH = {"suite.suites": "[random-v1]", "plot_episodes": "0"}  # one suite of the set
+TINY_ROBUSTNESS = {"followers": "[rigid,leash]"}  # two rows of the grid
 
 
 def python_blocks(path: Path) -> list[str]:
@@ -85,7 +86,8 @@ def tiny_command(
             options["hydra.run.dir"] = str(out)
         options.update(TINY_TRAIN)
     else:
-        options.update({"gdrl.evaluate": TINY_EVAL, "gdrl.bench": TINY_BENCH}.get(app, {}))
+        tiny = {"gdrl.evaluate": TINY_EVAL, "gdrl.bench": TINY_BENCH}
+        options.update({**tiny, "gdrl.bench.robustness": TINY_ROBUSTNESS}.get(app, {}))
         options["hydra.run.dir"] = str(out)
     overrides = [f"{k}={v}" for k, v in options.items()]
     return variables, ["-m", app, *flags, *overrides]

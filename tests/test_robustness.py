@@ -86,3 +86,37 @@ def test_robustness_cli_writes_the_grid_and_refuses_bad_levels_in_one_line(tmp_p
     assert bad.returncode == 2
     assert "robustness.levels.mild: unknown key(s) ['wheel']" in bad.stderr
     assert len(bad.stderr.strip().splitlines()) == 1
+
+
+def _record(name, values, command="python -m gdrl.bench.robustness ..."):
+    grid = {"random-v1": {"rigid": {"none": {"safe_success": [values[0], 0, 1]},
+                                    "strong": {"safe_success": [values[1], 0, 1]}}}}  # fmt: skip
+    return {"agent": {"name": name}, "command": command, "grid": grid}
+
+
+def test_the_robustness_board_averages_a_contenders_runs(tmp_path):
+    """Known answer: two seeds at 0.8 and 0.9 give a cell of 0.85; another contender keeps its
+    own table; runs of one contender with different grids are refused, naming the cell."""
+    from gdrl.bench.robustness_board import main, merged_grids
+
+    records = [
+        _record("agent", (0.8, 0.5)),
+        _record("agent", (0.9, 0.7)),
+        _record("lattice", (1, 1)),
+    ]
+    merged = merged_grids(records)
+    cell = merged["agent"]["random-v1"]["rigid"]
+    assert cell["none"]["safe_success"][0] == pytest.approx(0.85)
+    assert cell["strong"]["safe_success"][0] == pytest.approx(0.6) and cell["strong"]["runs"] == 2
+    assert merged["lattice"]["random-v1"]["rigid"]["none"]["safe_success"][0] == 1
+    for i, record in enumerate(records):
+        (tmp_path / str(i)).mkdir()
+        (tmp_path / str(i) / "robustness.json").write_text(json.dumps(record))
+    main([str(tmp_path), "--out", str(tmp_path / "board.md")])
+    text = (tmp_path / "board.md").read_text()
+    assert "## agent (2 runs)" in text and "| rigid | 0.850 [" in text
+    assert (tmp_path / "board_agent.png").is_file()
+    odd = _record("agent", (0.8, 0.5))
+    odd["grid"]["random-v1"]["rigid"].pop("strong")
+    with pytest.raises(ValueError, match="different grids"):
+        merged_grids([odd, _record("agent", (0.9, 0.7))][::-1])
