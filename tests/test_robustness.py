@@ -108,7 +108,7 @@ def test_the_robustness_board_averages_a_contenders_runs(tmp_path):
     cell = merged["agent"]["random-v1"]["rigid"]
     assert cell["none"]["safe_success"][0] == pytest.approx(0.85)
     assert cell["strong"]["safe_success"][0] == pytest.approx(0.6) and cell["strong"]["runs"] == 2
-    assert merged["lattice"]["random-v1"]["rigid"]["none"]["safe_success"][0] == 1
+    assert merged["lattice"]["random-v1"]["rigid"]["none"]["safe_success"] == [1, 0, 1]
     for i, record in enumerate(records):
         (tmp_path / str(i)).mkdir()
         (tmp_path / str(i) / "robustness.json").write_text(json.dumps(record))

@@ -1,7 +1,7 @@
 """``python -m gdrl.bench.robustness_board DIR... --out FILE``: robustness grids of several runs
 (``robustness.json`` under each ``DIR``) as one table per contender, each cell the mean safe
-success over that contender's runs (its seeds) with the 95% bootstrap CI over them, and a
-heatmap of the means beside ``FILE``."""
+success over that contender's runs (its seeds) with the 95% bootstrap CI over them (a single
+run keeps its CI over episodes), and a heatmap of the means beside ``FILE``."""
 
 from __future__ import annotations
 
@@ -17,7 +17,8 @@ __all__ = ["merged_grids"]
 
 
 def merged_grids(records: list[dict]) -> dict[str, dict]:
-    """``{contender: grid}``: per cell, the mean [95% CI] of the runs' safe success."""
+    """``{contender: grid}``: per cell, the mean [95% CI] of the runs' safe success (of a single
+    run, its own CI over episodes)."""
     from gdrl.report import bootstrap_ci
 
     runs = defaultdict(list)
@@ -34,7 +35,9 @@ def merged_grids(records: list[dict]) -> dict[str, dict]:
                 values = [g[suite][follower][level]["safe_success"][0] for g in grids]
             except KeyError as err:
                 raise ValueError(f"{name}: its runs have different grids (no {err})") from None
-            cell = {"safe_success": list(bootstrap_ci(values)), "runs": len(values)}
+            own = grids[0][suite][follower][level]["safe_success"]  # one run: its episodes' CI
+            ci = list(bootstrap_ci(values)) if len(values) > 1 else list(own)
+            cell = {"safe_success": ci, "runs": len(values)}
             grid.setdefault(suite, {}).setdefault(follower, {})[level] = cell
         merged[name] = grid
     return merged
