@@ -117,7 +117,7 @@ def plot_grid(grid: dict[str, Any], path: Path, title: str) -> None:
         ax.set_xlabel("perturbation level")
         ax.set_title(suite)
     fig.colorbar(image, ax=axes[0].tolist(), label="safe success")
-    fig.suptitle(title)
+    fig.suptitle(title, y=1.04)
     fig.savefig(path, dpi=110, bbox_inches="tight")
     plt.close(fig)
 

@@ -47,6 +47,7 @@ def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("dirs", nargs="+", help="folders holding robustness.json files")
     parser.add_argument("--out", required=True, help="the markdown file to write")
+    parser.add_argument("--title", default="Robustness board", help="the page's heading")
     args = parser.parse_args(argv)
     with user_errors():
         paths = sorted({p for d in args.dirs for p in Path(d).rglob("robustness.json")})
@@ -54,7 +55,7 @@ def main(argv: list[str] | None = None) -> None:
             raise ValueError(f"no robustness.json under {args.dirs}")
         records = [json.loads(p.read_text()) for p in paths]
         out = Path(args.out)
-        lines = []
+        lines = [f"# {args.title}", ""]
         for name, grid in merged_grids(records).items():
             runs = [r for r in records if r["agent"]["name"] == name]
             lines += [f"## {name} ({len(runs)} run{'s' * (len(runs) > 1)})", ""]
