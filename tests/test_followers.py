@@ -381,3 +381,13 @@ def test_evaluation_measures_the_cane_to_where_the_person_is():
         within = torch.ones(1, 1, dtype=torch.bool)
         flags[model] = _cane_collisions(env, nxt, within, torch.zeros(1, dtype=torch.long)).item()
     assert flags == {"rigid": True, "leash": False}
+
+
+def test_reward_terms_read_the_hitch_angle_to_the_person():
+    """A custom reward term sees the same hitch angle as the observation and the jackknife."""
+    from gdrl.envs.rewards import RewardConfig
+
+    reward = RewardConfig(custom_terms={"hitch": lambda ctx: ctx.hitch_angle})
+    env = gdrl.GuideDogEnv(batch_size=[8], pool_size=8, reward=reward, follower={"model": "walker"})
+    td = env.rollout(6, break_when_any_done=False)["next"]
+    assert torch.allclose(td["reward_terms", "hitch"], td["hitch_angle"], atol=1e-6)
