@@ -33,7 +33,6 @@ class MixedFollower(FollowerModel):
         super().__init__(cfg, robot, batch, device)
         self.models = [_MODELS[name](cfg, robot, batch, device) for name in cfg.mixture]
         self.choice = torch.zeros(batch, dtype=torch.long, device=self.device)
-        self.position = torch.zeros(batch, 2, device=self.device)  # not rigid: see pose()
 
     def reset(self, mask, state, speed, rng) -> None:
         drawn = torch.randint(len(self.models), mask.shape, generator=rng, device=self.device)

@@ -58,7 +58,8 @@ class FollowerModel:
 
     @property
     def rigid(self) -> bool:
-        return self.position is None
+        """Whether the person is where the cane puts them (the env then skips the model)."""
+        return self.name == "rigid"
 
     def reference(self, state: Tensor) -> Tensor:
         """``(B, 2)``: where the rigid cane of pair states ``state`` puts the follower."""
@@ -102,22 +103,29 @@ class FollowerModel:
 
 
 class _Moving(FollowerModel):
-    """A model with a person of its own: position and velocity per world."""
+    """A model with a person of its own: a position per world."""
 
     def __init__(self, cfg, robot, batch, device) -> None:
         super().__init__(cfg, robot, batch, device)
         self.position = torch.zeros(batch, 2, device=self.device)
-        self.velocity = torch.zeros(batch, 2, device=self.device)
 
     def reset(self, mask, state, speed, rng) -> None:
-        heading = torch.stack((torch.cos(state[:, 2]), torch.sin(state[:, 2])), dim=-1)
-        keep = mask.unsqueeze(-1)
-        self.position = torch.where(keep, self.reference(state), self.position)
-        self.velocity = torch.where(keep, speed.unsqueeze(-1) * heading, self.velocity)
+        self.position = torch.where(mask.unsqueeze(-1), self.reference(state), self.position)
 
 
 class CompliantFollower(_Moving):
     name = "compliant"
+
+    def __init__(self, cfg, robot, batch, device) -> None:
+        super().__init__(cfg, robot, batch, device)
+        self.velocity = torch.zeros(batch, 2, device=self.device)
+        self._transitions: dict[float, Tensor] = {}  # exp(A dt) per dt
+
+    def reset(self, mask, state, speed, rng) -> None:
+        super().reset(mask, state, speed, rng)  # walking with the robot along its heading
+        heading = torch.stack((torch.cos(state[:, 2]), torch.sin(state[:, 2])), dim=-1)
+        walking = speed.unsqueeze(-1) * heading
+        self.velocity = torch.where(mask.unsqueeze(-1), walking, self.velocity)
 
     def step(self, before, after, dt, rng) -> None:
         r0, r1 = self.reference(before), self.reference(after)
@@ -135,15 +143,15 @@ class CompliantFollower(_Moving):
     def _transition(self, dt: float) -> Tensor:
         """The exact step of ``e'' = -w^2 e - 2 zeta w e'`` over ``dt`` for each axis: the error
         to a reference moving linearly through the step obeys it with no forcing."""
-        if getattr(self, "_cached", (None,))[0] != dt:
+        if dt not in self._transitions:
             c = self.cfg.compliant
             w2 = torch.tensor(c.stiffness, dtype=torch.float64) / c.mass  # (2,) [1/s^2]
             a = torch.zeros(2, 2, 2, dtype=torch.float64)
             a[:, 0, 1] = 1.0
             a[:, 1, 0] = -w2
             a[:, 1, 1] = -2 * c.damping_ratio * w2.sqrt()
-            self._cached = (dt, torch.linalg.matrix_exp(a * dt).float().to(self.device))
-        return self._cached[1]
+            self._transitions[dt] = torch.linalg.matrix_exp(a * dt).float().to(self.device)
+        return self._transitions[dt]
 
 
 class LeashFollower(_Moving):
@@ -161,7 +169,6 @@ class LeashFollower(_Moving):
             walked = (dist - rest).clamp(0.0, walk)  # walks up while farther than rest
             pulled = (dist - walked - length).clamp_min(0.0)  # then a taut leash pulls it in
             p = p + gap * ((walked + pulled) / dist)  # both along the leash
-        self.velocity = (p - self.position) / dt
         self.position = p
 
 
@@ -193,9 +200,7 @@ class WalkerFollower(_Moving):
         scale = (w.top_speed * dt / move.norm(dim=-1, keepdim=True).clamp_min(1e-9)).clamp(max=1)
         self.lagged = self.lagged + move * scale
         self.clock = self.clock + dt
-        position = self._swayed(after, self.lagged)
-        self.velocity = (position - self.position) / dt
-        self.position = position
+        self.position = self._swayed(after, self.lagged)
 
     def _swayed(self, state: Tensor, lagged: Tensor) -> Tensor:
         w = self.cfg.walker
