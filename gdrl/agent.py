@@ -28,7 +28,7 @@ from torchrl.modules import EGreedyModule, QValueActor
 from torchrl.objectives import DQNLoss, HardUpdate, SoftUpdate
 
 from gdrl.compiling import compile_or_eager
-from gdrl.envs.factory import STACKED_PIXELS
+from gdrl.envs.factory import STACKED_OBSERVATION, STACKED_PIXELS
 from gdrl.objectives import large_margin_loss
 
 __all__ = [
@@ -202,10 +202,12 @@ def make_lr_scheduler(optimizer, algo) -> torch.optim.lr_scheduler.LRScheduler |
 
 
 def observation_key(env: EnvBase) -> str:
-    """The key the network reads: stacked frames if the env has them, else ``"observation"``."""
+    """The key the network reads: stacked frames or vectors if the env has them, else
+    ``"observation"``."""
     keys = env.observation_spec.keys()
-    if STACKED_PIXELS in keys:
-        return STACKED_PIXELS
+    for stacked in (STACKED_PIXELS, STACKED_OBSERVATION):
+        if stacked in keys:
+            return stacked
     if "observation" in keys:
         return "observation"
     if "pixels" in keys:
@@ -277,7 +279,7 @@ def make_replay_buffer(
 
     * vector observations (or frames an env stacks itself): transitions, flattened, in a
       ``TensorDictReplayBuffer`` (optionally prioritized);
-    * gdrl frames: single uint8 frames only, in a storage that keeps each world's time axis, stacked
+    * gdrl frames (and vectors with ``env.observation_history``): single frames only, in a storage that keeps each world's time axis, stacked
       back at sampling by the env's own ``CatFrames`` (``make_rb_transform_and_sampler``), so the
       buffer holds each frame once instead of ``frame_stack`` times.
 
@@ -326,12 +328,13 @@ def make_replay_buffer(
         transform=transform,
         batch_size=batch_size,
     )
+    stacked = catframes.out_keys[0]
     if keys is None:
-        return buffer, lambda batch: batch.exclude(STACKED_PIXELS, ("next", STACKED_PIXELS))
+        return buffer, lambda batch: batch.exclude(stacked, ("next", stacked))
     # the single frames stand in for their stack; the slice sampler needs the trajectory ids
     single = {
-        STACKED_PIXELS: catframes.in_keys[0],
-        ("next", STACKED_PIXELS): ("next", catframes.in_keys[0]),
+        stacked: catframes.in_keys[0],
+        ("next", stacked): ("next", catframes.in_keys[0]),
     }
     kept = [single.get(k, k) for k in keys] + [("collector", "traj_ids")]
     return buffer, lambda batch: batch.select(*kept, strict=False)

@@ -182,12 +182,14 @@ def evaluate_env(
 def with_current_schema(cfg: DictConfig) -> DictConfig:
     """A guide-dog run config from any gdrl version on the current env and reward schemas, so
     every key exists and can be overridden. A setting an older run did not have takes the
-    meaning it had then: turns on fixed-radius arcs, no jackknife term and no episode end on it."""
+    meaning it had then: turns on fixed-radius arcs, no jackknife term and no episode end on it,
+    every pedestrian observed, walls or not."""
     if env_kind(cfg) != "guide_dog":
         return cfg
     env = OmegaConf.to_container(cfg.env, resolve=True)
     reward = OmegaConf.to_container(cfg.reward, resolve=True)
     env.setdefault("actions", {}).setdefault("turn_model", "arc")
+    env.setdefault("pedestrian_visibility", "all")
     if "terminate_on_jackknife" not in reward:
         reward["terminate_on_jackknife"] = False
         reward.setdefault("weights", {}).setdefault("jackknife", 0.0)

@@ -30,6 +30,7 @@ from tests.conftest import TINY, composed
 AGENTS = {
     "vector": (*TINY, "env.observed_targets=2"),
     "frames": (*TINY, "experiment=paper", "algo.total_frames=512"),
+    "history": (*TINY, "env.observation_history=2"),
 }
 
 
@@ -299,6 +300,29 @@ def test_export_cli(checkpoints, tmp_path):
     assert out.is_file() and (tmp_path / "cli.onnx.json").is_file()
 
 
+def test_the_runtime_stacks_the_history_as_the_env(checkpoints, exported):
+    """``observation_history=2``: the runtime's first input is its first observation twice, the
+    next (first, second), a reset starts again; the Q-values are the torch actor's on them."""
+    policy = GuidePolicy(exported["history"])
+    readings = {"hitch_angle": 0.1, "speed": 0.12, "turn_rate": 0.0, "targets": [[2.0, 0.5]]}
+    first = policy.act(np.full(64, 3.0), **readings).observation
+    second = policy.act(np.full(64, 2.0), **readings).observation
+    half = first.shape[-1] // 2
+    np.testing.assert_array_equal(first[:half], first[half:])
+    np.testing.assert_array_equal(second[:half], first[half:])
+    assert not np.array_equal(second[half:], first[half:])
+    policy.reset()
+    np.testing.assert_array_equal(
+        policy.act(np.full(64, 2.0), **readings).observation[:half], second[half:]
+    )
+    actor = gdrl.load_policy(checkpoints["history"])
+    assert actor.in_keys == ["observation_stack"]
+    seen = TensorDict({"observation_stack": torch.as_tensor(second)[None]}, [1])
+    _, q = policy.q_values(second[None])
+    torch_q = actor(seen)["action_value"][0].detach().numpy()
+    np.testing.assert_allclose(q[0], torch_q, rtol=1e-5, atol=1e-5)
+
+
 def test_the_runtime_builds_the_pedestrian_observation():
     env = make_env(
         batch_size=[16],
@@ -368,6 +392,10 @@ def _broken(card, key, value):
         ("observation.layout", [{"name": "x", "size": 3, "scale": 1.0}], "lacks the parts"),
         ("observation.layout.0.size", 999, "add up to"),
         ("observation.layout.-1", {"name": "pedestrian_0", "size": 3, "scale": 4.0}, "two scales"),
+        ("observation.history", 0, "'observation.history' must be a count"),
+        ("observation.history", 2, "times a history of 2"),
+        ("observation.pedestrian_visibility", {"rule": "xray"}, "needs a rule, scan or all"),
+        ("observation.pedestrian_visibility", {"rule": "scan"}, "needs radius_m"),
     ],
 )
 def test_a_malformed_sidecar_names_its_key(exported, tmp_path, key, value, says):

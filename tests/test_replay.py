@@ -22,20 +22,31 @@ COMPACT = [
 ]
 
 
+FRAMES = {"observation": "frames"}
+HISTORY = {"observation_history": 3}  # vectors stacked the same way: "observation_stack"
+
+
 @pytest.mark.parametrize(
-    "worlds, batch, max_steps, batches, keys",
+    "worlds, batch, max_steps, batches, keys, kind",
     [
-        (4, 16, 11, 12, None),  # short episodes: many starts, episodes across collector batches
-        (4, 16, 11, 12, COMPACT),  # only what the loss reads (and the pose the test matches on)
+        # short episodes: many starts, episodes across collector batches
+        (4, 16, 11, 12, None, FRAMES),
+        (4, 16, 11, 12, COMPACT, FRAMES),  # only what the loss reads (and the pose matched on)
         # Regression: with 64 worlds, slices cut short by the end of the written data broke the
         # (batch, N) reshape of TorchRL's stacking transform (strict_length=False), in about
         # half of the samples.
-        (64, 256, 300, 3, COMPACT),
+        (64, 256, 300, 3, COMPACT, FRAMES),
+        (4, 16, 11, 12, None, HISTORY),
     ],
 )
-def test_frame_buffer_restacks_exactly_what_the_agent_saw(worlds, batch, max_steps, batches, keys):
+def test_frame_buffer_restacks_exactly_what_the_agent_saw(
+    worlds, batch, max_steps, batches, keys, kind
+):
     torch.manual_seed(0)
-    env = gdrl.make_env(batch_size=[worlds], observation="frames", pool_size=8, max_steps=max_steps)
+    env = gdrl.make_env(batch_size=[worlds], pool_size=8, max_steps=max_steps, **kind)
+    single, stacked = (
+        ("pixels", "pixels_stack") if kind is FRAMES else ("observation", "observation_stack")
+    )
     buffer, to_store = make_replay_buffer(env, size=100_000, batch_size=batch, keys=keys)
     collector = Collector(
         env,
@@ -48,7 +59,8 @@ def test_frame_buffer_restacks_exactly_what_the_agent_saw(worlds, batch, max_ste
         seen.append(data.reshape(-1))
         buffer.extend(to_store(data))
     stored = buffer.storage[:]  # single frames only
-    assert "pixels_stack" not in stored.keys() and stored["pixels"].shape[-3] == 1
+    one = seen[0][single].shape[1:]  # one frame, or one vector
+    assert stacked not in stored.keys() and stored[single].shape[-len(one) :] == one
     seen = torch.cat(seen)
     for _ in range(4):
         sample = buffer.sample()
@@ -58,8 +70,8 @@ def test_frame_buffer_restacks_exactly_what_the_agent_saw(worlds, batch, max_ste
             seen["collector", "traj_ids"] == sample["collector", "traj_ids"][i]
         )
         j = int(match.nonzero()[0, 0])
-        assert torch.equal(seen["pixels_stack"][j], sample["pixels_stack"][i])
-        assert torch.equal(seen["next", "pixels_stack"][j], sample["next", "pixels_stack"][i])
+        assert torch.equal(seen[stacked][j], sample[stacked][i])
+        assert torch.equal(seen["next", stacked][j], sample["next", stacked][i])
         assert torch.equal(seen["action"][j], sample["action"][i])
 
 

@@ -21,7 +21,7 @@ from omegaconf import DictConfig, OmegaConf
 
 from gdrl.bench.checks import read_suite
 from gdrl.bench.freeze import SUITES_DIR
-from gdrl.bench.suite import Suite, SuiteError
+from gdrl.bench.suite import SCORING_RULES, Suite, SuiteError
 
 __all__ = [
     "BENCH_FORMAT",
@@ -128,7 +128,12 @@ def suite_env(cfg: DictConfig, suite: Suite, device="cpu", *, follower=None, per
     env["perturbations"] = dict(perturbations or {})
     n = suite.num_episodes
     env.update(batch_size=[n], pool_size=n, feasibility="none", device=str(device))
-    reward = {**OmegaConf.to_container(cfg.reward, resolve=True), **suite.meta["reward"]}
+    # a rule the suite's file predates is scored as every suite scores it: any contact ends it
+    reward = {
+        **OmegaConf.to_container(cfg.reward, resolve=True),
+        **SCORING_RULES,
+        **suite.meta["reward"],
+    }
     try:
         return make_env({"env": env, "reward": reward}, pool=suite.pool(device))
     except (ValueError, TypeError) as err:  # a world key or value this gdrl does not know

@@ -29,6 +29,7 @@ from gdrl.world.pool import ScenarioPool
 __all__ = [
     "END_RULES",
     "FORMAT",
+    "SCORING_RULES",
     "WORLD_KEYS",
     "Suite",
     "SuiteError",
@@ -54,6 +55,8 @@ END_RULES = (
     "terminate_on_jackknife",
     "terminate_on_pedestrian_collision",
 )
+# episode-end rules every suite scores with, whatever the contender trained with
+SCORING_RULES = {"terminate_on_follower_pedestrian_collision": True}
 
 
 class SuiteError(ValueError):

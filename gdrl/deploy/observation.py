@@ -77,6 +77,9 @@ class ObservationBuilder:
         self.follower_radius = float(card["pair"].get("follower_radius_m", 0.0))
         self.targets = sum(name.startswith("target_") for name in self.layout)
         self.pedestrians = sum(name.startswith("pedestrian_") for name in self.layout)
+        # a card without the rule predates sight gating: every person observed
+        self.sight = card["observation"].get("pedestrian_visibility", {"rule": "all"})
+        self.history = int(card["observation"].get("history", 1))
 
     def build(self, lidar_ranges, hitch_angle, speed, turn_rate, targets, pedestrians=None):
         """``lidar_ranges`` ``(..., beams)`` [m] at the policy's beam angles (see
@@ -105,7 +108,7 @@ class ObservationBuilder:
         if self.kind == "vector_clearance":
             parts.append(self._clearance(ranges, follower))
         if self.kind == "vector_pedestrians":
-            parts.append(self._pedestrians(pedestrians, batch))
+            parts.append(self._pedestrians(pedestrians, batch, ranges))
         return np.concatenate(parts, axis=-1).astype(np.float32)
 
     def _targets(self, targets, batch) -> np.ndarray:
@@ -122,6 +125,18 @@ class ObservationBuilder:
         where = np.concatenate((targets / distance, np.minimum(distance / self.obs_range, 1)), -1)
         return where.reshape(*batch, 3 * self.targets)
 
+    def _visible(self, people, distance, ranges) -> np.ndarray:
+        """Whom the robot sees, as ``VectorPedestriansObservation.visible``: everyone (``all``),
+        or (``scan``) those within the observation range whose nearest beam reaches their near
+        side."""
+        if self.sight["rule"] == "all":
+            return np.ones(distance.shape, bool)
+        bearing = np.arctan2(people[..., 1], people[..., 0]) % (2 * np.pi)
+        beam = np.round(bearing * (self.beams / (2 * np.pi))).astype(np.int64) % self.beams
+        reach = np.take_along_axis(ranges, beam, axis=-1)
+        near_side = distance - self.sight["radius_m"] - self.sight["tolerance_m"]
+        return (distance <= self.obs_range) & (reach >= near_side)
+
     def _clearance(self, ranges, follower) -> np.ndarray:
         """The follower's gap to the nearest return / observation range, and the direction to
         that return, as ``VectorClearanceObservation``."""
@@ -136,16 +151,17 @@ class ObservationBuilder:
         gap = np.clip((nearest - self.follower_radius) / self.obs_range, -1.0, 1.0)
         return np.concatenate((gap, direction), axis=-1).astype(np.float32)
 
-    def _pedestrians(self, people, batch) -> np.ndarray:
+    def _pedestrians(self, people, batch, ranges) -> np.ndarray:
         k = self.pedestrians
         people = np.zeros((*batch, 0, 4), np.float32) if people is None else np.asarray(people)
         if people.shape[-1] != 4:
             raise ValueError(f"pedestrians: expected (..., N, 4), got {people.shape}")
-        order = np.argsort(np.linalg.norm(people[..., :2], axis=-1), axis=-1, kind="stable")[
-            ..., :k
-        ]
+        distance = np.linalg.norm(people[..., :2], axis=-1)
+        seen = self._visible(people, distance, ranges)
+        order = np.argsort(np.where(seen, distance, np.inf), axis=-1, kind="stable")[..., :k]
         nearest = np.take_along_axis(people, order[..., None], axis=-2)
         scale = self.layout["pedestrian_0"]["scale"]
         nearest = np.clip(nearest / np.array([scale[0]] * 2 + [scale[1]] * 2), -1.0, 1.0)
+        nearest = nearest * np.take_along_axis(seen, order, axis=-1)[..., None]
         pad = [(0, 0)] * len(batch) + [(0, k - nearest.shape[-2]), (0, 0)]
         return np.pad(nearest, pad).reshape(*batch, 4 * k).astype(np.float32)

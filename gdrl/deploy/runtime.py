@@ -69,6 +69,7 @@ class GuidePolicy:
         self.commander = Commander(self.card)
         kind = self.card.get("observation", {}).get("kind")
         self.builder = ObservationBuilder(self.card) if kind != "frames" else None
+        self._history: list[np.ndarray] = []  # the last observations, with a history > 1
 
     def q_values(self, observation) -> tuple[np.ndarray, np.ndarray]:
         """``(action (B,), q_values (B, A))`` of a batch of observations as the env gives them
@@ -83,8 +84,18 @@ class GuidePolicy:
         return action, q
 
     def reset(self) -> None:
-        """A new episode: the speed level back to its initial value."""
+        """A new episode: the speed level back to its initial value, the history cleared."""
         self.commander.reset()
+        self._history = []
+
+    def _stacked(self, obs: np.ndarray) -> np.ndarray:
+        """With ``observation.history`` k > 1: the last k observations side by side, oldest
+        first, an episode's first repeated (as the env's ``CatFrames``)."""
+        k = self.builder.history
+        if k == 1:
+            return obs
+        self._history = [*(self._history or [obs] * k)[1:], obs]
+        return np.concatenate(self._history, axis=-1)
 
     def act(
         self,
@@ -125,6 +136,7 @@ class GuidePolicy:
                 range_max=range_max,
             )
         obs = self.builder.build(ranges, hitch_angle, speed, turn_rate, targets, pedestrians)
+        obs = self._stacked(obs)
         action, q = self.q_values(obs[None])
         a = int(action[0])
         cmd = self.commander.command(a, speed, turn_rate)

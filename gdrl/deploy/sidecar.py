@@ -146,8 +146,26 @@ def _check_vector(card: dict, observation: dict, shape: list, fail) -> None:
             fail("observation.layout", f"part {part['name']} needs two scales [m, m/s]")
         if not part["name"].startswith("pedestrian_") and isinstance(scale, list):
             fail("observation.layout", f"part {part['name']} needs one scale")
-    if sum(p["size"] for p in layout) != shape[-1]:
+    history = _check_sight_and_history(observation, fail)
+    if sum(p["size"] for p in layout) * history != shape[-1]:
         fail(
             "observation.layout",
-            f"sizes add up to {sum(p['size'] for p in layout)}, not the input's {shape[-1]}",
+            f"sizes add up to {sum(p['size'] for p in layout)}, times a history of {history} "
+            f"not the input's {shape[-1]}",
         )
+
+
+def _check_sight_and_history(observation: dict, fail) -> int:
+    """Checks the optional ``history`` (a count, 1 if absent) and ``pedestrian_visibility``;
+    returns the history."""
+    history = observation.get("history", 1)
+    if not _count(history, 1 << 10):
+        fail("observation.history", "must be a count of 1 to 1024 observations")
+    sight = observation.get("pedestrian_visibility", {"rule": "all"})
+    if not isinstance(sight, dict) or sight.get("rule") not in ("scan", "all"):
+        fail("observation.pedestrian_visibility", "needs a rule, scan or all")
+    if sight["rule"] == "scan" and not all(
+        _number(sight.get(key), 0) for key in ("radius_m", "tolerance_m")
+    ):
+        fail("observation.pedestrian_visibility", "needs radius_m and tolerance_m >= 0 [m]")
+    return history

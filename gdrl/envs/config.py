@@ -114,6 +114,13 @@ class GuideDogConfig:
     observation: str = "vector"  # vector | frames | any registered in gdrl.envs.observations
     observed_targets: int = 1  # [count] vector: the current local target and the next K - 1
     observed_pedestrians: int = 3  # [count] vector_pedestrians: the nearest K pedestrians
+    # vector_pedestrians: whom the robot sees; scan: within lidar.observation_range and in the
+    # LiDAR's line of sight (the beam towards them not stopped by a wall short of them); all:
+    # everyone, walls or not
+    pedestrian_visibility: str = "scan"
+    # [observations] vector kinds: the last K observation vectors side by side (TorchRL's
+    # CatFrames, the oldest first), so a policy can see motion in the scans; 1: the last alone
+    observation_history: int = 1
     frame_size: int = 64  # [px] frames: side of the egocentric image
     frame_extent: float = 12.8  # [m] frames: side of the area the image covers
     frame_stack: int = 4  # [frames] stacked with TorchRL's CatFrames (frames only)
@@ -155,6 +162,20 @@ class GuideDogConfig:
         if self.observed_pedestrians < 1:
             raise ValueError(
                 f"{prefix}.observed_pedestrians must be >= 1, got {self.observed_pedestrians}"
+            )
+        if self.pedestrian_visibility not in ("scan", "all"):
+            raise ValueError(
+                f"{prefix}.pedestrian_visibility must be scan or all, got "
+                f"{self.pedestrian_visibility!r}"
+            )
+        if self.observation_history < 1:
+            raise ValueError(
+                f"{prefix}.observation_history must be >= 1, got {self.observation_history}"
+            )
+        if self.observation_history > 1 and self.observation == "frames":
+            raise ValueError(
+                f"{prefix}.observation_history is for vector observations; frames stack "
+                f"{prefix}.frame_stack frames"
             )
         if self.observed_targets < 1:
             raise ValueError(f"{prefix}.observed_targets must be >= 1, got {self.observed_targets}")

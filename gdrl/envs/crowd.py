@@ -341,10 +341,19 @@ class Crowd:
         return to_robot, to_centre - robot.follower_radius
 
     def contacts(self, pair, state: Tensor) -> dict[str, Tensor]:
-        """``pedestrian`` (bool, the robot or follower touches one) and ``pedestrian_clearance``
-        [m] (the smallest gap from either body), ``(B,)`` each, for pair states ``(B, 4)``."""
-        gap = self._gap = self._pair_gap(pair, state)
-        return {"pedestrian": gap < 0, "pedestrian_clearance": gap}
+        """``pedestrian`` (bool, the robot or follower touches one), ``pedestrian_clearance`` [m]
+        (the smallest gap from either body) and each body's own gap,
+        ``robot_pedestrian_clearance`` and ``follower_pedestrian_clearance`` [m], ``(B,)`` each,
+        for pair states ``(B, 4)``."""
+        follower_xy = pair.follower_pose(state)[:, :2]
+        robot, follower = self.clearance(state[:, :3], follower_xy, pair.robot)
+        gap = self._gap = torch.minimum(robot, follower)
+        return {
+            "pedestrian": gap < 0,
+            "pedestrian_clearance": gap,
+            "robot_pedestrian_clearance": robot,
+            "follower_pedestrian_clearance": follower,
+        }
 
     def _pair_gap(self, pair, state: Tensor, rows: Tensor | None = None) -> Tensor:
         """The smallest gap from either body of ``pair`` in ``state`` to a pedestrian; with

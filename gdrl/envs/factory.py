@@ -12,11 +12,13 @@ from gdrl.envs.guide_dog import GuideDogEnv
 from gdrl.envs.resets import RowCatFrames, RowMergedTransformedEnv
 
 __all__ = [
+    "STACKED_OBSERVATION",
     "STACKED_PIXELS",
     "env_kind",
     "env_kwargs_from_config",
     "frame_stacker",
     "guide_dog_env",
+    "history_stacker",
     "make_env",
     "make_episode_set_env",
     "scenario_label",
@@ -67,6 +69,7 @@ def env_kwargs_from_config(
 
 
 STACKED_PIXELS = "pixels_stack"
+STACKED_OBSERVATION = "observation_stack"
 GUIDE_DOG_ONLY = ("pool_size", "lidar")  # set by conf/debug/tiny.yaml for any env
 
 
@@ -80,11 +83,21 @@ def frame_stacker(frame_stack: int) -> RowCatFrames:
     return RowCatFrames(N=frame_stack, dim=-3, in_keys=["pixels"], out_keys=[STACKED_PIXELS])
 
 
+def history_stacker(history: int) -> RowCatFrames:
+    """TorchRL's ``CatFrames`` (as :class:`~gdrl.envs.resets.RowCatFrames`) of the last
+    ``history`` ``"observation"`` vectors, oldest first, to ``"observation_stack"``; an episode
+    starts with its first vector repeated."""
+    return RowCatFrames(N=history, dim=-1, in_keys=["observation"], out_keys=[STACKED_OBSERVATION])
+
+
 def stack_frames(env: GuideDogEnv) -> EnvBase:
-    """Wraps a ``frames`` env in :func:`frame_stacker` (``env.frame_stack`` frames)."""
-    if env.observation_kind != "frames":
-        return env
-    return RowMergedTransformedEnv(env, frame_stacker(env.frame_stack))
+    """Wraps a ``frames`` env in :func:`frame_stacker` (``env.frame_stack`` frames), a vector env
+    with ``env.observation_history`` > 1 in :func:`history_stacker`."""
+    if env.observation_kind == "frames":
+        return RowMergedTransformedEnv(env, frame_stacker(env.frame_stack))
+    if env.config.observation_history > 1:
+        return RowMergedTransformedEnv(env, history_stacker(env.config.observation_history))
+    return env
 
 
 def env_kind(cfg: Mapping[str, Any]) -> str:

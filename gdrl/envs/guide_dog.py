@@ -421,7 +421,10 @@ class GuideDogEnv(StepContinuingResets, StateViews, Sensing, ScenarioPools, EnvB
             contact["jackknife"] & rules.terminate_on_jackknife
         )
         if self.crowd is not None and rules.terminate_on_pedestrian_collision:
-            follower_ends = follower_ends | contact["pedestrian"]
+            touched = contact["pedestrian"]
+            if not rules.terminate_on_follower_pedestrian_collision:
+                touched = contact["robot_pedestrian_clearance"] < 0
+            follower_ends = follower_ends | touched
         terminated = contact["robot"] | progress.goal | follower_ends
         truncated = (self._steps >= self.max_steps) & ~terminated
         return terminated, truncated, progress.goal & ~follower_ends

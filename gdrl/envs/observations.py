@@ -24,6 +24,7 @@ Built-in kinds:
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
@@ -211,11 +212,15 @@ class FramesObservation(ObservationType):
         }
 
 
+SIGHT_TOLERANCE = 0.1  # [m] a beam this much short of a person's near side still sees them
+
+
 @register_observation("vector_pedestrians")
 class VectorPedestriansObservation(VectorObservation):
-    """``vector``, then the ``observed_pedestrians`` nearest pedestrians, nearest first: each one's
-    position / ``lidar.observation_range`` and velocity / the fastest preferred speed, in the
-    robot frame, each clipped to [-1, 1]; zeros where the world has fewer."""
+    """``vector``, then the ``observed_pedestrians`` nearest pedestrians the robot sees, nearest
+    first: each one's position / ``lidar.observation_range`` and velocity relative to the robot /
+    the fastest preferred speed, in the robot frame, each clipped to [-1, 1]; zeros where it sees
+    fewer. Positions and velocities are ground truth, gated by sight (:meth:`visible`)."""
 
     uses_pedestrians = True
 
@@ -231,9 +236,26 @@ class VectorPedestriansObservation(VectorObservation):
         people = percept.pedestrians
         if people is None:
             people = torch.zeros(vector.shape[0], 0, 4, device=vector.device)
-        order = people[..., :2].norm(dim=-1).argsort(dim=-1)[:, :k]
+        distance = people[..., :2].norm(dim=-1)
+        seen = self.visible(people, percept.lidar_ranges)
+        order = torch.where(seen, distance, torch.inf).argsort(dim=-1)[:, :k]
         nearest = people.gather(1, order.unsqueeze(-1).expand(-1, -1, 4))
         scale = nearest.new_tensor([cfg.lidar.obs_range] * 2 + [cfg.pedestrians.speed[1]] * 2)
-        nearest = (nearest / scale).clamp(-1.0, 1.0)
+        nearest = (nearest / scale).clamp(-1.0, 1.0) * seen.gather(1, order).unsqueeze(-1)
         nearest = torch.nn.functional.pad(nearest, (0, 0, 0, k - nearest.shape[1]))
         return {"observation": torch.cat((vector, nearest.flatten(1)), dim=-1)}
+
+    def visible(self, people: Tensor, ranges: Tensor) -> Tensor:
+        """``(B, N)`` bool: whom the robot sees (``env.pedestrian_visibility``). ``scan``: within
+        ``lidar.observation_range`` and not behind what the beam nearest their bearing hits
+        (its range reaches their near side, less ``SIGHT_TOLERANCE`` for the noise)."""
+        cfg = self.config
+        if cfg.pedestrian_visibility == "all":
+            return torch.ones(people.shape[:2], dtype=torch.bool, device=people.device)
+        xy = people[..., :2]
+        distance = xy.norm(dim=-1)
+        beams = ranges.shape[-1]
+        bearing = torch.atan2(xy[..., 1], xy[..., 0]) % (2 * math.pi)
+        beam = torch.round(bearing * (beams / (2 * math.pi))).long() % beams
+        near_side = distance - cfg.pedestrians.radius[1] - SIGHT_TOLERANCE
+        return (distance <= cfg.lidar.obs_range) & (ranges.gather(1, beam) >= near_side)

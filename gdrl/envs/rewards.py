@@ -24,9 +24,12 @@ Built-in terms (all ``(B,)`` float tensors):
  pedestrian_collision 1 when the robot or the follower touches a pedestrian
  pedestrian_proximity 1 while a pedestrian is within 0.2 m of either (CrowdNav's
                       discomfort distance)
+ robot_pedestrian_*   ``collision`` and ``proximity`` of the robot alone
+ follower_pedestrian_* the same of the follower alone: the guided person's own
+                      contact and personal space
 ====================  ======================================================  ==================
 
-The two pedestrian terms go out only in worlds with pedestrians (``env.pedestrians.count > 0``)
+The pedestrian terms go out only in worlds with pedestrians (``env.pedestrians.count > 0``)
 or when weighted.
 
 Adding a term without editing gdrl: write ``fn(ctx: RewardContext) -> Tensor`` of shape ``(B,)``,
@@ -89,6 +92,9 @@ class RewardContext:
     # one, and the smallest gap [m] between either body and any pedestrian
     pedestrian_collision: Tensor | None = None
     pedestrian_clearance: Tensor | None = None
+    # and each body's own smallest gap [m] to a pedestrian
+    robot_pedestrian_clearance: Tensor | None = None
+    follower_pedestrian_clearance: Tensor | None = None
 
     @classmethod
     def of_step(
@@ -134,6 +140,8 @@ class RewardContext:
             state=state,
             pedestrian_collision=contact.get("pedestrian"),
             pedestrian_clearance=contact.get("pedestrian_clearance"),
+            robot_pedestrian_clearance=contact.get("robot_pedestrian_clearance"),
+            follower_pedestrian_clearance=contact.get("follower_pedestrian_clearance"),
             **sensed,
         )
 
@@ -207,7 +215,15 @@ def follower_in_margin(ctx: RewardContext) -> Tensor:
 
 
 DISCOMFORT_DISTANCE = 0.2  # [m] CrowdNav's personal-space distance of a pedestrian
-PEDESTRIAN_TERMS = ("pedestrian_collision", "pedestrian_proximity")  # emitted with pedestrians
+# emitted with pedestrians
+PEDESTRIAN_TERMS = (
+    "pedestrian_collision",
+    "pedestrian_proximity",
+    "robot_pedestrian_collision",
+    "robot_pedestrian_proximity",
+    "follower_pedestrian_collision",
+    "follower_pedestrian_proximity",
+)
 
 
 @register_reward_term("pedestrian_collision")
@@ -223,6 +239,35 @@ def pedestrian_proximity(ctx: RewardContext) -> Tensor:
     if ctx.pedestrian_clearance is None:
         return torch.zeros_like(ctx.speed)
     return (ctx.pedestrian_clearance < DISCOMFORT_DISTANCE).float()
+
+
+def _within(gap: Tensor | None, distance: float, like: Tensor) -> Tensor:
+    """1 where a body's gap to the nearest pedestrian is below ``distance`` (0 without people)."""
+    return torch.zeros_like(like) if gap is None else (gap < distance).float()
+
+
+@register_reward_term("robot_pedestrian_collision")
+def robot_pedestrian_collision(ctx: RewardContext) -> Tensor:
+    """1 when the robot itself touches a pedestrian."""
+    return _within(ctx.robot_pedestrian_clearance, 0.0, ctx.speed)
+
+
+@register_reward_term("robot_pedestrian_proximity")
+def robot_pedestrian_proximity(ctx: RewardContext) -> Tensor:
+    """1 while a pedestrian is within ``DISCOMFORT_DISTANCE`` of the robot."""
+    return _within(ctx.robot_pedestrian_clearance, DISCOMFORT_DISTANCE, ctx.speed)
+
+
+@register_reward_term("follower_pedestrian_collision")
+def follower_pedestrian_collision(ctx: RewardContext) -> Tensor:
+    """1 when the follower (the guided person) touches a pedestrian."""
+    return _within(ctx.follower_pedestrian_clearance, 0.0, ctx.speed)
+
+
+@register_reward_term("follower_pedestrian_proximity")
+def follower_pedestrian_proximity(ctx: RewardContext) -> Tensor:
+    """1 while a pedestrian is within ``DISCOMFORT_DISTANCE`` of the follower."""
+    return _within(ctx.follower_pedestrian_clearance, DISCOMFORT_DISTANCE, ctx.speed)
 
 
 @dataclass
@@ -252,6 +297,9 @@ class RewardConfig:
     terminate_on_follower_collision: bool = True
     terminate_on_jackknife: bool = True
     terminate_on_pedestrian_collision: bool = False
+    # with terminate_on_pedestrian_collision: whether the follower's own contact ends it too
+    # (false: only the robot's, as a robot-only agent lets the follower's wall contacts pass)
+    terminate_on_follower_pedestrian_collision: bool = True
     # NAME: a RewardFunction (in Hydra: {_target_: pkg.mod.fn, _partial_: true}, or a dotted path)
     custom_terms: dict[str, Any] = field(default_factory=dict)
 

@@ -6,6 +6,7 @@ from typing import Any
 
 from gdrl.agent import observation_key
 from gdrl.envs.factory import guide_dog_env
+from gdrl.envs.observations import SIGHT_TOLERANCE
 from gdrl.loading import TrainedAgent
 
 __all__ = ["action_card", "env_card", "policy_card", "vector_layout"]
@@ -46,6 +47,8 @@ def env_card(env) -> dict[str, Any]:
             "kind": cfg.observation,
             "frame_stack": cfg.frame_stack if frames else None,
             "layout": None if frames else vector_layout(env),
+            "history": 1 if frames else cfg.observation_history,  # vectors side by side
+            **(_sight(cfg) if cfg.observation == "vector_pedestrians" else {}),
         },
         "lidar": {
             "beams": cfg.lidar.beams,
@@ -59,6 +62,17 @@ def env_card(env) -> dict[str, Any]:
             "follower_radius_m": env.robot.follower_radius,
         },
         "actions": action_card(env),
+    }
+
+
+def _sight(cfg) -> dict[str, Any]:
+    """Whom ``vector_pedestrians`` observes (:meth:`VectorPedestriansObservation.visible`)."""
+    return {
+        "pedestrian_visibility": {
+            "rule": cfg.pedestrian_visibility,
+            "radius_m": cfg.pedestrians.radius[1],
+            "tolerance_m": SIGHT_TOLERANCE,
+        }
     }
 
 

@@ -1,5 +1,14 @@
-"""Networks a researcher may reuse: the paper's D3QN and a dueling MLP. No dependency on the app."""
+"""Networks a researcher may reuse: the paper's D3QN, a dueling MLP and a crowd-attention
+dueling network. No dependency on the app."""
 
+from gdrl.models.crowd import CrowdAttention, CrowdAttentionDQN
 from gdrl.models.d3qn import D3QN, DuelingHead, dueling_mlp, paper_conv_trunk
 
-__all__ = ["D3QN", "DuelingHead", "dueling_mlp", "paper_conv_trunk"]
+__all__ = [
+    "D3QN",
+    "CrowdAttention",
+    "CrowdAttentionDQN",
+    "DuelingHead",
+    "dueling_mlp",
+    "paper_conv_trunk",
+]
