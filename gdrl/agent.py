@@ -277,9 +277,10 @@ def make_replay_buffer(
 
     ``to_store(batch)`` turns a collector batch ``(B, T)`` into what the buffer keeps:
 
-    * vector observations (or frames an env stacks itself): transitions, flattened, in a
-      ``TensorDictReplayBuffer`` (optionally prioritized);
-    * gdrl frames (and vectors with ``env.observation_history``): single frames only, in a storage that keeps each world's time axis, stacked
+    * vector observations (their ``env.observation_history`` stacks too, as the env built them,
+      so n-step targets read the right next stack), or frames an env stacks itself:
+      transitions, flattened, in a ``TensorDictReplayBuffer`` (optionally prioritized);
+    * gdrl frames: single uint8 frames only, in a storage that keeps each world's time axis, stacked
       back at sampling by the env's own ``CatFrames`` (``make_rb_transform_and_sampler``), so the
       buffer holds each frame once instead of ``frame_stack`` times.
 
@@ -290,6 +291,8 @@ def make_replay_buffer(
     transforms = getattr(env, "transform", None)
     transforms = list(transforms) if isinstance(transforms, Compose) else [transforms]
     catframes = next((t for t in transforms if isinstance(t, CatFrames)), None)
+    if catframes is not None and catframes.out_keys[0] == STACKED_OBSERVATION:
+        catframes = None  # a vector history: the stacks are small, stored as the env gave them
     if catframes is None:  # vectors, or frames stacked by the env itself (highway)
         sampler = (
             PrioritizedSampler(size, alpha=alpha, beta=beta) if prioritized else RandomSampler()

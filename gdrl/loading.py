@@ -65,9 +65,10 @@ def load_trained(
     cfg = run_config(payload, env_overrides, checkpoint)
     cfg.compile = False
     one = {"batch_size": [1]}
-    if env_kind(cfg) == "guide_dog":  # a map of each mixed scenario: the mixture needs them
-        mixed = cfg.env.get("scenario") == "mixed"
-        one["pool_size"] = max(1, len(cfg.env.get("mixture") or {})) if mixed else 1
+    if env_kind(cfg) == "guide_dog":
+        one["pool_size"] = 1
+        if cfg.env.get("scenario") == "mixed":  # the agent's specs: one random map will do
+            one["scenario"] = "random"
     env = make_env(cfg, device=device, **one)
     agent = build_agent(cfg, env, device)
     load_loss_state(agent.loss, payload, what=f"checkpoint={checkpoint} does not fit its env")

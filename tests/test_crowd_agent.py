@@ -174,9 +174,10 @@ def test_a_person_touching_the_follower_alone(tmp_path, follower_ends):
     env.crowd.position = td["robot_pose"][:, None, :2].clone()
     env.crowd.goal = env.crowd.position.clone()
     td["action"] = torch.ones(6, dtype=torch.long)
-    terms = env.step(td)["next", "reward_terms"]
-    assert (terms["robot_pedestrian_collision"] == 1).all()
-    assert (terms["follower_pedestrian_collision"] == 0).all()
+    out = env.step(td)["next"]
+    assert (out["reward_terms", "robot_pedestrian_collision"] == 1).all()
+    assert (out["reward_terms", "follower_pedestrian_collision"] == 0).all()
+    assert out["terminated"].all()  # the robot's own contact ends it under either rule
 
 
 def test_a_suite_ends_on_the_follower_touching_a_person_whatever_the_contender_trained_with():
@@ -235,7 +236,8 @@ def test_bad_crowd_observation_settings_name_the_key(overrides, message):
 
 
 def test_an_old_run_observes_every_person():
-    """A run config from before sight gating keeps its meaning: every pedestrian observed."""
+    """A run config without ``pedestrian_visibility`` keeps the meaning it was trained with:
+    every pedestrian observed."""
     from omegaconf import OmegaConf
 
     from gdrl.evaluate import with_current_schema
@@ -258,6 +260,7 @@ def test_the_crowd_experiment_and_its_ablation_compose():
     assert crowd.reward.terminate_on_pedestrian_collision
     assert crowd.reward.weights.follower_pedestrian_collision == -1.0
     robot_only = composed("experiment=crowd", "reward=crowd_robot_only").reward
+    assert set(robot_only.weights) == set(crowd.reward.weights)
     follower = {"follower_collision", "follower_in_margin", "jackknife"} | {
         "follower_pedestrian_collision",
         "follower_pedestrian_proximity",
@@ -289,3 +292,57 @@ def test_a_tiny_crowd_run_trains_loads_and_exports(tmp_path):
     with torch.no_grad():
         expected = network(obs)
     assert torch.allclose(q, expected, atol=1e-5) and torch.equal(action, expected.argmax(-1))
+
+
+def test_with_a_history_the_attention_reads_the_newest_people_and_state():
+    """Two vectors side by side: the pooled crowd is the single-vector network's on the newest
+    one, whatever the older vector holds; an observation that is not two whole vectors is named."""
+    torch.manual_seed(0)
+    one = CrowdAttentionDQN(5, beams=BEAMS, people=2)
+    two = CrowdAttentionDQN(5, beams=BEAMS, people=2, history=2)
+    old, new = torch.randn(3, BEAMS + 7 + 8), torch.randn(3, BEAMS + 7 + 8)
+    one(new), two(torch.cat((old, new), -1))  # the lazy layers take their sizes
+    two.crowd.load_state_dict(one.crowd.state_dict())
+    _, state, people = two.split(torch.cat((old, new), -1))
+    assert torch.equal(state, new[:, BEAMS:-8]) and torch.equal(people.flatten(1), new[:, -8:])
+    pooled = two.crowd(people, state)
+    _, state1, people1 = one.split(new)
+    assert torch.allclose(pooled, one.crowd(people1, state1))
+    with pytest.raises(ValueError, match="observation_history=2"):
+        two(torch.randn(3, 2 * (BEAMS + 7 + 8) + 1))
+
+
+def test_the_runtime_sees_the_same_people_as_the_env():
+    """The numpy runtime's sight gating is the env's: 256 random scans and crowds, within and
+    past the range, many hidden; the people parts agree to float precision."""
+    from gdrl.deploy.observation import ObservationBuilder
+    from gdrl.export.card import env_card
+
+    env = gdrl.GuideDogEnv(
+        batch_size=[1],
+        pool_size=1,
+        observation="vector_pedestrians",
+        observed_pedestrians=3,
+        pedestrians={"count": 5},
+        lidar={"compile": False},
+    )
+    builder = ObservationBuilder(env_card(env))
+    generator = torch.Generator().manual_seed(0)
+    b = 256
+    people = torch.cat(
+        (
+            torch.rand(b, 5, 2, generator=generator) * 10 - 5,
+            torch.randn(b, 5, 2, generator=generator),
+        ),
+        -1,
+    )
+    ranges = 0.5 + 9.5 * torch.rand(b, BEAMS, generator=generator)
+    want = observe_people(people, ranges, observed_pedestrians=3)
+    built = builder.build(
+        ranges.numpy(), torch.zeros(b).numpy(), torch.zeros(b).numpy(), torch.zeros(b).numpy(),
+        torch.ones(b, 2).numpy(), people.numpy(),
+    )  # fmt: skip
+    got = torch.from_numpy(built[:, BEAMS + 7 :]).unflatten(-1, (3, 4))
+    assert torch.allclose(got, want, atol=1e-6)
+    seen = (want.abs().sum(-1) > 0).sum(-1)
+    assert (seen < 3).float().mean() > 0.3 and (seen > 0).float().mean() > 0.3  # both kinds

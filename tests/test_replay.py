@@ -59,8 +59,10 @@ def test_frame_buffer_restacks_exactly_what_the_agent_saw(
         seen.append(data.reshape(-1))
         buffer.extend(to_store(data))
     stored = buffer.storage[:]  # single frames only
-    one = seen[0][single].shape[1:]  # one frame, or one vector
-    assert stacked not in stored.keys() and stored[single].shape[-len(one) :] == one
+    if kind is FRAMES:  # single frames only, stacked at sampling
+        assert stacked not in stored.keys() and stored["pixels"].shape[-3] == 1
+    else:  # a vector history: the env's stacks, as they were
+        assert stored[stacked].shape[-1] == 3 * stored[single].shape[-1]
     seen = torch.cat(seen)
     for _ in range(4):
         sample = buffer.sample()
@@ -98,3 +100,41 @@ def test_compact_vector_buffer_keeps_the_loss_keys():
     assert set(sample.keys(True, True)) >= {"observation", "action", ("next", "reward")}
     assert "robot_pose" not in sample.keys() and ("next", "lidar_ranges") not in sample.keys(True)
     assert len(buffer) == 20
+
+
+def test_n_step_targets_read_the_stack_of_the_state_n_steps_on():
+    """``observation_history`` with 3-step targets (TorchRL's ``MultiStep``): each sampled
+    transition's stacks are the env's own, its next stack that of the state n steps on (not the
+    current stack with the next observation appended), ending with that next observation."""
+    from torchrl.data.postprocs import MultiStep
+
+    torch.manual_seed(0)
+    env = gdrl.make_env(batch_size=[4], pool_size=8, max_steps=11, observation_history=3)
+    buffer, to_store = make_replay_buffer(env, size=10_000, batch_size=64)
+    collector = Collector(
+        env,
+        RandomPolicy(env.action_spec),
+        frames_per_batch=64,
+        total_frames=64 * 6,
+        postproc=MultiStep(gamma=0.99, n_steps=3),
+    )
+    seen = []
+    for data in collector:
+        seen.append(data.reshape(-1))
+        buffer.extend(to_store(data))
+    seen = torch.cat(seen)
+    sample = buffer.sample()
+    size = sample["observation"].shape[-1]
+    assert (sample["steps_to_next_obs"] > 1).any()  # some targets look more than a step on
+    assert torch.equal(
+        sample["next", "observation_stack"][:, -size:], sample["next", "observation"]
+    )
+    for i in range(len(sample)):
+        match = (seen["robot_pose"] == sample["robot_pose"][i]).all(-1) & (
+            seen["collector", "traj_ids"] == sample["collector", "traj_ids"][i]
+        )
+        j = int(match.nonzero()[0, 0])
+        assert torch.equal(seen["observation_stack"][j], sample["observation_stack"][i])
+        assert torch.equal(
+            seen["next", "observation_stack"][j], sample["next", "observation_stack"][i]
+        )

@@ -12,8 +12,9 @@ defaults:
   - override /env/actions: stop
   - override /model: crowd_attention
   - override /reward: crowd
-variant: D3QN crowd
 optimized_metric: safe_success_rate
+algo:
+  total_frames: 300000       # [frames] validation peaked at 100k frames in a 600k run (docs/crowd.md)
 env:
   observation: vector_pedestrians
   observed_pedestrians: 4

@@ -8,6 +8,7 @@ network:
   _target_: gdrl.models.CrowdAttentionDQN
   beams: ${env.lidar.beams}
   people: ${env.observed_pedestrians}
+  history: ${env.observation_history}
   num_cells: [256, 256]      # trunk hidden layers (the LiDAR and the robot's state)
   feature_size: 256          # trunk output
   embed: [64, 64]            # each person's embedding with the robot's state

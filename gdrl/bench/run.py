@@ -128,7 +128,8 @@ def suite_env(cfg: DictConfig, suite: Suite, device="cpu", *, follower=None, per
     env["perturbations"] = dict(perturbations or {})
     n = suite.num_episodes
     env.update(batch_size=[n], pool_size=n, feasibility="none", device=str(device))
-    # a rule the suite's file predates is scored as every suite scores it: any contact ends it
+    # SCORING_RULES: what every suite scores by, whatever the contender trained with (a suite
+    # file records END_RULES only)
     reward = {
         **OmegaConf.to_container(cfg.reward, resolve=True),
         **SCORING_RULES,

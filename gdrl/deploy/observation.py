@@ -77,7 +77,7 @@ class ObservationBuilder:
         self.follower_radius = float(card["pair"].get("follower_radius_m", 0.0))
         self.targets = sum(name.startswith("target_") for name in self.layout)
         self.pedestrians = sum(name.startswith("pedestrian_") for name in self.layout)
-        # a card without the rule predates sight gating: every person observed
+        # a card without a rule: every person observed (policies trained so)
         self.sight = card["observation"].get("pedestrian_visibility", {"rule": "all"})
         self.history = int(card["observation"].get("history", 1))
 

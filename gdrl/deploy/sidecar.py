@@ -150,7 +150,7 @@ def _check_vector(card: dict, observation: dict, shape: list, fail) -> None:
     if sum(p["size"] for p in layout) * history != shape[-1]:
         fail(
             "observation.layout",
-            f"sizes add up to {sum(p['size'] for p in layout)}, times a history of {history} "
+            f"sizes add up to {sum(p['size'] for p in layout)} (times a history of {history}), "
             f"not the input's {shape[-1]}",
         )
 

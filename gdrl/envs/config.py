@@ -146,14 +146,8 @@ class GuideDogConfig:
     def worlds(self) -> int:
         return int(self.batch_size[0])
 
-    def validate(self, prefix: str = "env") -> None:
-        """Checks every setting that needs no map; the scenario checks its own when it builds."""
-        if len(self.batch_size) != 1 or self.batch_size[0] < 1:
-            raise ValueError(f"{prefix}.batch_size must be [B] with B >= 1, got {self.batch_size}")
-        if self.scenario not in SCENARIOS:
-            raise ValueError(
-                f"{prefix}.scenario: unknown scenario {self.scenario!r}; choose one of {SCENARIOS}"
-            )
+    def _validate_observation(self, prefix: str) -> None:
+        """The observation's settings: its kind, what it reads, its history and stack."""
         if self.observation not in OBSERVATION_TYPES:
             raise ValueError(
                 f"{prefix}.observation: unknown observation {self.observation!r}; "
@@ -181,6 +175,16 @@ class GuideDogConfig:
             raise ValueError(f"{prefix}.observed_targets must be >= 1, got {self.observed_targets}")
         if self.frame_stack < 1:
             raise ValueError(f"{prefix}.frame_stack must be >= 1, got {self.frame_stack}")
+
+    def validate(self, prefix: str = "env") -> None:
+        """Checks every setting that needs no map; the scenario checks its own when it builds."""
+        if len(self.batch_size) != 1 or self.batch_size[0] < 1:
+            raise ValueError(f"{prefix}.batch_size must be [B] with B >= 1, got {self.batch_size}")
+        if self.scenario not in SCENARIOS:
+            raise ValueError(
+                f"{prefix}.scenario: unknown scenario {self.scenario!r}; choose one of {SCENARIOS}"
+            )
+        self._validate_observation(prefix)
         if self.start_clearance not in START_CLEARANCES:
             raise ValueError(
                 f"{prefix}.start_clearance must be one of {START_CLEARANCES}, "

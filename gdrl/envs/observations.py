@@ -18,8 +18,15 @@ Built-in kinds:
   (clipped to [-1, 1]), and the direction (cos, sin) from the follower to that return, in the
   robot frame (``(B, R + 10)``). Both come from the scan and the sensed hitch angle, so a robot
   can compute them too.
+* ``vector_pedestrians``: ``vector``, then the ``observed_pedestrians`` nearest people the robot
+  sees (``env.pedestrian_visibility``: within range and line of sight of the LiDAR, or everyone),
+  each one's position and velocity relative to the robot, in the robot frame (``(B, R + 7 + 4K)``).
 * ``frames``: ``"pixels"`` ``(B, 1, S, S)`` uint8, the paper's egocentric situation-assessment
   image (:mod:`gdrl.sim.raster`); :func:`gdrl.make_env` stacks ``frame_stack`` of them.
+
+With ``env.observation_history=K`` a vector kind goes out as the last ``K`` vectors side by side
+as well, ``"observation_stack"`` (:func:`gdrl.envs.factory.history_stacker`): motion seen in the
+scans, with no ground truth of people.
 """
 
 from __future__ import annotations

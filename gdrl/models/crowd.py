@@ -61,7 +61,8 @@ class CrowdAttention(nn.Module):
         score = score.masked_fill(~present, float("-inf"))
         # a row without people: every score -inf; its weights are set to 0, not NaN
         weights = torch.softmax(score, dim=-1).nan_to_num(0.0)
-        self.last_weights = weights.detach()
+        if not torch.compiler.is_compiling():  # torch.compile and torch.export: no side effect
+            self.last_weights = weights.detach()
         return (weights.unsqueeze(-1) * self.value(e)).sum(-2)
 
 
@@ -71,6 +72,8 @@ class CrowdAttentionDQN(nn.Module):
     ``beams`` LiDAR ranges lead the observation and ``people`` x ``person_features`` values end it;
     the rest is the robot's state. The trunk (``num_cells``, then ``feature_size``) reads the
     observation without the people; :class:`CrowdAttention` reads the people with the state.
+    With ``history`` (``env.observation_history``) K vectors side by side, the attention reads the
+    newest one's people and state, the trunk everything else.
     """
 
     def __init__(
@@ -85,16 +88,19 @@ class CrowdAttentionDQN(nn.Module):
         embed: Sequence[int] = (64, 64),
         crowd_features: int = 64,
         head_hidden: int = 256,
+        history: int = 1,
     ) -> None:
         super().__init__()
         for name, value in (
             ("beams", beams),
             ("people", people),
             ("person_features", person_features),
+            ("history", history),
         ):
             if value < 1:
                 raise ValueError(f"{name} must be >= 1, got {value}")
         self.beams, self.people, self.person_features = beams, people, person_features
+        self.history = history
         self.trunk = MLP(
             out_features=feature_size,
             num_cells=list(num_cells),
@@ -105,18 +111,22 @@ class CrowdAttentionDQN(nn.Module):
         self.head = DuelingHead(num_actions, head_hidden, head_hidden)
 
     def split(self, observation: Tensor) -> tuple[Tensor, Tensor, Tensor]:
-        """``(everything but the people, the robot's state, the people (..., P, F))``."""
+        """``(everything but the newest people, the newest robot state, the newest people
+        (..., P, F))``; with a ``history`` of K vectors side by side the newest is the last."""
         size = self.people * self.person_features
-        if observation.shape[-1] <= self.beams + size:
+        frame = observation.shape[-1] // self.history
+        if frame <= self.beams + size or frame * self.history != observation.shape[-1]:
             raise ValueError(
-                f"an observation of {observation.shape[-1]} values has no room for {self.beams} "
-                f"beams, a state and {self.people} people of {self.person_features} values: "
-                "is it env.observation=vector_pedestrians with env.observed_pedestrians="
-                f"{self.people}?"
+                f"an observation of {observation.shape[-1]} values is not {self.history} "
+                f"vector(s) of {self.beams} beams, a state and {self.people} people of "
+                f"{self.person_features} values: is it env.observation=vector_pedestrians with "
+                f"env.observed_pedestrians={self.people} and env.observation_history="
+                f"{self.history}?"
             )
         own = observation[..., :-size]
-        people = observation[..., -size:].unflatten(-1, (self.people, self.person_features))
-        return own, own[..., self.beams :], people
+        newest = observation[..., -frame:]
+        people = newest[..., -size:].unflatten(-1, (self.people, self.person_features))
+        return own, newest[..., self.beams : -size], people
 
     def forward(self, observation: Tensor) -> Tensor:
         own, state, people = self.split(observation)
