@@ -10,7 +10,7 @@ from gymnasium.utils.env_checker import check_env
 import gdrl  # noqa: F401  (registers the env)
 
 
-@pytest.mark.parametrize("observation", ["vector", "frames"])
+@pytest.mark.parametrize("observation", ["vector", "frames", "vector_clearance"])
 def test_gymnasium_env_checker(observation):
     env = gym.make("gdrl/GuideDog-v0", observation=observation, pool_size=4)
     check_env(env.unwrapped, skip_render_check=True)
@@ -37,6 +37,8 @@ def test_seeded_reset_is_deterministic_and_episode_runs_to_an_end():
 def test_bad_input():
     with pytest.raises(ValueError, match="one world"):
         gym.make("gdrl/GuideDog-v0", batch_size=[4])
+    with pytest.raises(ValueError, match="FrameStackObservation"):
+        gym.make("gdrl/GuideDog-v0", observation_history=4)
     env = gym.make("gdrl/GuideDog-v0", pool_size=2)
     env.reset(seed=0)
     with pytest.raises(ValueError, match="not in"):

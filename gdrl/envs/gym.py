@@ -34,8 +34,13 @@ class GuideDogGymEnv(gym.Env):
             raise ValueError("gdrl/GuideDog-v0 is one world; use gdrl.GuideDogEnv for batches")
         kwargs.setdefault("pool_size", 16)
         kwargs.setdefault("device", "cpu")
+        if kwargs.get("observation_history", 1) != 1:  # the base env's vectors, one at a time
+            raise ValueError(
+                "gdrl/GuideDog-v0 gives one observation a step; stack them with gymnasium's "
+                "FrameStackObservation instead of observation_history"
+            )
         self.env = GuideDogEnv(batch_size=[1], **kwargs)
-        self._key = "observation" if self.env.observation_kind == "vector" else "pixels"
+        self._key = "pixels" if self.env.observation_kind == "frames" else "observation"
         spec = self.env.observation_spec[self._key]
         if self._key == "observation":
             self.observation_space = gym.spaces.Box(-1.0, 1.0, spec.shape[1:], np.float32)
