@@ -111,7 +111,8 @@ def validate_train_config(cfg: DictConfig) -> None:
         )
     _validate_schedules(cfg)
     _validate_demonstrations(cfg)
-    if have == "frames" and int(algo.get("n_steps", 1)) > 1:
+    guide_dog = cfg.env.get("kind", "guide_dog") == "guide_dog"  # highway stacks its own
+    if guide_dog and have == "frames" and int(algo.get("n_steps", 1)) > 1:
         # the buffer stacks single frames at sampling, from the next frame MultiStep rewrote to
         # t + n: the next stack would mix t's frames with t + n's
         raise ConfigError(
