@@ -300,9 +300,10 @@ def test_export_cli(checkpoints, tmp_path):
     assert out.is_file() and (tmp_path / "cli.onnx.json").is_file()
 
 
-def test_the_runtime_stacks_the_history_as_the_env(checkpoints, exported):
+def test_the_runtime_stacks_its_history_oldest_first(checkpoints, exported):
     """``observation_history=2``: the runtime's first input is its first observation twice, the
-    next (first, second), a reset starts again; the Q-values are the torch actor's on them."""
+    next (first, second), a reset starts again (the env's own stacking, oldest first, is
+    tests/test_crowd_agent.py's); the Q-values are the torch actor's on them."""
     policy = GuidePolicy(exported["history"])
     readings = {"hitch_angle": 0.1, "speed": 0.12, "turn_rate": 0.0, "targets": [[2.0, 0.5]]}
     first = policy.act(np.full(64, 3.0), **readings).observation

@@ -345,8 +345,7 @@ class Crowd:
         (the smallest gap from either body) and each body's own gap,
         ``robot_pedestrian_clearance`` and ``follower_pedestrian_clearance`` [m], ``(B,)`` each,
         for pair states ``(B, 4)``."""
-        follower_xy = pair.follower_pose(state)[:, :2]
-        robot, follower = self.clearance(state[:, :3], follower_xy, pair.robot)
+        robot, follower = self._body_gaps(pair, state)
         gap = self._gap = torch.minimum(robot, follower)
         return {
             "pedestrian": gap < 0,
@@ -355,12 +354,15 @@ class Crowd:
             "follower_pedestrian_clearance": follower,
         }
 
-    def _pair_gap(self, pair, state: Tensor, rows: Tensor | None = None) -> Tensor:
-        """The smallest gap from either body of ``pair`` in ``state`` to a pedestrian; with
-        ``rows``, of those worlds only (``state`` is theirs)."""
+    def _body_gaps(self, pair, state: Tensor, rows: Tensor | None = None):
+        """``(robot, follower)``: each body of ``pair`` in ``state``'s gap to the nearest
+        pedestrian; with ``rows``, of those worlds only (``state`` is theirs)."""
         follower_xy = pair.follower_pose(state)[:, :2]
-        robot, follower = self.clearance(state[:, :3], follower_xy, pair.robot, rows)
-        return torch.minimum(robot, follower)
+        return self.clearance(state[:, :3], follower_xy, pair.robot, rows)
+
+    def _pair_gap(self, pair, state: Tensor, rows: Tensor | None = None) -> Tensor:
+        """The smallest gap from either body of ``pair`` in ``state`` to a pedestrian."""
+        return torch.minimum(*self._body_gaps(pair, state, rows))
 
     def truth(self, pair, state: Tensor) -> dict[str, Tensor]:
         """The ground truth the env outputs: ``pedestrian_pose`` ``(B, N, 3)``,

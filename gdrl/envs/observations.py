@@ -244,7 +244,7 @@ class VectorPedestriansObservation(VectorObservation):
         if people is None:
             people = torch.zeros(vector.shape[0], 0, 4, device=vector.device)
         distance = people[..., :2].norm(dim=-1)
-        seen = self.visible(people, percept.lidar_ranges)
+        seen = self.visible(people, percept.lidar_ranges, distance)
         order = torch.where(seen, distance, torch.inf).argsort(dim=-1)[:, :k]
         nearest = people.gather(1, order.unsqueeze(-1).expand(-1, -1, 4))
         scale = nearest.new_tensor([cfg.lidar.obs_range] * 2 + [cfg.pedestrians.speed[1]] * 2)
@@ -252,7 +252,7 @@ class VectorPedestriansObservation(VectorObservation):
         nearest = torch.nn.functional.pad(nearest, (0, 0, 0, k - nearest.shape[1]))
         return {"observation": torch.cat((vector, nearest.flatten(1)), dim=-1)}
 
-    def visible(self, people: Tensor, ranges: Tensor) -> Tensor:
+    def visible(self, people: Tensor, ranges: Tensor, distance: Tensor | None = None) -> Tensor:
         """``(B, N)`` bool: whom the robot sees (``env.pedestrian_visibility``). ``scan``: within
         ``lidar.observation_range`` and not behind what the beam nearest their bearing hits
         (its range reaches their near side, less ``SIGHT_TOLERANCE`` for the noise)."""
@@ -260,7 +260,7 @@ class VectorPedestriansObservation(VectorObservation):
         if cfg.pedestrian_visibility == "all":
             return torch.ones(people.shape[:2], dtype=torch.bool, device=people.device)
         xy = people[..., :2]
-        distance = xy.norm(dim=-1)
+        distance = xy.norm(dim=-1) if distance is None else distance  # (B, N) [m]
         beams = ranges.shape[-1]
         bearing = torch.atan2(xy[..., 1], xy[..., 0]) % (2 * math.pi)
         beam = torch.round(bearing * (beams / (2 * math.pi))).long() % beams
