@@ -27,7 +27,7 @@ def train_config(
     if buffer is not None:
         base.append(f"algo.buffer_size={buffer}")
     if observation == "frames":
-        base += ["model=d3qn", "algo.n_steps=1"]  # the frames replay stacks one-step targets
+        base.append("model=d3qn")
     with initialize_config_dir(config_dir=CONF, version_base="1.3"):
         return compose(config_name="train", overrides=[*base, *overrides])
 

@@ -163,6 +163,7 @@ def build_agent(cfg, env: EnvBase, device, *, fused: bool | None = None) -> Agen
         alpha=algo.priority_alpha,
         beta=algo.priority_beta,
         keys=loss_keys(loss),  # only what the loss reads: the env's ground truth stays out
+        n_steps=int(algo.n_steps),
     )
     return Agent(
         actor=actor,
@@ -272,6 +273,7 @@ def make_replay_buffer(
     beta: float = 0.4,
     device="cpu",
     keys: Sequence[NestedKey] | None = None,
+    n_steps: int = 1,
 ):
     """A replay buffer on TorchRL's ``LazyTensorStorage``; returns ``(buffer, to_store)``.
 
@@ -282,7 +284,9 @@ def make_replay_buffer(
       transitions, flattened, in a ``TensorDictReplayBuffer`` (optionally prioritized);
     * gdrl frames: single uint8 frames only, in a storage that keeps each world's time axis, stacked
       back at sampling by the env's own ``CatFrames`` (``make_rb_transform_and_sampler``), so the
-      buffer holds each frame once instead of ``frame_stack`` times.
+      buffer holds each frame once instead of ``frame_stack`` times. With ``n_steps > 1``
+      (TorchRL's ``MultiStep`` rewrote each next state to the one up to ``n_steps`` on) the next
+      stack is kept as the env built it: it cannot be rebuilt from the current stack's frames.
 
     ``keys``: what the buffer keeps of each transition, e.g. :func:`loss_keys`; ``None`` keeps
     everything the env emits (its ground truth included, which only costs copies).
@@ -332,13 +336,13 @@ def make_replay_buffer(
         batch_size=batch_size,
     )
     stacked = catframes.out_keys[0]
+    rebuilt = [stacked] if n_steps > 1 else [stacked, ("next", stacked)]
     if keys is None:
-        return buffer, lambda batch: batch.exclude(stacked, ("next", stacked))
+        return buffer, lambda batch: batch.exclude(*rebuilt)
     # the single frames stand in for their stack; the slice sampler needs the trajectory ids
-    single = {
-        stacked: catframes.in_keys[0],
-        ("next", stacked): ("next", catframes.in_keys[0]),
-    }
+    single = {stacked: catframes.in_keys[0]}
+    if n_steps == 1:
+        single["next", stacked] = ("next", catframes.in_keys[0])
     kept = [single.get(k, k) for k in keys] + [("collector", "traj_ids")]
     return buffer, lambda batch: batch.select(*kept, strict=False)
 
@@ -346,12 +350,14 @@ def make_replay_buffer(
 def _stack_slices(td, *, n: int, key, out_key, dim: int):
     """Slices of ``n`` consecutive steps of one episode, flat ``(S * n,)``, to their last
     transition with the stacks the env's ``CatFrames`` built online: ``out_key`` is the slice's
-    ``n`` frames, ``("next", out_key)`` the last ``n - 1`` and the next frame."""
+    ``n`` frames, ``("next", out_key)`` the last ``n - 1`` and the next frame, unless the buffer
+    stored the next stack itself (n-step targets)."""
     td = td.reshape(-1, n)
     frames = td.get(key).unbind(1)
     last = td[:, -1]
     last.set(out_key, torch.cat(frames, dim))
-    last.set(("next", out_key), torch.cat((*frames[1:], last.get(("next", key))), dim))
+    if ("next", out_key) not in last.keys(True):
+        last.set(("next", out_key), torch.cat((*frames[1:], last.get(("next", key))), dim))
     return last
 
 

@@ -111,14 +111,6 @@ def validate_train_config(cfg: DictConfig) -> None:
         )
     _validate_schedules(cfg)
     _validate_demonstrations(cfg)
-    guide_dog = cfg.env.get("kind", "guide_dog") == "guide_dog"  # highway stacks its own
-    if guide_dog and have == "frames" and int(algo.get("n_steps", 1)) > 1:
-        # the buffer stacks single frames at sampling, from the next frame MultiStep rewrote to
-        # t + n: the next stack would mix t's frames with t + n's
-        raise ConfigError(
-            f"algo.n_steps={algo.n_steps} with env.observation=frames: the frames replay stacks "
-            "one-step next frames only; use algo.n_steps=1 (algo=d3qn_paper)"
-        )
     metric = cfg.get("optimized_metric", "success_rate")
     if metric not in SUMMARY_METRICS:
         raise ConfigError(

@@ -102,15 +102,21 @@ def test_compact_vector_buffer_keeps_the_loss_keys():
     assert len(buffer) == 20
 
 
-def test_n_step_targets_read_the_stack_of_the_state_n_steps_on():
-    """``observation_history`` with 3-step targets (TorchRL's ``MultiStep``): each sampled
+@pytest.mark.parametrize(
+    "kind, keys", [(HISTORY, None), (FRAMES, None), (FRAMES, [*COMPACT, "steps_to_next_obs"])]
+)
+def test_n_step_targets_read_the_stack_of_the_state_n_steps_on(kind, keys):
+    """3-step targets (TorchRL's ``MultiStep``) on a vector history and on frames: each sampled
     transition's stacks are the env's own, its next stack that of the state n steps on (not the
     current stack with the next observation appended), ending with that next observation."""
     from torchrl.data.postprocs import MultiStep
 
     torch.manual_seed(0)
-    env = gdrl.make_env(batch_size=[4], pool_size=8, max_steps=11, observation_history=3)
-    buffer, to_store = make_replay_buffer(env, size=10_000, batch_size=64)
+    env = gdrl.make_env(batch_size=[4], pool_size=8, max_steps=11, **kind)
+    single, stacked = (
+        ("pixels", "pixels_stack") if kind is FRAMES else ("observation", "observation_stack")
+    )
+    buffer, to_store = make_replay_buffer(env, size=10_000, batch_size=64, keys=keys, n_steps=3)
     collector = Collector(
         env,
         RandomPolicy(env.action_spec),
@@ -123,18 +129,17 @@ def test_n_step_targets_read_the_stack_of_the_state_n_steps_on():
         seen.append(data.reshape(-1))
         buffer.extend(to_store(data))
     seen = torch.cat(seen)
+    if kind is FRAMES:  # the current stack from single frames, the next one as the env built it
+        assert stacked not in buffer.storage[:].keys()
     sample = buffer.sample()
-    size = sample["observation"].shape[-1]
+    size = sample[single].shape[-3 if kind is FRAMES else -1]
     assert (sample["steps_to_next_obs"] > 1).any()  # some targets look more than a step on
-    assert torch.equal(
-        sample["next", "observation_stack"][:, -size:], sample["next", "observation"]
-    )
+    if keys is None:
+        assert torch.equal(sample["next", stacked][:, -size:], sample["next", single])
     for i in range(len(sample)):
         match = (seen["robot_pose"] == sample["robot_pose"][i]).all(-1) & (
             seen["collector", "traj_ids"] == sample["collector", "traj_ids"][i]
         )
         j = int(match.nonzero()[0, 0])
-        assert torch.equal(seen["observation_stack"][j], sample["observation_stack"][i])
-        assert torch.equal(
-            seen["next", "observation_stack"][j], sample["next", "observation_stack"][i]
-        )
+        assert torch.equal(seen[stacked][j], sample[stacked][i])
+        assert torch.equal(seen["next", stacked][j], sample["next", stacked][i])

@@ -284,7 +284,6 @@ def test_resume_continues_the_counters(tmp_path):
         ("env.frame_stack=0", ValueError, "env.frame_stack"),
         ("model=d3qn", ConfigError, "env.observation"),
         ("env.observation=frames", ConfigError, "env.observation"),  # dueling_mlp reads vectors
-        ("env.observation=frames model=d3qn", ConfigError, "algo.n_steps=3 with env.observation"),
         ("optimized_metric=speed", ConfigError, "optimized_metric"),
         ("algo.exploration.annealing_frames=-5", ConfigError, "annealing_frames"),
         ("eval.every_frames=-1", ConfigError, "eval.every_frames"),

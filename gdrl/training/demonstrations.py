@@ -35,7 +35,11 @@ def add_demonstrations(cfg: DictConfig, agent: Agent, device) -> int:
     postproc = MultiStep(gamma=algo.gamma, n_steps=int(algo.n_steps)) if algo.n_steps > 1 else None
     data = collect_demonstrations(env, expert, int(demos.frames), postproc=postproc)
     buffer, to_store = make_replay_buffer(
-        env, size=data.numel(), batch_size=int(demos.batch_size), keys=loss_keys(agent.loss)
+        env,
+        size=data.numel(),
+        batch_size=int(demos.batch_size),
+        keys=loss_keys(agent.loss),
+        n_steps=int(algo.n_steps),
     )
     buffer.extend(to_store(data))
     agent.demos = buffer
