@@ -1,0 +1,19 @@
+# @package _global_
+# The paper's observation and network (4 stacked 64 x 64 situation-assessment frames, the
+# Table 2 D3QN) with settings that learn within an hour of CPU: d3qn_fast's replay ratio,
+# annealed exploration and soft target (instead of Table 3's), the conv trunk in bfloat16 and a
+# 55-minute budget. Each change is measured in docs/frames.md; the paper's own: experiment=paper.
+defaults:
+  - override /model: d3qn
+  - override /algo: d3qn_fast
+env:
+  observation: frames
+  frame_stack: 4
+model:
+  network:
+    trunk_dtype: bfloat16    # 1.7x the float32 learner here; learns as well per frame
+algo:
+  n_steps: 1                 # 3-step targets: see docs/frames.md
+time_limit_min: 55           # [min] of the training loop, then select and evaluate
+eval:
+  select_every_frames: 50000  # [frames] validations for the snapshot (a run reaches ~250k)
