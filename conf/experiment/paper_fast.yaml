@@ -13,7 +13,7 @@ model:
   network:
     trunk_dtype: bfloat16    # 1.7x the float32 learner here; learns as well per frame
 algo:
-  n_steps: 1                 # 3-step targets: see docs/frames.md
+  n_steps: 1                 # 3-step targets learnt no faster per frame (docs/frames.md)
 time_limit_min: 55           # [min] of the training loop, then select and evaluate
 eval:
   select_every_frames: 50000  # [frames] validations for the snapshot (a run reaches ~250k)
