@@ -312,6 +312,12 @@ def make_replay_buffer(
         return buffer, lambda batch: batch.select(*keys, strict=False).reshape(-1)
     if prioritized:
         raise ValueError("algo.prioritized is supported for vector observations only")
+    return _frame_slice_buffer(env, catframes, size, batch_size, storage_device, keys, n_steps)
+
+
+def _frame_slice_buffer(env, catframes, size, batch_size, storage_device, keys, n_steps):
+    """:func:`make_replay_buffer` for gdrl frames: single frames on each world's time axis,
+    restacked at sampling from slices of one episode (and the next stacks under n-step targets)."""
     # strict_length: the transform reshapes the sample to (batch, N); one shorter slice (at an
     # episode start) would shift every later stack. The price: an episode's first N - 1 steps
     # are never the sampled transition (they still fill the stacks of later ones).

@@ -1,0 +1,52 @@
+"""The paper's frames pipeline: ``experiment=paper`` (Tables 2-3) and ``experiment=paper_fast``
+(its frames and network within an hour), and frames agents with n-step targets."""
+
+from __future__ import annotations
+
+import pytest
+from omegaconf import OmegaConf
+
+from gdrl.train import train
+from tests.conftest import TINY, composed
+
+
+def test_paper_experiment_is_one_override():
+    cfg = composed("experiment=paper")
+    assert cfg.model.name == "d3qn" and cfg.algo.name == "d3qn_paper"
+    assert cfg.env.observation == "frames" and cfg.env.frame_stack == 4
+
+
+def test_paper_fast_keeps_the_papers_observation_and_network():
+    """``experiment=paper_fast`` changes the budget's settings only: the frames, their stack and
+    Table 2's trunk are the paper's, the algorithm ``d3qn_fast``'s, within an hour."""
+    paper, fast = composed("experiment=paper"), composed("experiment=paper_fast")
+    for key in ("env.observation", "env.frame_stack", "env.frame_size", "model.name"):
+        assert OmegaConf.select(fast, key) == OmegaConf.select(paper, key), key
+    assert list(fast.model.network.num_cells) == [16, 32, 32, 64]
+    assert fast.algo.name == "d3qn_fast" and 0 < fast.time_limit_min <= 60
+
+
+@pytest.mark.parametrize("n_steps", [1, 3])
+def test_frames_agent_stores_next_stacks_for_n_step_targets(n_steps):
+    """A frames agent's buffer keeps single frames, and the next stacks too for n-step targets
+    (``MultiStep`` moves them past the slice the sampler restacks from)."""
+    from gdrl.agent import build_agent
+    from gdrl.envs.factory import make_env
+
+    cfg = composed(*TINY, "experiment=paper_fast", f"algo.n_steps={n_steps}")
+    env = make_env(cfg)
+    kept = build_agent(cfg, env, "cpu").to_store(env.rollout(3, break_when_any_done=False))
+    assert "pixels_stack" not in kept.keys()
+    assert (("next", "pixels_stack") in kept.keys(True)) == (n_steps > 1)
+
+
+def test_frames_train_with_n_step_targets(tmp_path):
+    cfg = composed(*TINY, "experiment=paper_fast", "algo.n_steps=3", "algo.total_frames=512")
+    summary = train(cfg, tmp_path)
+    assert summary["frames"] == 512 and summary["updates"] > 0
+
+
+def test_frames_run_with_the_paper_network(tmp_path):
+    summary = train(composed(*TINY, "experiment=paper", "algo.total_frames=512"), tmp_path)
+    assert summary["frames"] == 512
+    assert (tmp_path / "checkpoint.pt").is_file()
