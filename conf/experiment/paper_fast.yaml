@@ -11,7 +11,7 @@ env:
   frame_stack: 4
 model:
   network:
-    trunk_dtype: bfloat16    # 1.7x the float32 learner here; learns as well per frame
+    trunk_dtype: bfloat16    # 1.66x the float32 learner on AVX-512 BF16; no worse per frame
 algo:
   n_steps: 1                 # 3-step targets learnt no faster per frame (docs/frames.md)
 time_limit_min: 55           # [min] of the training loop, then select and evaluate
