@@ -333,6 +333,7 @@ def _frame_slice_buffer(env, catframes, size, batch_size, storage_device, keys, 
         key=catframes.in_keys[0],
         out_key=catframes.out_keys[0],
         dim=catframes.dim,
+        stored_next=n_steps > 1,
     )
     worlds = env.batch_size[0]
     buffer = ReplayBuffer(
@@ -353,16 +354,16 @@ def _frame_slice_buffer(env, catframes, size, batch_size, storage_device, keys, 
     return buffer, lambda batch: batch.select(*kept, strict=False)
 
 
-def _stack_slices(td, *, n: int, key, out_key, dim: int):
+def _stack_slices(td, *, n: int, key, out_key, dim: int, stored_next: bool = False):
     """Slices of ``n`` consecutive steps of one episode, flat ``(S * n,)``, to their last
     transition with the stacks the env's ``CatFrames`` built online: ``out_key`` is the slice's
-    ``n`` frames, ``("next", out_key)`` the last ``n - 1`` and the next frame, unless the buffer
-    stored the next stack itself (n-step targets)."""
+    ``n`` frames, ``("next", out_key)`` the last ``n - 1`` and the next frame, unless
+    ``stored_next``: the buffer stored the next stack itself (n-step targets)."""
     td = td.reshape(-1, n)
     frames = td.get(key).unbind(1)
     last = td[:, -1]
     last.set(out_key, torch.cat(frames, dim))
-    if ("next", out_key) not in last.keys(True):
+    if not stored_next:
         last.set(("next", out_key), torch.cat((*frames[1:], last.get(("next", key))), dim))
     return last
 
