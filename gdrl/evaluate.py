@@ -84,14 +84,16 @@ def evaluate_checkpoint(
     env_overrides: list[str] = (),
     variant: str | None = None,
     trust: bool = False,
+    shield=None,
     **options,
 ) -> dict[str, Any]:
     """Greedy evaluation of ``checkpoint`` on held-out episodes; returns the summary.
 
     ``env_overrides`` are dot-list strings such as ``"env.scenario=corridor"``; ``variant``
-    names the agent in reports (default: :func:`agent_variant`); ``trust`` loads a checkpoint
-    that pickles objects (:func:`gdrl.checkpoint.load_checkpoint`); ``options`` are
-    :class:`EvalOptions` keys (``episodes``, ``animate``, ...).
+    names the agent in reports (default: :func:`agent_variant`, with the shield's name);
+    ``trust`` loads a checkpoint that pickles objects (:func:`gdrl.checkpoint.load_checkpoint`);
+    ``shield`` (``(policy, env) -> policy``, e.g. :meth:`gdrl.shield.Shield.for_policy`) filters
+    the agent's actions; ``options`` are :class:`EvalOptions` keys (``episodes``, ...).
     """
     opts = EvalOptions(**options)
     opts.validate()
@@ -103,15 +105,21 @@ def evaluate_checkpoint(
     load_loss_state(
         agent.loss, payload, what=f"checkpoint={checkpoint} does not fit env {list(env_overrides)}"
     )
+    policy, shielded = agent.actor, ""
+    if shield is not None:
+        if guide_dog_env(env) is None:
+            raise ValueError("a shield needs gdrl's guide-dog env (its model and maps)")
+        policy = shield(agent.actor, guide_dog_env(env))
+        shielded = f" + {getattr(policy, 'knows', type(policy).__name__)} shield"
     facts = {
         "checkpoint": str(checkpoint),
         "env_overrides": list(env_overrides),
         "scenario_seed": opts.scenario_seed,
         "reward": str(cfg.reward.get("name", "")),
-        "variant": variant or agent_variant(payload["config"]),
+        "variant": variant or agent_variant(payload["config"]) + shielded,
     }
-    title = f"{Path(checkpoint).parent.name}: greedy, {opts.episodes} episodes"
-    return evaluate_env(env, agent.actor, cfg, Path(out_dir), opts, facts, title)
+    title = f"{Path(checkpoint).parent.name}{shielded}: greedy, {opts.episodes} episodes"
+    return evaluate_env(env, policy, cfg, Path(out_dir), opts, facts, title)
 
 
 def evaluate_policy(cfg: DictConfig, out_dir: str | Path, **options) -> dict[str, Any]:
@@ -248,6 +256,11 @@ def _main(cfg: DictConfig) -> float:
         "animation_format": str(cfg.eval.animation_format),
         "fps": int(cfg.eval.fps),
     }
+    shield = None
+    if cfg.get("shield") is not None and cfg.shield.build is not None:
+        if cfg.checkpoint is None:
+            raise ValueError("shield=NAME filters a trained agent's actions: give checkpoint=PATH")
+        shield = hydra.utils.instantiate(cfg.shield.build)
     if cfg.checkpoint is None:
         summary = evaluate_policy(cfg, out_dir, **common)
     else:
@@ -265,6 +278,7 @@ def _main(cfg: DictConfig) -> float:
             env_overrides=env_overrides,
             variant=cfg.get("variant"),
             trust=bool(cfg.trust_checkpoint),
+            shield=shield,
             **common,
         )
     print(format_table(summary))  # the CLI's output; the library functions only log

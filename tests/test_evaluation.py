@@ -148,6 +148,26 @@ def test_evaluate_on_a_ros_map_with_fixed_start_and_goal(tmp_path, checkpoint):
     assert summary["episodes"] == 2
 
 
+def test_a_shielded_evaluation_names_its_shield_and_counts_its_interventions(tmp_path, checkpoint):
+    from functools import partial
+
+    from gdrl.evaluate import evaluate_checkpoint
+    from gdrl.shield import Shield
+
+    plain = evaluate_checkpoint(checkpoint, tmp_path / "plain", episodes=2, max_steps=12)
+    assert "shield_interventions_per_episode" not in plain and "shield" not in plain
+    shield = partial(Shield.for_policy, knows="map", horizon=3)
+    summary = evaluate_checkpoint(checkpoint, tmp_path, episodes=2, max_steps=12, shield=shield)
+    assert summary["shield"] == "map" and summary["shield_horizon_steps"] == 3
+    assert summary["variant"] == plain["variant"] + " + map shield"
+    rows = json.loads((tmp_path / "eval.json").read_text())["episodes"]
+    counts = [r["shield_interventions"] for r in rows]
+    assert all(
+        isinstance(c, int) and 0 <= c <= r["steps"] for c, r in zip(counts, rows, strict=True)
+    )
+    assert summary["shield_interventions_per_episode"] == pytest.approx(np.mean(counts))
+
+
 def test_evaluate_animates_chosen_episodes(tmp_path, checkpoint):
     from PIL import Image
 

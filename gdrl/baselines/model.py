@@ -14,7 +14,7 @@ from torch import Tensor
 from gdrl.envs.targets import TargetProgress, advance_targets
 from gdrl.sim import kinematics
 
-__all__ = ["model_state", "model_step", "unsafe"]
+__all__ = ["model_move", "model_state", "model_step", "unsafe"]
 
 
 def model_state(td: TensorDictBase, env) -> TensorDict:
@@ -37,13 +37,9 @@ def model_state(td: TensorDictBase, env) -> TensorDict:
     )
 
 
-def model_step(
-    env, current: TensorDict, action: Tensor, episode: Tensor, *, margins: bool = True
-) -> tuple[TensorDict, dict[str, Tensor], TargetProgress]:
-    """One ``env.dt`` of the pairs ``current`` ``(B,)`` under ``action`` ``(B,)`` in pool episodes
-    ``episode`` ``(B,)``: the next model state, the contacts (``robot``, ``follower`` with the
-    cane, ``jackknife`` and, with ``margins``, ``*_in_margin``) and the progress along the
-    local targets."""
+def model_move(env, current: TensorDict, action: Tensor) -> tuple[Tensor, ...]:
+    """The pair's motion alone in one ``env.dt`` under ``action`` ``(B,)``, no map: the speed
+    level, speed, turn rate and pair state ``(B, 4)`` after it."""
     level, speed, turn_rate = env.commands(
         current["level"], current["speed"], current["turn_rate"], action
     )
@@ -57,6 +53,17 @@ def model_step(
         substeps=env.config.substeps,
         backend=env.config.backend,  # the env's own path, so that plans replay exactly
     )
+    return level, speed, turn_rate, state
+
+
+def model_step(
+    env, current: TensorDict, action: Tensor, episode: Tensor, *, margins: bool = True
+) -> tuple[TensorDict, dict[str, Tensor], TargetProgress]:
+    """One ``env.dt`` of the pairs ``current`` ``(B,)`` under ``action`` ``(B,)`` in pool episodes
+    ``episode`` ``(B,)``: the next model state, the contacts (``robot``, ``follower`` with the
+    cane, ``jackknife`` and, with ``margins``, ``*_in_margin``) and the progress along the
+    local targets."""
+    level, speed, turn_rate, state = model_move(env, current, action)
     contact = env.contacts(state, env.pool.map_index[episode], margins=margins, cane=True)
     progress = advance_targets(
         env.pool,

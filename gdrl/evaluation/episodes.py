@@ -169,6 +169,7 @@ class EpisodeResult:
     difficulty: int | None = None
     sharp_turns: int | None = None
     narrowest_m: float = math.nan
+    shield_interventions: int | None = None  # steps a shield replaced the policy's action
     robot_xy: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)), repr=False)
     follower_xy: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)), repr=False)
     pedestrian_xy: np.ndarray | None = field(default=None, repr=False)  # (T + 1, N, 2)
@@ -302,6 +303,8 @@ def _guide_dog_results(base, rollout, within, common) -> list[EpisodeResult]:
         columns["cane_collision"] = columns["cane_collision"] | columns["pedestrian_collision_cane"]
     contact_step = follower_contact.float().argmax(1) + 1  # steps count from 1, as ``steps``
     columns.update(_difficulty(base.pool, episode_index))
+    if "shielded" in rollout.keys():  # a shielded policy (gdrl.shield)
+        columns["shield_interventions"] = (rollout["shielded"][..., 0] & within).sum(1)
     results = []
     for i in range(n):  # building records for a few dozen evaluation episodes, not the hot path
         row = _host(columns, i)

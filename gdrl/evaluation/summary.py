@@ -62,6 +62,8 @@ def summarize(results: list[EpisodeResult]) -> dict:
             pedestrian_at_fault_share=mean("pedestrian_at_fault", _touched_people(results)),
             intrusions_per_s=mean("intrusions_per_s"),
         )
+    if any(r.shield_interventions is not None for r in results):  # a shielded policy
+        summary["shield_interventions_per_episode"] = mean("shield_interventions")
     return summary
 
 

@@ -1,0 +1,3 @@
+# No shield: the agent's own greedy actions (sweep shield=none,pair,map to compare).
+name: none
+build: null

@@ -1,0 +1,19 @@
+"""Shields: a Q-value policy's actions filtered by the exact robot-cane-follower model.
+
+:class:`Shield` wraps a policy that writes ``action_value`` (gdrl's D3QN actor, any TorchRL
+``QValueActor``): each step it rolls the model out from the pair's state under every action
+followed by every action held, masks the actions from which no continuation stays safe, and
+takes the best remaining action by the policy's own values (TorchRL's ``QValueModule`` with an
+``action_mask``). What it guards depends on what it knows (``knows``):
+
+* ``pair``: the pair's own state only (speed, turn rate, hitch angle: what the robot's wheels and
+  cane sensor measure); it keeps the hitch angle within ``robot.max_hitch_angle`` (no jackknife);
+* ``map``: the map too, as the ``lookahead`` and ``lattice`` baselines know it; it also keeps
+  the robot, the cane and the follower off obstacles within the horizon.
+
+Neither sees pedestrians.
+"""
+
+from gdrl.shield.shield import SHIELD_KNOWLEDGE, Shield
+
+__all__ = ["SHIELD_KNOWLEDGE", "Shield"]

@@ -1,0 +1,172 @@
+"""The shield: a Q-value policy whose actions the exact model must be able to keep safe."""
+
+from __future__ import annotations
+
+import torch
+from tensordict import TensorDictBase
+from torch import Tensor
+from torchrl.modules import QValueModule
+
+from gdrl.baselines.model import model_move, model_state, model_step, unsafe
+from gdrl.sim import kinematics
+
+__all__ = ["SHIELD_KNOWLEDGE", "Shield"]
+
+SHIELD_KNOWLEDGE = ("pair", "map")  # what a shield knows (the package docstring)
+
+
+class Shield:
+    """``policy`` with the actions masked from which the model cannot keep the pair safe.
+
+    Each step, for every world at once, it rolls the env's own dynamics
+    (:mod:`gdrl.baselines.model`) ``horizon`` steps ahead under each first action followed by
+    ``primitives`` actions, each held for an equal share of the rest (``n ** (1 + primitives)``
+    sequences, rolled out as a tree: sequences that share a start share its steps). A first
+    action is safe if one of its continuations never breaks the rule ``knows`` guards
+    (:data:`SHIELD_KNOWLEDGE`). TorchRL's ``QValueModule`` then takes the policy's best safe
+    action; where none is safe, the policy's own action stands. It writes ``action_mask`` and
+    ``shielded`` (``(B, 1)``: the action was replaced) beside the policy's keys.
+
+    The guarantee is the horizon's: a pair that no continuation of ``horizon`` steps can keep
+    safe is beyond what the shield sees, so a longer horizon (and two primitives: turn, then
+    straighten) keeps it further from walls at more model steps a decision.
+
+    Args:
+        policy: a module writing ``action_value`` and ``action`` (a ``QValueActor``).
+        env: the :class:`~gdrl.envs.guide_dog.GuideDogEnv` it acts in (its pair, actions, maps).
+        knows: ``pair`` (no jackknife, from the pair's state) or ``map`` (no contact either).
+        horizon: [steps] of each rollout, the first action's step included.
+        primitives: held actions after the first one.
+    """
+
+    def __init__(
+        self, policy, env, *, knows: str = "pair", horizon: int = 6, primitives: int = 1
+    ) -> None:
+        if knows not in SHIELD_KNOWLEDGE:
+            raise ValueError(f"shield.knows must be one of {SHIELD_KNOWLEDGE}, got {knows!r}")
+        if int(primitives) < 1 or int(horizon) < 1 + int(primitives):
+            raise ValueError(
+                f"shield.primitives must be >= 1 and shield.horizon >= 1 + primitives steps, got "
+                f"primitives={primitives}, horizon={horizon}"
+            )
+        if getattr(policy, "spec", None) is None:
+            raise TypeError(
+                f"a shield filters a Q-value policy (action_value, a spec); got {type(policy)}"
+            )
+        self.policy, self.env, self.knows = policy, env, knows
+        self.horizon, self.primitives = int(horizon), int(primitives)
+        rest = self.horizon - 1  # split as evenly as it goes, the later segments the longer
+        self.segments = [1] + [
+            rest // self.primitives + (i >= self.primitives - rest % self.primitives)
+            for i in range(self.primitives)
+        ]
+        self.select = QValueModule(spec=policy.spec, action_mask_key="action_mask")
+        n, device = env.action_set.n, env.device
+        held = torch.cartesian_prod(*[torch.arange(n, device=device)] * self.primitives)
+        lengths = torch.tensor(self.segments[1:], device=device)
+        # (n ** primitives, horizon - 1): the actions of each continuation, in the tree's order
+        self.continuations = held.reshape(-1, self.primitives).repeat_interleave(lengths, dim=1)
+        self._plan = None  # the backup: the continuation of the last action a search found safe
+
+    @classmethod
+    def for_policy(cls, policy, env, **kwargs) -> Shield:
+        """What ``conf/shield/*.yaml`` builds (``_partial_``), called with the policy and env."""
+        return cls(policy, env, **kwargs)
+
+    def safe_actions(self, td: TensorDictBase) -> Tensor:
+        """``(B, n)`` bool: the first actions from which some continuation stays safe over the
+        horizon, for the worlds of an env output ``td``."""
+        return self._search(td)[0]
+
+    def _search(self, td: TensorDictBase) -> tuple[Tensor, Tensor]:
+        """:meth:`safe_actions` and, per world and first action, the index of a safe
+        continuation (``(B, n)``, into :attr:`continuations`; 0 where none is)."""
+        env, n, b = self.env, self.env.action_set.n, td.batch_size[0]
+        current = model_state(td, env)
+        episode = td["episode_index"][:, 0]
+        broken = torch.zeros(b, dtype=torch.bool, device=env.device)
+        for length in self.segments:  # each rollout branches into every action, held
+            current = current.repeat_interleave(n, dim=0)
+            episode, broken = episode.repeat_interleave(n), broken.repeat_interleave(n)
+            action = torch.arange(n, device=env.device).repeat(broken.shape[0] // n)
+            for _ in range(length):
+                current, unsafe_now = self._step(current, action, episode)
+                broken = broken | unsafe_now
+        ok = (~broken).reshape(b, n, -1)
+        return ok.any(-1), ok.int().argmax(-1)
+
+    def _step(self, current, action, episode) -> tuple[TensorDictBase, Tensor]:
+        """One model step of the rollouts and whether each broke the rule guarded."""
+        env = self.env
+        if self.knows == "pair":  # the pair's motion alone: no map lookups
+            level, speed, turn_rate, state = model_move(env, current, action)
+            nxt = current.clone(False).update(
+                {"level": level, "speed": speed, "turn_rate": turn_rate, "state": state}
+            )
+            return nxt, kinematics.hitch_angle(state).abs() > env.robot.max_hitch_angle
+        nxt, contact, _ = model_step(env, current, action, episode, margins=False)
+        return nxt, unsafe(contact)
+
+    def __call__(self, td: TensorDictBase) -> TensorDictBase:
+        td = self.policy(td)
+        proposed = td["action"].clone()
+        n, rows = self.env.action_set.n, torch.arange(td.batch_size[0], device=self.env.device)
+        safe, continuation = self._search(td)
+        found = safe.any(-1)
+        backup = self._backup(td)  # a plan found safe earlier, where the world kept to it
+        follow = ~found & (backup >= 0)
+        mask = torch.where(
+            follow[:, None],
+            torch.nn.functional.one_hot(backup.clamp(min=0), n).bool(),
+            safe | ~found[:, None],  # no action safe, no plan: the policy's own argmax stands
+        )
+        td.set("action_mask", mask)
+        self.select(td)
+        chosen = td["action_value"].masked_fill(~mask, -torch.inf).argmax(-1)
+        self._remember(td, chosen, found, follow, self.continuations[continuation[rows, chosen]])
+        replaced = (td["action"] != proposed).reshape(rows.shape[0], -1).any(-1, keepdim=True)
+        td.set("shielded", replaced)
+        return td
+
+    def _backup(self, td: TensorDictBase) -> Tensor:
+        """``(B,)``: the next action of each world's plan, or -1 where there is none: the plan
+        has run out, or the world is not where the plan put it (a new episode, a disturbance)."""
+        plan, b = self._plan, td.batch_size[0]
+        if plan is None or plan["actions"].shape[0] != b:
+            return torch.full((b,), -1, dtype=torch.long, device=self.env.device)
+        now = model_state(td, self.env)
+        there = ((now["state"] - plan["state"]).abs() <= 1e-4).all(-1)
+        there &= (now["speed"] - plan["speed"]).abs() <= 1e-4
+        there &= (now["turn_rate"] - plan["turn_rate"]).abs() <= 1e-4
+        left = plan["step"] < plan["actions"].shape[1]
+        step = plan["step"].clamp(max=plan["actions"].shape[1] - 1)
+        action = plan["actions"].gather(1, step[:, None])[:, 0]
+        return torch.where(there & left, action, -1)
+
+    def _remember(self, td, chosen: Tensor, found: Tensor, follow: Tensor, actions: Tensor):
+        """Keeps each world's plan: the safe continuation of ``chosen`` where a search found one,
+        the old plan a step on where the world followed it, none otherwise; and where the model
+        puts the world next, to tell next step whether it kept to the plan."""
+        b, h = chosen.shape[0], self.horizon - 1
+        old = self._plan
+        step = torch.zeros(b, dtype=torch.long, device=chosen.device)
+        if old is not None and old["actions"].shape[0] == b:
+            actions = torch.where(follow[:, None], old["actions"], actions)
+            step = torch.where(follow, old["step"] + 1, step)
+        step = torch.where(found | follow, step, h)  # h: no plan
+        _, speed, turn_rate, state = model_move(self.env, model_state(td, self.env), chosen)
+        self._plan = {
+            "actions": actions,
+            "step": step,
+            "state": state,
+            "speed": speed,
+            "turn_rate": turn_rate,
+        }
+
+    def stats(self) -> dict:
+        """What an evaluation's summary records of the shield."""
+        return {
+            "shield": self.knows,
+            "shield_horizon_steps": self.horizon,
+            "shield_primitives": self.primitives,
+        }
