@@ -96,6 +96,33 @@ def test_in_the_open_the_shield_masks_nothing(tmp_path):
         assert (out["action"] == IDLE).all() and not out["shielded"].any()
 
 
+def test_with_no_safe_action_the_shield_keeps_to_the_plan_it_found(tmp_path):
+    """When a search finds no safe action, the shield follows the continuation that made its
+    last action safe, for as long as that plan lasts and the world is where the plan put it."""
+    env = room(tmp_path, start=[5.0, 5.0, 0.0])
+
+    def nothing_safe(td):
+        return torch.zeros(1, 5, dtype=torch.bool), torch.zeros(1, 5, dtype=torch.long)
+
+    shield = Shield(actor(env, IDLE), env, knows="pair", horizon=4)
+    td = shield(env.reset())
+    plan = shield._plan["actions"][0].tolist()  # the continuation that made IDLE safe
+    assert len(plan) == 3 and plan != [IDLE] * 3
+    shield._search = nothing_safe
+    for expected in plan:
+        td = shield(env.step(td)["next"])
+        assert td["action"].item() == expected
+        assert td["shielded"].item() == (expected != IDLE)
+    td = shield(env.step(td)["next"])  # the plan has run out: the policy's own action
+    assert td["action"].item() == IDLE and not td["shielded"].item()
+
+    shield = Shield(actor(env, IDLE), env, knows="pair", horizon=4)
+    td = env.step(shield(env.reset()))["next"]
+    td["robot_pose"][:, 0] += 0.05  # the world is not where the plan put it
+    shield._search = nothing_safe
+    assert shield(td)["action"].item() == IDLE
+
+
 def test_shield_settings_are_checked(tmp_path):
     env = room(tmp_path, start=[5.0, 5.0, 0.0])
     with pytest.raises(ValueError, match="shield.knows"):
