@@ -4,6 +4,7 @@ it unshielded and never with the map shield; a pair in the open is never overrid
 
 from __future__ import annotations
 
+import math
 import subprocess
 import sys
 
@@ -33,7 +34,7 @@ class Preference(torch.nn.Module):
         return self.values.expand(*observation.shape[:-1], -1).clone()
 
 
-def room(tmp_path, *, start, worlds=1):
+def room(tmp_path, *, start, worlds=1, **kwargs):
     """A walled 10 x 10 m room; the goal sits in a corner the pair is not driven to."""
     grid = np.zeros((100, 100), dtype=bool)
     grid[[0, -1], :] = True
@@ -46,6 +47,7 @@ def room(tmp_path, *, start, worlds=1):
         start=start,
         goal=[1.0, 9.0],
         lidar={"compile": False},
+        **kwargs,
     )
 
 
@@ -101,13 +103,13 @@ def test_with_no_safe_action_the_shield_keeps_to_the_plan_it_found(tmp_path):
     last action safe, for as long as that plan lasts and the world is where the plan put it."""
     env = room(tmp_path, start=[5.0, 5.0, 0.0])
 
-    def nothing_safe(td):
-        return torch.zeros(1, 5, dtype=torch.bool), torch.zeros(1, 5, dtype=torch.long)
+    def nothing_safe(current, episode):  # and, as the plan to store, the last continuation
+        return torch.zeros(1, 5, dtype=torch.bool), torch.full((1, 5), 4, dtype=torch.long)
 
     shield = Shield(actor(env, IDLE), env, knows="pair", horizon=4)
     td = shield(env.reset())
     plan = shield._plan["actions"][0].tolist()  # the continuation that made IDLE safe
-    assert len(plan) == 3 and plan != [IDLE] * 3
+    assert len(plan) == 3 and plan != [SLOWER] * 3  # not what nothing_safe offers
     shield._search = nothing_safe
     for expected in plan:
         td = shield(env.step(td)["next"])
@@ -123,18 +125,40 @@ def test_with_no_safe_action_the_shield_keeps_to_the_plan_it_found(tmp_path):
     assert shield(td)["action"].item() == IDLE
 
 
+def test_a_plan_holds_where_the_heading_wraps_round(tmp_path):
+    """A world a hair either side of heading +-pi is where its plan put it."""
+    from gdrl.baselines.model import model_state
+
+    env = room(tmp_path, start=[5.0, 5.0, 0.0])
+    shield = Shield(actor(env, IDLE), env, knows="pair", horizon=4)
+    now = model_state(shield(env.reset()), env)
+    for key in ("state", "speed", "turn_rate"):
+        shield._plan[key] = now[key].clone()
+    now["state"][:, 2] = math.pi - 1e-6
+    shield._plan["state"][:, 2] = -math.pi + 1e-6
+    assert shield._backup(now).item() == shield._plan["actions"][0, 0].item()
+    shield._plan["state"][:, 2] = 0.0  # half a turn off: not there
+    assert shield._backup(now).item() == -1
+
+
 def test_shield_settings_are_checked(tmp_path):
     env = room(tmp_path, start=[5.0, 5.0, 0.0])
     with pytest.raises(ValueError, match="shield.knows"):
         Shield(actor(env, IDLE), env, knows="oracle")
-    with pytest.raises(ValueError, match="shield.horizon"):
+    with pytest.raises(ValueError, match="shield.horizon must be >= 1 \\+ primitives = 2"):
         Shield(actor(env, IDLE), env, horizon=0)
-    with pytest.raises(ValueError, match="shield.primitives"):
+    with pytest.raises(ValueError, match="shield.primitives must be >= 1, got 0"):
         Shield(actor(env, IDLE), env, horizon=6, primitives=0)
-    with pytest.raises(ValueError, match="horizon=2"):
+    with pytest.raises(ValueError, match="= 3 steps, got 2"):
         Shield(actor(env, IDLE), env, horizon=2, primitives=2)
     with pytest.raises(TypeError, match="Q-value policy"):
         Shield(lambda td: td, env)
+    leash = room(tmp_path, start=[5.0, 5.0, 0.0], follower={"model": "leash"})
+    with pytest.raises(ValueError, match="the rigid cane without faults"):
+        Shield(actor(leash, IDLE), leash)
+    slip = room(tmp_path, start=[5.0, 5.0, 0.0], perturbations={"speed_gain": [0.8, 1.0]})
+    with pytest.raises(ValueError, match="the rigid cane without faults"):
+        Shield(actor(slip, IDLE), slip)
 
 
 def test_a_shield_for_a_baseline_is_refused_in_one_line(tmp_path):

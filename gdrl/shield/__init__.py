@@ -7,11 +7,12 @@ takes the best remaining action by the policy's own values (TorchRL's ``QValueMo
 ``action_mask``). What it guards depends on what it knows (``knows``):
 
 * ``pair``: the pair's own state only (speed, turn rate, hitch angle: what the robot's wheels and
-  cane sensor measure); it keeps the hitch angle within ``robot.max_hitch_angle`` (no jackknife);
-* ``map``: the map too, as the ``lookahead`` and ``lattice`` baselines know it; it also keeps
-  the robot, the cane and the follower off obstacles within the horizon.
+  cane sensor measure); it masks the actions after which every continuation takes the hitch
+  angle past ``robot.max_hitch_angle`` (a jackknife) within the horizon;
+* ``map``: the map too, as the ``lookahead`` and ``lattice`` baselines know it; it also masks
+  those after which every continuation touches an obstacle (robot, cane or follower).
 
-Neither sees pedestrians.
+Its model is the rigid cane without faults. Neither sees pedestrians.
 """
 
 from gdrl.shield.shield import SHIELD_KNOWLEDGE, Shield

@@ -7,7 +7,7 @@ from tensordict import TensorDictBase
 from torch import Tensor
 from torchrl.modules import QValueModule
 
-from gdrl.baselines.model import model_move, model_state, model_step, unsafe
+from gdrl.baselines.model import model_move, model_state, unsafe
 from gdrl.sim import kinematics
 
 __all__ = ["SHIELD_KNOWLEDGE", "Shield"]
@@ -27,9 +27,9 @@ class Shield:
     action; where none is safe, the policy's own action stands. It writes ``action_mask`` and
     ``shielded`` (``(B, 1)``: the action was replaced) beside the policy's keys.
 
-    The guarantee is the horizon's: a pair that no continuation of ``horizon`` steps can keep
-    safe is beyond what the shield sees, so a longer horizon (and two primitives: turn, then
-    straighten) keeps it further from walls at more model steps a decision.
+    What it rules out reaches as far as the horizon: a pair that every continuation of
+    ``horizon`` steps leaves unsafe is past saving by the time the shield sees it. The model is
+    the rigid cane without faults; other envs are refused.
 
     Args:
         policy: a module writing ``action_value`` and ``action`` (a ``QValueActor``).
@@ -44,10 +44,17 @@ class Shield:
     ) -> None:
         if knows not in SHIELD_KNOWLEDGE:
             raise ValueError(f"shield.knows must be one of {SHIELD_KNOWLEDGE}, got {knows!r}")
-        if int(primitives) < 1 or int(horizon) < 1 + int(primitives):
+        if int(primitives) < 1:
+            raise ValueError(f"shield.primitives must be >= 1, got {primitives}")
+        if int(horizon) < 1 + int(primitives):
             raise ValueError(
-                f"shield.primitives must be >= 1 and shield.horizon >= 1 + primitives steps, got "
-                f"primitives={primitives}, horizon={horizon}"
+                f"shield.horizon must be >= 1 + primitives = {1 + int(primitives)} steps, got "
+                f"{horizon}"
+            )
+        if not env.follower.rigid or env.perturb is not None:
+            raise ValueError(
+                "a shield's model is the rigid cane without faults: env.follower.model=rigid and "
+                "no env.perturbations"
             )
         if getattr(policy, "spec", None) is None:
             raise TypeError(
@@ -76,14 +83,13 @@ class Shield:
     def safe_actions(self, td: TensorDictBase) -> Tensor:
         """``(B, n)`` bool: the first actions from which some continuation stays safe over the
         horizon, for the worlds of an env output ``td``."""
-        return self._search(td)[0]
+        return self._search(model_state(td, self.env), td["episode_index"][:, 0])[0]
 
-    def _search(self, td: TensorDictBase) -> tuple[Tensor, Tensor]:
-        """:meth:`safe_actions` and, per world and first action, the index of a safe
-        continuation (``(B, n)``, into :attr:`continuations`; 0 where none is)."""
-        env, n, b = self.env, self.env.action_set.n, td.batch_size[0]
-        current = model_state(td, env)
-        episode = td["episode_index"][:, 0]
+    def _search(self, current: TensorDictBase, episode: Tensor) -> tuple[Tensor, Tensor]:
+        """:meth:`safe_actions` from the model state ``current`` ``(B,)`` and, per world and
+        first action, its first safe continuation in :attr:`continuations`' order (``(B, n)``;
+        0 where none is safe)."""
+        env, n, b = self.env, self.env.action_set.n, current.batch_size[0]
         broken = torch.zeros(b, dtype=torch.bool, device=env.device)
         for length in self.segments:  # each rollout branches into every action, held
             current = current.repeat_interleave(n, dim=0)
@@ -98,22 +104,23 @@ class Shield:
     def _step(self, current, action, episode) -> tuple[TensorDictBase, Tensor]:
         """One model step of the rollouts and whether each broke the rule guarded."""
         env = self.env
+        level, speed, turn_rate, state = model_move(env, current, action)
+        nxt = current.clone(False).update(
+            {"level": level, "speed": speed, "turn_rate": turn_rate, "state": state}
+        )
         if self.knows == "pair":  # the pair's motion alone: no map lookups
-            level, speed, turn_rate, state = model_move(env, current, action)
-            nxt = current.clone(False).update(
-                {"level": level, "speed": speed, "turn_rate": turn_rate, "state": state}
-            )
             return nxt, kinematics.hitch_angle(state).abs() > env.robot.max_hitch_angle
-        nxt, contact, _ = model_step(env, current, action, episode, margins=False)
+        contact = env.contacts(state, env.pool.map_index[episode], margins=False, cane=True)
         return nxt, unsafe(contact)
 
     def __call__(self, td: TensorDictBase) -> TensorDictBase:
         td = self.policy(td)
-        proposed = td["action"].clone()
+        proposed, values = td["action"].clone(), td["action_value"].clone()
         n, rows = self.env.action_set.n, torch.arange(td.batch_size[0], device=self.env.device)
-        safe, continuation = self._search(td)
+        now = model_state(td, self.env)
+        safe, continuation = self._search(now, td["episode_index"][:, 0])
         found = safe.any(-1)
-        backup = self._backup(td)  # a plan found safe earlier, where the world kept to it
+        backup = self._backup(now)  # a plan found safe earlier, where the world kept to it
         follow = ~found & (backup >= 0)
         mask = torch.where(
             follow[:, None],
@@ -121,21 +128,25 @@ class Shield:
             safe | ~found[:, None],  # no action safe, no plan: the policy's own argmax stands
         )
         td.set("action_mask", mask)
-        self.select(td)
-        chosen = td["action_value"].masked_fill(~mask, -torch.inf).argmax(-1)
-        self._remember(td, chosen, found, follow, self.continuations[continuation[rows, chosen]])
-        replaced = (td["action"] != proposed).reshape(rows.shape[0], -1).any(-1, keepdim=True)
+        self.select(td)  # writes the masked values into action_value: the policy's go back
+        td.set("action_value", values)
+        action = td["action"]
+        chosen = action.argmax(-1) if action.shape == values.shape else action.reshape(-1)
+        self._remember(now, chosen, found, follow, self.continuations[continuation[rows, chosen]])
+        replaced = (action != proposed).reshape(rows.shape[0], -1).any(-1, keepdim=True)
         td.set("shielded", replaced)
         return td
 
-    def _backup(self, td: TensorDictBase) -> Tensor:
+    def _backup(self, now: TensorDictBase) -> Tensor:
         """``(B,)``: the next action of each world's plan, or -1 where there is none: the plan
-        has run out, or the world is not where the plan put it (a new episode, a disturbance)."""
-        plan, b = self._plan, td.batch_size[0]
+        has run out, or the world (model state ``now``) is not where the plan put it (a new
+        episode, a disturbance)."""
+        plan, b = self._plan, now.batch_size[0]
         if plan is None or plan["actions"].shape[0] != b:
             return torch.full((b,), -1, dtype=torch.long, device=self.env.device)
-        now = model_state(td, self.env)
-        there = ((now["state"] - plan["state"]).abs() <= 1e-4).all(-1)
+        gap = now["state"] - plan["state"]
+        gap[:, 2:] = kinematics.wrap_angle(gap[:, 2:])  # headings: across +-pi too
+        there = (gap.abs() <= 1e-4).all(-1)
         there &= (now["speed"] - plan["speed"]).abs() <= 1e-4
         there &= (now["turn_rate"] - plan["turn_rate"]).abs() <= 1e-4
         left = plan["step"] < plan["actions"].shape[1]
@@ -143,10 +154,10 @@ class Shield:
         action = plan["actions"].gather(1, step[:, None])[:, 0]
         return torch.where(there & left, action, -1)
 
-    def _remember(self, td, chosen: Tensor, found: Tensor, follow: Tensor, actions: Tensor):
+    def _remember(self, now, chosen: Tensor, found: Tensor, follow: Tensor, actions: Tensor):
         """Keeps each world's plan: the safe continuation of ``chosen`` where a search found one,
         the old plan a step on where the world followed it, none otherwise; and where the model
-        puts the world next, to tell next step whether it kept to the plan."""
+        puts the world next (from its state ``now``), to tell next step whether it kept to it."""
         b, h = chosen.shape[0], self.horizon - 1
         old = self._plan
         step = torch.zeros(b, dtype=torch.long, device=chosen.device)
@@ -154,7 +165,7 @@ class Shield:
             actions = torch.where(follow[:, None], old["actions"], actions)
             step = torch.where(follow, old["step"] + 1, step)
         step = torch.where(found | follow, step, h)  # h: no plan
-        _, speed, turn_rate, state = model_move(self.env, model_state(td, self.env), chosen)
+        _, speed, turn_rate, state = model_move(self.env, now, chosen)
         self._plan = {
             "actions": actions,
             "step": step,
