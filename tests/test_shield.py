@@ -8,7 +8,6 @@ import math
 import subprocess
 import sys
 
-import numpy as np
 import pytest
 import torch
 from torchrl.modules import QValueActor
@@ -16,7 +15,7 @@ from torchrl.modules import QValueActor
 import gdrl
 from gdrl.evaluation import run_episodes
 from gdrl.shield import Shield
-from tests.conftest import write_ros_map
+from tests.conftest import open_grid, write_ros_map
 
 LEFT, IDLE, RIGHT, FASTER, SLOWER = range(5)  # highway-env's DiscreteMetaAction order
 
@@ -36,10 +35,7 @@ class Preference(torch.nn.Module):
 
 def room(tmp_path, *, start, worlds=1, **kwargs):
     """A walled 10 x 10 m room; the goal sits in a corner the pair is not driven to."""
-    grid = np.zeros((100, 100), dtype=bool)
-    grid[[0, -1], :] = True
-    grid[:, [0, -1]] = True
-    path = write_ros_map(tmp_path, grid, resolution=0.1)
+    path = write_ros_map(tmp_path, open_grid(100, 100), resolution=0.1)
     return gdrl.GuideDogEnv(
         batch_size=[worlds],
         scenario="map",
