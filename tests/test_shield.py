@@ -174,3 +174,21 @@ def test_a_shield_for_a_baseline_is_refused_in_one_line(tmp_path):
     assert result.returncode != 0
     assert "shield=NAME filters a trained agent's actions" in result.stderr
     assert "Traceback" not in result.stderr
+
+
+def test_interventions_are_counted_within_each_episode_only():
+    """A policy that reports every step as shielded: each episode counts exactly its own steps,
+    none of those the rollout runs on after it ended (the worlds end at different steps)."""
+    torch.manual_seed(0)
+    env = gdrl.GuideDogEnv(batch_size=[4], lidar={"compile": False})
+    driver = actor(env, FASTER, IDLE)
+
+    def always_shielded(td):
+        td = driver(td)
+        td.set("shielded", torch.ones(td.batch_size[0], 1, dtype=torch.bool))
+        return td
+
+    results = run_episodes(env, always_shielded, max_steps=80)
+    steps = [r.steps for r in results]
+    assert len(set(steps)) > 1, steps  # the worlds end apart: the mask matters
+    assert [r.shield_interventions for r in results] == steps
