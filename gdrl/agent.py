@@ -41,6 +41,7 @@ __all__ = [
     "make_replay_buffer",
     "make_target_updater",
     "observation_key",
+    "observation_keys",
 ]
 
 
@@ -145,7 +146,7 @@ def build_agent(cfg, env: EnvBase, device, *, fused: bool | None = None) -> Agen
 
     algo, device = cfg.algo, torch.device(device)
     network = instantiate(cfg.model.network, num_actions=env.action_spec.space.n)
-    actor = make_qvalue_actor(network, env, observation_key(env), device)
+    actor = make_qvalue_actor(network, env, observation_keys(env), device)
     policy, egreedy = make_exploration(actor, env, algo.exploration, device)
     loss = make_loss(
         actor, gamma=algo.gamma, loss_function=algo.loss_function, double_dqn=algo.double_dqn
@@ -202,6 +203,14 @@ def make_lr_scheduler(optimizer, algo) -> torch.optim.lr_scheduler.LRScheduler |
     )
 
 
+def observation_keys(env: EnvBase) -> list[str]:
+    """The keys the network reads: :func:`observation_key`, then ``"pair_state"`` beside frames
+    (``env.frame_pair_state``)."""
+    key = observation_key(env)
+    extra = ["pair_state"] if "pair_state" in env.observation_spec.keys() else []
+    return [key, *extra]
+
+
 def observation_key(env: EnvBase) -> str:
     """The key the network reads: stacked frames or vectors if the env has them, else
     ``"observation"``."""
@@ -216,9 +225,13 @@ def observation_key(env: EnvBase) -> str:
     raise ValueError(f"no observation the agent can read among {sorted(map(str, keys))}")
 
 
-def make_qvalue_actor(network: torch.nn.Module, env: EnvBase, in_key: str, device) -> QValueActor:
-    """TorchRL's ``QValueActor`` over ``network``; lazy layers are initialised on a fake batch."""
-    actor = QValueActor(network, in_keys=[in_key], spec=env.action_spec_unbatched).to(device)
+def make_qvalue_actor(
+    network: torch.nn.Module, env: EnvBase, in_key: str | Sequence[str], device
+) -> QValueActor:
+    """TorchRL's ``QValueActor`` over ``network``, which reads ``in_key`` (one key or several,
+    in the order of its arguments); lazy layers are initialised on a fake batch."""
+    in_keys = [in_key] if isinstance(in_key, str) else list(in_key)
+    actor = QValueActor(network, in_keys=in_keys, spec=env.action_spec_unbatched).to(device)
     with torch.no_grad():
         actor(env.fake_tensordict().to(device))
     return actor

@@ -50,3 +50,49 @@ def test_frames_run_with_the_paper_network(tmp_path):
     summary = train(composed(*TINY, "experiment=paper", "algo.total_frames=512"), tmp_path)
     assert summary["frames"] == 512
     assert (tmp_path / "checkpoint.pt").is_file()
+
+
+def test_pair_state_is_the_vector_observations_pair_part():
+    """``env.frame_pair_state``: beside the frames, the same four numbers the vector observation
+    gives after its LiDAR (the follower's position, speed and turn rate), step for step on the
+    same worlds and actions; with an exact cane sensor the pair starts straight: (-1, 0)."""
+    import torch
+
+    import gdrl
+
+    common = {"batch_size": [3], "pool_size": 4, "seed": 5, "cane_sensor": {"noise_std": 0.0}}
+    frames = gdrl.make_env(observation="frames", frame_pair_state=True, **common)
+    vector = gdrl.make_env(observation="vector", **common)
+    beams = vector.observation_spec["observation"].shape[-1] - 7  # then the pair's 4
+    a, b = frames.reset(), vector.reset()
+    assert torch.allclose(a["pair_state"][:, :2], torch.tensor([-1.0, 0.0]).expand(3, 2))
+    actions = torch.tensor([[4, 1, 2], [4, 4, 0], [1, 1, 1], [0, 3, 4], [2, 2, 2]])
+    for step in actions:
+        assert torch.equal(a["pair_state"], b["observation"][:, beams : beams + 4])
+        a = frames.step(a.set("action", step))["next"]
+        b = vector.step(b.set("action", step))["next"]
+    assert torch.equal(a["pair_state"], b["observation"][:, beams : beams + 4])
+    assert (a["pair_state"][:, 3] != 0).any()  # the turns were seen
+
+
+def test_frames_agent_reads_the_pair_state_and_trains(tmp_path):
+    """The actor reads the stack and the pair state; the buffer keeps the sampled step's pair
+    state with its single frames; a run trains, evaluates, and export refuses it in one line."""
+    from gdrl.agent import build_agent, observation_keys
+    from gdrl.envs.factory import make_env
+    from gdrl.export import export_policy
+
+    cfg = composed(*TINY, "experiment=paper_fast", "env.frame_pair_state=true")
+    env = make_env(cfg)
+    assert observation_keys(env) == ["pixels_stack", "pair_state"]
+    agent = build_agent(cfg, env, "cpu")
+    assert list(agent.actor.in_keys) == ["pixels_stack", "pair_state"]
+    kept = agent.to_store(env.rollout(3, break_when_any_done=False))
+    assert {"pair_state", ("next", "pair_state")} <= set(kept.keys(True))
+    run = composed(*TINY, "experiment=paper_fast", "env.frame_pair_state=true",
+                   "algo.total_frames=512")
+    summary = train(run, tmp_path)
+    assert summary["frames"] == 512 and summary["updates"] > 0
+    with pytest.raises(ValueError, match="one input") as err:
+        export_policy(tmp_path / "checkpoint.pt", tmp_path / "policy.onnx")
+    assert "\n" not in str(err.value)

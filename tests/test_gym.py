@@ -39,6 +39,8 @@ def test_bad_input():
         gym.make("gdrl/GuideDog-v0", batch_size=[4])
     with pytest.raises(ValueError, match="FrameStackObservation"):
         gym.make("gdrl/GuideDog-v0", observation_history=4)
+    with pytest.raises(ValueError, match="frame alone"):
+        gym.make("gdrl/GuideDog-v0", observation="frames", frame_pair_state=True)
     env = gym.make("gdrl/GuideDog-v0", pool_size=2)
     env.reset(seed=0)
     with pytest.raises(ValueError, match="not in"):

@@ -65,6 +65,25 @@ def test_d3qn_takes_uint8_frames_and_any_batch_shape():
         D3QN(0)
 
 
+def test_d3qn_joins_a_state_vector_to_its_conv_features():
+    """``forward(frames, state)``: the streams read the trunk's features and the state; with
+    the state's weights zeroed it is the frames-only network's output, and any other state
+    moves the Q-values."""
+    torch.manual_seed(0)
+    net = D3QN(5, frame_stack=4)
+    frames = torch.randint(0, 256, (3, 2, 4, 64, 64), dtype=torch.uint8)
+    state = torch.rand(3, 2, 4) * 2 - 1
+    q = net(frames, state)
+    assert q.shape == (3, 2, 5)
+    assert not torch.allclose(q, net(frames, -state))
+    features = 64 * 4 * 4  # Table 2's trunk on 64 x 64: 64 channels of 4 x 4
+    for stream in (net.head.value, net.head.advantage):
+        assert stream[0].in_features == features + 4
+        with torch.no_grad():
+            stream[0].weight[:, features:] = 0
+    assert torch.allclose(net(frames, state), net(frames, -state))
+
+
 def test_bf16_trunk_keeps_float32_q_values_close_to_fp32():
     torch.manual_seed(0)
     fp32 = D3QN(5, frame_stack=4)

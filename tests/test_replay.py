@@ -23,6 +23,7 @@ COMPACT = [
 
 
 FRAMES = {"observation": "frames"}
+FRAMES_PAIR = {"observation": "frames", "frame_pair_state": True}  # and the pair's state
 HISTORY = {"observation_history": 3}  # vectors stacked the same way: "observation_stack"
 
 
@@ -37,6 +38,7 @@ HISTORY = {"observation_history": 3}  # vectors stacked the same way: "observati
         # half of the samples.
         (64, 256, 300, 3, COMPACT, FRAMES),
         (4, 16, 11, 12, None, HISTORY),
+        (4, 16, 11, 12, [*COMPACT, "pair_state", ("next", "pair_state")], FRAMES_PAIR),
     ],
 )
 def test_frame_buffer_restacks_exactly_what_the_agent_saw(
@@ -44,9 +46,8 @@ def test_frame_buffer_restacks_exactly_what_the_agent_saw(
 ):
     torch.manual_seed(0)
     env = gdrl.make_env(batch_size=[worlds], pool_size=8, max_steps=max_steps, **kind)
-    single, stacked = (
-        ("pixels", "pixels_stack") if kind is FRAMES else ("observation", "observation_stack")
-    )
+    frames = kind.get("observation") == "frames"
+    single, stacked = ("pixels", "pixels_stack") if frames else ("observation", "observation_stack")
     buffer, to_store = make_replay_buffer(env, size=100_000, batch_size=batch, keys=keys)
     collector = Collector(
         env,
@@ -59,7 +60,7 @@ def test_frame_buffer_restacks_exactly_what_the_agent_saw(
         seen.append(data.reshape(-1))
         buffer.extend(to_store(data))
     stored = buffer.storage[:]  # single frames only
-    if kind is FRAMES:  # single frames only, stacked at sampling
+    if frames:  # single frames only, stacked at sampling
         assert stacked not in stored.keys() and stored["pixels"].shape[-3] == 1
     else:  # a vector history: the env's stacks, as they were
         assert stored[stacked].shape[-1] == 3 * stored[single].shape[-1]
@@ -75,6 +76,9 @@ def test_frame_buffer_restacks_exactly_what_the_agent_saw(
         assert torch.equal(seen[stacked][j], sample[stacked][i])
         assert torch.equal(seen["next", stacked][j], sample["next", stacked][i])
         assert torch.equal(seen["action"][j], sample["action"][i])
+        if kind is FRAMES_PAIR:  # the sampled step's own, not its slice's first step's
+            assert torch.equal(seen["pair_state"][j], sample["pair_state"][i])
+            assert torch.equal(seen["next", "pair_state"][j], sample["next", "pair_state"][i])
 
 
 def test_observation_key():

@@ -124,6 +124,10 @@ class GuideDogConfig:
     frame_size: int = 64  # [px] frames: side of the egocentric image
     frame_extent: float = 12.8  # [m] frames: side of the area the image covers
     frame_stack: int = 4  # [frames] stacked with TorchRL's CatFrames (frames only)
+    # frames: also the pair's state as numbers, "pair_state" (B, 4): the follower's position in
+    # the robot frame (from the sensed hitch angle) / (cane + hitch), speed and turn rate / their
+    # top levels, which the image shows only coarsely (a 0.2 m grid) or not at all
+    frame_pair_state: bool = False
     dt: float = 0.5  # [s] decision period
     substeps: int = 4  # [count] RK4 steps of the follower per dt
     max_steps: int = 300  # [steps] time limit (truncation): 150 s
@@ -170,6 +174,11 @@ class GuideDogConfig:
             raise ValueError(
                 f"{prefix}.observation_history is for vector observations; frames stack "
                 f"{prefix}.frame_stack frames"
+            )
+        if self.frame_pair_state and self.observation != "frames":
+            raise ValueError(
+                f"{prefix}.frame_pair_state is for frames; {self.observation!r} has the pair's "
+                "state in its vector already"
             )
         if self.observed_targets < 1:
             raise ValueError(f"{prefix}.observed_targets must be >= 1, got {self.observed_targets}")

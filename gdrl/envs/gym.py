@@ -39,6 +39,8 @@ class GuideDogGymEnv(gym.Env):
                 "gdrl/GuideDog-v0 gives one observation a step; stack them with gymnasium's "
                 "FrameStackObservation instead of observation_history"
             )
+        if kwargs.get("frame_pair_state"):  # a Box space holds the image alone
+            raise ValueError("gdrl/GuideDog-v0 gives the frame alone; no frame_pair_state")
         self.env = GuideDogEnv(batch_size=[1], **kwargs)
         self._key = "pixels" if self.env.observation_kind == "frames" else "observation"
         spec = self.env.observation_spec[self._key]

@@ -22,7 +22,9 @@ Built-in kinds:
   sees (``env.pedestrian_visibility``: within range and line of sight of the LiDAR, or everyone),
   each one's position and velocity relative to the robot, in the robot frame (``(B, R + 7 + 4K)``).
 * ``frames``: ``"pixels"`` ``(B, 1, S, S)`` uint8, the paper's egocentric situation-assessment
-  image (:mod:`gdrl.sim.raster`); :func:`gdrl.make_env` stacks ``frame_stack`` of them.
+  image (:mod:`gdrl.sim.raster`); :func:`gdrl.make_env` stacks ``frame_stack`` of them. With
+  ``env.frame_pair_state`` also ``"pair_state"`` ``(B, 4)``: the pair's part of ``vector`` (the
+  follower's position, speed, turn rate), the current step's, not stacked.
 
 With ``env.observation_history=K`` a vector kind goes out as the last ``K`` vectors side by side
 as well, ``"observation_stack"`` (:func:`gdrl.envs.factory.history_stacker`): motion seen in the
@@ -106,6 +108,20 @@ class ObservationType:
         """The observation tensors of ``percept``, one per key of :meth:`specs`."""
         raise NotImplementedError
 
+    def pair(self, percept: Percept) -> Tensor:
+        """``(B, 4)`` in [-1, 1]: the follower's position / (cane + hitch), speed and turn rate
+        / their scales."""
+        reach = self.config.robot.cane_length + self.config.robot.hitch
+        return torch.cat(
+            (
+                # at most 1 in exact maths; the clamp catches float32's last bit (a fuzzed case)
+                (percept.follower / reach).clamp(-1.0, 1.0),
+                (percept.speed / self.speed_scale).unsqueeze(-1),
+                (percept.turn_rate / self.turn_rate_scale).unsqueeze(-1),
+            ),
+            dim=-1,
+        )
+
 
 OBSERVATION_TYPES: dict[str, type[ObservationType]] = {}
 
@@ -141,14 +157,7 @@ class VectorObservation(ObservationType):
         # per target: direction (cos, sin) in the robot frame and distance, the current first
         where = torch.cat((targets / distance, (distance / scale).clamp(max=1.0)), dim=-1)
         vector = torch.cat(
-            (
-                (percept.lidar_ranges / scale).clamp(max=1.0),
-                # at most 1 in exact maths; the clamp catches float32's last bit (a fuzzed case)
-                (percept.follower / (cfg.robot.cane_length + cfg.robot.hitch)).clamp(-1.0, 1.0),
-                (percept.speed / self.speed_scale).unsqueeze(-1),
-                (percept.turn_rate / self.turn_rate_scale).unsqueeze(-1),
-                where.flatten(1),
-            ),
+            ((percept.lidar_ranges / scale).clamp(max=1.0), self.pair(percept), where.flatten(1)),
             dim=-1,
         )
         return {"observation": vector}
@@ -206,10 +215,13 @@ class FramesObservation(ObservationType):
     def specs(self, batch_size):
         s = self.config.frame_size
         shape = (*batch_size, 1, s, s)
-        return {"pixels": Bounded(0, 255, shape, dtype=torch.uint8, device=self.device)}
+        specs = {"pixels": Bounded(0, 255, shape, dtype=torch.uint8, device=self.device)}
+        if self.config.frame_pair_state:
+            specs["pair_state"] = Bounded(-1.0, 1.0, (*batch_size, 4), device=self.device)
+        return specs
 
     def observe(self, percept):
-        return {
+        out = {
             "pixels": self.raster.render(
                 percept.lidar_ranges,
                 percept.follower,
@@ -217,6 +229,9 @@ class FramesObservation(ObservationType):
                 None if percept.pedestrians is None else percept.pedestrians[..., :2],
             )
         }
+        if self.config.frame_pair_state:
+            out["pair_state"] = self.pair(percept)
+        return out
 
 
 SIGHT_TOLERANCE = 0.1  # [m] a beam this much short of a person's near side still sees them

@@ -65,6 +65,11 @@ def export_policy(
 def trace(trained: TrainedAgent) -> torch.export.ExportedProgram:
     """The greedy actor of ``trained`` under ``torch.export``, with a dynamic batch."""
     key = observation_key(trained.env)
+    if list(trained.actor.in_keys) != [key]:
+        raise ValueError(
+            f"export: {trained.checkpoint} reads {list(trained.actor.in_keys)}; the exported "
+            f"graph takes one input ({key!r})"
+        )
     example = trained.env.observation_spec[key].zero()
     example = example.expand(2, *example.shape[1:]).clone()  # a batch of 2: not specialised to 1
     module = GreedyPolicy(trained.actor, key).eval()

@@ -75,6 +75,10 @@ class DuelingHead(nn.Module):
 class D3QN(nn.Module):
     """The paper's D3QN for stacked frames ``(..., N, H, W)``; uint8 frames are scaled to [0, 1].
 
+    ``forward(frames, state=None)``: a ``state`` vector ``(..., K)`` (the env's ``pair_state``,
+    ``env.frame_pair_state``) joins the conv features before the streams, whose first layers
+    are lazy, so any ``K`` fits.
+
     Args:
         num_actions: outputs of the advantage stream (the env's action count).
         frame_stack: input channels, the N of the paper's "last N frames".
@@ -115,7 +119,7 @@ class D3QN(nn.Module):
             self.features.to(memory_format=torch.channels_last)
         self.head = DuelingHead(num_actions, value_hidden, advantage_hidden)
 
-    def forward(self, frames: Tensor) -> Tensor:
+    def forward(self, frames: Tensor, state: Tensor | None = None) -> Tensor:
         batch = frames.shape[:-3]
         frames = frames.reshape(-1, *frames.shape[-3:])
         if self.channels_last:  # before the scaling: uint8 frames move 1 byte an element, not 4
@@ -125,8 +129,10 @@ class D3QN(nn.Module):
         with torch.autocast(
             frames.device.type, dtype=torch.bfloat16, enabled=self.trunk_dtype == "bfloat16"
         ):
-            features = self.features(frames)
-        return self.head(features.float()).reshape(*batch, -1)
+            features = self.features(frames).float()
+        if state is not None:
+            features = torch.cat((features, state.reshape(features.shape[0], -1).float()), dim=-1)
+        return self.head(features).reshape(*batch, -1)
 
 
 def dueling_mlp(
