@@ -89,8 +89,9 @@ def test_frames_agent_reads_the_pair_state_and_trains(tmp_path):
     assert list(agent.actor.in_keys) == ["pixels_stack", "pair_state"]
     kept = agent.to_store(env.rollout(3, break_when_any_done=False))
     assert {"pair_state", ("next", "pair_state")} <= set(kept.keys(True))
-    run = composed(*TINY, "experiment=paper_fast", "env.frame_pair_state=true",
-                   "algo.total_frames=512")
+    run = composed(
+        *TINY, "experiment=paper_fast", "env.frame_pair_state=true", "algo.total_frames=512"
+    )
     summary = train(run, tmp_path)
     assert summary["frames"] == 512 and summary["updates"] > 0
     with pytest.raises(ValueError, match="one input") as err:
