@@ -23,7 +23,7 @@ __all__ = ["TrainedAgent", "load_policy", "load_trained", "run_config"]
 class TrainedAgent:
     """A checkpoint's greedy actor with the config and a one-world env of its run."""
 
-    actor: QValueActor  # reads the env's observation key, writes action and action_value
+    actor: QValueActor  # reads the env's observation keys, writes action and action_value
     config: DictConfig  # the run's config, on the current schema
     env: EnvBase  # one world of the run's env (specs, beams, action set)
     checkpoint: Path
@@ -78,7 +78,7 @@ def load_trained(
 
 def load_policy(checkpoint: str | Path, device="cpu", *, trust: bool = False) -> QValueActor:
     """The greedy actor of ``checkpoint``, a TorchRL ``TensorDictModule``: it reads the
-    observation key its env gives (``observation``, or ``pixels_stack`` for frames) and writes
-    ``action`` and ``action_value``. Raises :class:`gdrl.checkpoint.CheckpointError` for a
+    observation key its env gives (``observation``, or ``pixels_stack`` for frames, then
+    ``pair_state`` with ``env.frame_pair_state``) and writes ``action`` and ``action_value``. Raises :class:`gdrl.checkpoint.CheckpointError` for a
     missing, unreadable or malformed file, and for one that pickles objects unless ``trust``."""
     return load_trained(checkpoint, device, trust=trust).actor

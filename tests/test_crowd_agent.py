@@ -228,6 +228,7 @@ def test_the_observation_history_stacks_the_last_vectors_oldest_first():
         ({"pedestrian_visibility": "xray"}, "pedestrian_visibility must be scan or all"),
         ({"observation_history": 0}, "observation_history must be >= 1"),
         ({"observation": "frames", "observation_history": 2}, "for vector observations"),
+        ({"observation": "vector", "frame_pair_state": True}, "frame_pair_state is for frames"),
     ],
 )
 def test_bad_crowd_observation_settings_name_the_key(overrides, message):

@@ -52,10 +52,12 @@ def test_frames_run_with_the_paper_network(tmp_path):
     assert (tmp_path / "checkpoint.pt").is_file()
 
 
-def test_pair_state_is_the_vector_observations_pair_part():
-    """``env.frame_pair_state``: beside the frames, the same four numbers the vector observation
-    gives after its LiDAR (the follower's position, speed and turn rate), step for step on the
-    same worlds and actions; with an exact cane sensor the pair starts straight: (-1, 0)."""
+def test_pair_state_is_the_pairs_sensed_state_step_for_step():
+    """``env.frame_pair_state``: beside the frames, the follower's position / (cane + hitch),
+    speed / top speed and turn rate / top rate, from the step's own ground truth (an exact cane
+    sensor): the pair starts straight, (-1, 0), and the numbers are the vector observation's
+    after its LiDAR on the same worlds and actions. A partial reset renews the reset world's
+    numbers only."""
     import torch
 
     import gdrl
@@ -64,15 +66,26 @@ def test_pair_state_is_the_vector_observations_pair_part():
     frames = gdrl.make_env(observation="frames", frame_pair_state=True, **common)
     vector = gdrl.make_env(observation="vector", **common)
     beams = vector.observation_spec["observation"].shape[-1] - 7  # then the pair's 4
+    kind = frames.base_env.observation_type
+    reach = 1.5 + 0.35  # cane_length + hitch of the default robot (igdr)
+    assert kind.config.robot.cane_length + kind.config.robot.hitch == reach
     a, b = frames.reset(), vector.reset()
     assert torch.allclose(a["pair_state"][:, :2], torch.tensor([-1.0, 0.0]).expand(3, 2))
-    actions = torch.tensor([[4, 1, 2], [4, 4, 0], [1, 1, 1], [0, 3, 4], [2, 2, 2]])
-    for step in actions:
-        assert torch.equal(a["pair_state"], b["observation"][:, beams : beams + 4])
+    for step in torch.tensor([[4, 1, 2], [4, 4, 0], [1, 1, 1], [0, 3, 4], [2, 2, 2]]):
         a = frames.step(a.set("action", step))["next"]
         b = vector.step(b.set("action", step))["next"]
-    assert torch.equal(a["pair_state"], b["observation"][:, beams : beams + 4])
-    assert (a["pair_state"][:, 3] != 0).any()  # the turns were seen
+        pair = a["pair_state"]
+        assert torch.equal(pair, b["observation"][:, beams : beams + 4])
+        assert torch.allclose(pair[:, 2] * kind.speed_scale, a["speed"].reshape(-1))
+        assert torch.allclose(pair[:, 3] * kind.turn_rate_scale, a["turn_rate"].reshape(-1))
+        phi = a["hitch_angle"].reshape(-1)  # the follower behind the hitch, at angle phi
+        behind = torch.stack((-0.35 - 1.5 * torch.cos(phi), 1.5 * torch.sin(phi)), -1) / reach
+        assert torch.allclose(pair[:, :2], behind, atol=1e-5)
+    assert (pair[:, 3] != 0).any()  # the turns were seen
+    a["_reset"] = torch.tensor([[True], [False], [False]])
+    after = frames.reset(a)
+    assert torch.allclose(after["pair_state"][0, :2], torch.tensor([-1.0, 0.0]))
+    assert torch.equal(after["pair_state"][1:], pair[1:])
 
 
 def test_frames_agent_reads_the_pair_state_and_trains(tmp_path):
@@ -80,7 +93,8 @@ def test_frames_agent_reads_the_pair_state_and_trains(tmp_path):
     state with its single frames; a run trains, evaluates, and export refuses it in one line."""
     from gdrl.agent import build_agent, observation_keys
     from gdrl.envs.factory import make_env
-    from gdrl.export import export_policy
+    from gdrl.export import export_policy, policy_card
+    from gdrl.loading import load_trained
 
     cfg = composed(*TINY, "experiment=paper_fast", "env.frame_pair_state=true")
     env = make_env(cfg)
@@ -96,4 +110,6 @@ def test_frames_agent_reads_the_pair_state_and_trains(tmp_path):
     assert summary["frames"] == 512 and summary["updates"] > 0
     with pytest.raises(ValueError, match="one input") as err:
         export_policy(tmp_path / "checkpoint.pt", tmp_path / "policy.onnx")
-    assert "\n" not in str(err.value)
+    assert "\n" not in str(err.value) and "frame_pair_state" in str(err.value)
+    with pytest.raises(ValueError, match="one input"):  # nor a card of a graph it cannot be
+        policy_card(load_trained(tmp_path / "checkpoint.pt"))

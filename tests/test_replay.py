@@ -107,7 +107,13 @@ def test_compact_vector_buffer_keeps_the_loss_keys():
 
 
 @pytest.mark.parametrize(
-    "kind, keys", [(HISTORY, None), (FRAMES, None), (FRAMES, [*COMPACT, "steps_to_next_obs"])]
+    "kind, keys",
+    [
+        (HISTORY, None),
+        (FRAMES, None),
+        (FRAMES, [*COMPACT, "steps_to_next_obs"]),
+        (FRAMES_PAIR, [*COMPACT, "steps_to_next_obs", "pair_state", ("next", "pair_state")]),
+    ],
 )
 def test_n_step_targets_read_the_stack_of_the_state_n_steps_on(kind, keys):
     """3-step targets (TorchRL's ``MultiStep``) on a vector history and on frames: each sampled
@@ -117,9 +123,8 @@ def test_n_step_targets_read_the_stack_of_the_state_n_steps_on(kind, keys):
 
     torch.manual_seed(0)
     env = gdrl.make_env(batch_size=[4], pool_size=8, max_steps=11, **kind)
-    single, stacked = (
-        ("pixels", "pixels_stack") if kind is FRAMES else ("observation", "observation_stack")
-    )
+    frames = kind.get("observation") == "frames"
+    single, stacked = ("pixels", "pixels_stack") if frames else ("observation", "observation_stack")
     buffer, to_store = make_replay_buffer(env, size=10_000, batch_size=64, keys=keys, n_steps=3)
     collector = Collector(
         env,
@@ -133,10 +138,10 @@ def test_n_step_targets_read_the_stack_of_the_state_n_steps_on(kind, keys):
         seen.append(data.reshape(-1))
         buffer.extend(to_store(data))
     seen = torch.cat(seen)
-    if kind is FRAMES:  # the current stack from single frames, the next one as the env built it
+    if frames:  # the current stack from single frames, the next one as the env built it
         assert stacked not in buffer.storage[:].keys()
     sample = buffer.sample()
-    size = sample[single].shape[-3 if kind is FRAMES else -1]
+    size = sample[single].shape[-3 if frames else -1]
     assert (sample["steps_to_next_obs"] > 1).any()  # some targets look more than a step on
     if keys is None:
         assert torch.equal(sample["next", stacked][:, -size:], sample["next", single])
@@ -147,3 +152,5 @@ def test_n_step_targets_read_the_stack_of_the_state_n_steps_on(kind, keys):
         j = int(match.nonzero()[0, 0])
         assert torch.equal(seen[stacked][j], sample[stacked][i])
         assert torch.equal(seen["next", stacked][j], sample["next", stacked][i])
+        if kind is FRAMES_PAIR:  # the state n steps on has its own pair state, as MultiStep set it
+            assert torch.equal(seen["next", "pair_state"][j], sample["next", "pair_state"][i])

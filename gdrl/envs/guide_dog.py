@@ -69,7 +69,8 @@ class GuideDogEnv(StepContinuingResets, StateViews, Sensing, ScenarioPools, EnvB
     * action: ``Categorical(n_actions)``, shape ``(B,)``.
     * observation: the keys of the observation kind ``observation`` (:mod:`gdrl.envs.observations`):
       ``"observation"`` ``(B, R + 7)`` for ``vector``, ``"pixels"`` ``(B, 1, S, S)`` uint8 for
-      ``frames`` (:func:`gdrl.make_env` stacks them into ``"pixels_stack"``).
+      ``frames`` (:func:`gdrl.make_env` stacks them into ``"pixels_stack"``), and ``"pair_state"``
+      ``(B, 4)`` beside them with ``frame_pair_state``.
     * ground truth, always: ``robot_pose`` ``(B, 3)``, ``follower_pose`` ``(B, 3)``,
       ``lidar_ranges`` ``(B, R)`` [m], ``hitch_angle`` ``(B, 1)``, ``speed``, ``turn_rate`` ``(B, 1)``,
       ``local_target`` ``(B, 2)``, ``target_index``, ``episode_index``, ``map_index`` ``(B, 1)``,

@@ -9,7 +9,8 @@ sidecar on numpy and onnxruntime alone.
 The graph takes the observation the agent reads (``observation`` ``(B, D)`` float32, or
 ``pixels_stack`` ``(B, 4, 64, 64)`` uint8) with a dynamic batch, and returns ``action``
 ``(B,)`` int64 and ``q_values`` ``(B, A)`` float32. It is traced under TorchRL's
-DETERMINISTIC exploration: no epsilon-greedy is in it.
+DETERMINISTIC exploration: no epsilon-greedy is in it. An agent that reads more than one key (frames
+with ``env.frame_pair_state``) is refused.
 """
 
 from __future__ import annotations

@@ -12,13 +12,25 @@ from gdrl.loading import TrainedAgent
 __all__ = ["action_card", "env_card", "policy_card", "vector_layout"]
 
 
+def single_input(trained: TrainedAgent) -> str:
+    """The one key ``trained``'s actor reads; an exported graph takes one input, so an agent
+    that reads more (frames with ``env.frame_pair_state``) is refused."""
+    key = observation_key(trained.env)
+    if list(trained.actor.in_keys) != [key]:
+        raise ValueError(
+            f"export: {trained.checkpoint} reads {list(trained.actor.in_keys)} "
+            f"(env.frame_pair_state=true); the exported graph takes one input, {key!r}"
+        )
+    return key
+
+
 def policy_card(trained: TrainedAgent, *, format: str = "onnx") -> dict[str, Any]:
     """A JSON-able description of ``trained``'s policy: the graph's input and outputs, and for a
     guide-dog agent the observation layout (:func:`vector_layout`), the LiDAR, the pair and the
     action set (:func:`action_card`)."""
     import gdrl
 
-    key = observation_key(trained.env)
+    key = single_input(trained)
     spec = trained.env.observation_spec[key]
     card: dict[str, Any] = {
         "gdrl_version": gdrl.__version__,

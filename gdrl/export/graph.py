@@ -12,7 +12,7 @@ from tensordict import TensorDict
 from torchrl.envs.utils import ExplorationType, set_exploration_type
 
 from gdrl.agent import observation_key
-from gdrl.export.card import policy_card
+from gdrl.export.card import policy_card, single_input
 from gdrl.loading import TrainedAgent, load_trained
 
 __all__ = ["FORMATS", "GreedyPolicy", "export_policy"]
@@ -64,12 +64,7 @@ def export_policy(
 
 def trace(trained: TrainedAgent) -> torch.export.ExportedProgram:
     """The greedy actor of ``trained`` under ``torch.export``, with a dynamic batch."""
-    key = observation_key(trained.env)
-    if list(trained.actor.in_keys) != [key]:
-        raise ValueError(
-            f"export: {trained.checkpoint} reads {list(trained.actor.in_keys)}; the exported "
-            f"graph takes one input ({key!r})"
-        )
+    key = single_input(trained)
     example = trained.env.observation_spec[key].zero()
     example = example.expand(2, *example.shape[1:]).clone()  # a batch of 2: not specialised to 1
     module = GreedyPolicy(trained.actor, key).eval()
