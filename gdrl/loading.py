@@ -79,6 +79,7 @@ def load_trained(
 def load_policy(checkpoint: str | Path, device="cpu", *, trust: bool = False) -> QValueActor:
     """The greedy actor of ``checkpoint``, a TorchRL ``TensorDictModule``: it reads the
     observation key its env gives (``observation``, or ``pixels_stack`` for frames, then
-    ``pair_state`` with ``env.frame_pair_state``) and writes ``action`` and ``action_value``. Raises :class:`gdrl.checkpoint.CheckpointError` for a
-    missing, unreadable or malformed file, and for one that pickles objects unless ``trust``."""
+    ``pair_state`` with ``env.frame_pair_state``) and writes ``action`` and ``action_value``.
+    Raises :class:`gdrl.checkpoint.CheckpointError` for a missing, unreadable or malformed file,
+    and for one that pickles objects unless ``trust``."""
     return load_trained(checkpoint, device, trust=trust).actor

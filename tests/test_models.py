@@ -66,9 +66,9 @@ def test_d3qn_takes_uint8_frames_and_any_batch_shape():
 
 
 def test_d3qn_joins_a_state_vector_to_its_conv_features():
-    """``forward(frames, state)``: the streams read the trunk's features and the state; with
-    the state's weights zeroed it is the frames-only network's output, and any other state
-    moves the Q-values."""
+    """``forward(frames, state)``: the streams' first layers read the trunk's 1,024 features and
+    then the state's 4 numbers; the state moves the Q-values, and with its 4 columns of weights
+    zeroed it no longer does."""
     torch.manual_seed(0)
     net = D3QN(5, frame_stack=4)
     frames = torch.randint(0, 256, (3, 2, 4, 64, 64), dtype=torch.uint8)

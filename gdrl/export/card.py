@@ -15,11 +15,12 @@ __all__ = ["action_card", "env_card", "policy_card", "vector_layout"]
 def single_input(trained: TrainedAgent) -> str:
     """The one key ``trained``'s actor reads; an exported graph takes one input, so an agent
     that reads more (frames with ``env.frame_pair_state``) is refused."""
-    key = observation_key(trained.env)
-    if list(trained.actor.in_keys) != [key]:
+    key, keys = observation_key(trained.env), list(trained.actor.in_keys)
+    if keys != [key]:
+        why = " (env.frame_pair_state=true)" if "pair_state" in keys else ""
         raise ValueError(
-            f"export: {trained.checkpoint} reads {list(trained.actor.in_keys)} "
-            f"(env.frame_pair_state=true); the exported graph takes one input, {key!r}"
+            f"export: {trained.checkpoint} reads {keys}{why}; the exported graph takes one "
+            f"input, {key!r}"
         )
     return key
 
