@@ -174,6 +174,31 @@ def test_margin_terms_follow_the_inflated_zone():
     assert 0 < (in_robot | in_follower).float().mean() < 1  # the pursuit enters margins, not always
 
 
+def test_hitch_margin_term_known_values():
+    from types import SimpleNamespace
+
+    term = REWARD_TERMS["hitch_in_margin"]
+    hitch = torch.tensor([0.99, 1.01, -1.2, 1.4, -0.2])
+    ctx = SimpleNamespace(hitch_angle=hitch, max_hitch_angle=1.35, speed=torch.zeros(5))
+    assert term(ctx).tolist() == [0.0, 1.0, 1.0, 1.0, 0.0]  # from 1.35 - 0.35 rad on, both sides
+    ctx.max_hitch_angle = None  # a context without the limit: never
+    assert term(ctx).tolist() == [0.0] * 5
+
+
+def test_hitch_margin_term_follows_the_pair_and_warns_before_the_jackknife():
+    robot_only = {"weights": {"jackknife": 0.0}, "terminate_on_jackknife": False}
+    env = gdrl.GuideDogEnv(batch_size=[16], pool_size=16, seed=3, reward=robot_only)
+    td = env.rollout(80, env.rand_action, break_when_any_done=False)["next"]
+    robot, follower = td["robot_pose"].reshape(-1, 3), td["follower_pose"].reshape(-1, 3)
+    hitch = torch.remainder(robot[:, 2] - follower[:, 2] + math.pi, 2 * math.pi) - math.pi
+    expected = hitch.abs() > env.robot.max_hitch_angle - 0.35
+    term = td["reward_terms", "hitch_in_margin"].reshape(-1)
+    assert torch.equal(term, expected.float())
+    assert 0 < expected.float().mean() < 1  # random turns enter the margin, not always
+    jackknife = td["collision", "jackknife"].reshape(-1)
+    assert jackknife.any() and (term[jackknife] == 1).all()  # a jackknife is in the margin
+
+
 def test_goal_reached_is_success_and_terminates(tmp_path):
     path = write_ros_map(tmp_path, room(), resolution=0.1)
     env = gdrl.GuideDogEnv(

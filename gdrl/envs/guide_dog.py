@@ -442,6 +442,7 @@ class GuideDogEnv(StepContinuingResets, StateViews, Sensing, ScenarioPools, EnvB
             target=self._current_target(),
             follower_position=self._follower_pose()[:, :2],
             hitch_angle=self._hitch_angle(),
+            max_hitch_angle=self.robot.max_hitch_angle,
             lidar_ranges=self._lidar_ranges,
         )
 

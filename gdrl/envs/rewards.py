@@ -13,6 +13,9 @@ Built-in terms (all ``(B,)`` float tensors):
  robot_collision      1 when the robot's footprint touches an obstacle          eq. 4, ``a2``
  follower_collision   1 when the follower (and cane, if checked) touches one    eq. 4, ``a3``
  jackknife            1 when the hitch angle exceeds ``robot.max_hitch_angle``
+ hitch_in_margin      1 while the hitch angle is within ``HITCH_MARGIN`` of that
+                      limit: the jackknife's warning, as the inflated zone is the
+                      collision's (unweighted by default)
  heading              ``cos`` of the angle from the heading to the target:      §3.1
                       +1 aligned, falling to -1 as the angle grows
  target_reached       1 on the step a local target is reached                  §4 green stars
@@ -51,6 +54,7 @@ from gdrl.sim.kinematics import wrap_angle
 
 __all__ = [
     "DISCOMFORT_DISTANCE",
+    "HITCH_MARGIN",
     "PEDESTRIAN_TERMS",
     "REWARD_TERMS",
     "RewardConfig",
@@ -95,6 +99,8 @@ class RewardContext:
     # and each body's own smallest gap [m] to a pedestrian
     robot_pedestrian_clearance: Tensor | None = None
     follower_pedestrian_clearance: Tensor | None = None
+    # [rad] robot.max_hitch_angle, the jackknife's limit (None: a context without one)
+    max_hitch_angle: float | None = None
 
     @classmethod
     def of_step(
@@ -109,13 +115,15 @@ class RewardContext:
         progress,
         target,
         hitch_angle=None,
+        max_hitch_angle=None,
         **sensed,
     ) -> RewardContext:
         """The context of an env step: pair ``state`` ``(B, 4)``, commands, the
         ``(min, max)`` target ``speeds``, the step's ``contact`` flags and target ``progress``
         (:class:`~gdrl.envs.targets.TargetProgress`), the current local ``target`` ``(B, 2)``,
         and ``follower_position`` and ``lidar_ranges``; ``hitch_angle`` ``(B,)``: the angle to
-        the person (default: the rigid cane's, from ``state``)."""
+        the person (default: the rigid cane's, from ``state``); ``max_hitch_angle`` [rad]: the
+        jackknife's limit."""
         to_target = target - state[:, :2]
         heading_error = wrap_angle(torch.atan2(to_target[:, 1], to_target[:, 0]) - state[:, 2])
         return cls(
@@ -142,6 +150,7 @@ class RewardContext:
             pedestrian_clearance=contact.get("pedestrian_clearance"),
             robot_pedestrian_clearance=contact.get("robot_pedestrian_clearance"),
             follower_pedestrian_clearance=contact.get("follower_pedestrian_clearance"),
+            max_hitch_angle=max_hitch_angle,
             **sensed,
         )
 
@@ -181,6 +190,19 @@ def follower_collision(ctx: RewardContext) -> Tensor:
 @register_reward_term("jackknife")
 def jackknife(ctx: RewardContext) -> Tensor:
     return ctx.jackknife.float()
+
+
+HITCH_MARGIN = 0.35  # [rad] (20 degrees): how far below the jackknife limit hitch_in_margin starts
+
+
+@register_reward_term("hitch_in_margin")
+def hitch_in_margin(ctx: RewardContext) -> Tensor:
+    """1 while the hitch angle is within ``HITCH_MARGIN`` of ``robot.max_hitch_angle``: a cost
+    that comes before the jackknife does, as ``robot_in_margin``'s comes before a contact (0 in
+    a context without the limit)."""
+    if ctx.max_hitch_angle is None:
+        return torch.zeros_like(ctx.speed)
+    return (ctx.hitch_angle.abs() > ctx.max_hitch_angle - HITCH_MARGIN).float()
 
 
 @register_reward_term("heading")
