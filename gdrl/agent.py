@@ -54,7 +54,9 @@ class Agent:
     """The D3QN agent of a run: what acts, what learns, and what it learns from."""
 
     actor: QValueActor  # greedy Q-value actor (evaluation)
-    policy: TensorDictSequential  # actor + epsilon-greedy exploration (collection)
+    # actor + epsilon-greedy exploration (collection); under a training shield (cfg.shield)
+    # the epsilon-greedy draws among the shield's action_mask (gdrl.shield.ShieldedExploration)
+    policy: TensorDictSequential
     egreedy: EGreedyModule
     loss: DQNLoss  # holds the Q-network and its target network
     target_updater: SoftUpdate | HardUpdate
@@ -141,13 +143,16 @@ class Agent:
 def build_agent(cfg, env: EnvBase, device, *, fused: bool | None = None) -> Agent:
     """The agent of run config ``cfg`` for ``env``: ``cfg.model.network`` (instantiated with the
     env's action count), ``cfg.algo`` and ``cfg.compile`` (the loss under ``torch.compile``, with
-    an eager fallback). ``fused``: Adam's fused kernel; default on for cpu and cuda."""
+    an eager fallback). ``fused``: Adam's fused kernel; default on for cpu and cuda. A run that
+    trains under a shield (``cfg.shield.build``) explores among the actions it leaves."""
     from hydra.utils import instantiate
 
     algo, device = cfg.algo, torch.device(device)
     network = instantiate(cfg.model.network, num_actions=env.action_spec.space.n)
     actor = make_qvalue_actor(network, env, observation_keys(env), device)
-    policy, egreedy = make_exploration(actor, env, algo.exploration, device)
+    shield = cfg.get("shield") or {}
+    mask = "action_mask" if shield.get("build") else None
+    policy, egreedy = make_exploration(actor, env, algo.exploration, device, action_mask_key=mask)
     loss = make_loss(
         actor, gamma=algo.gamma, loss_function=algo.loss_function, double_dqn=algo.double_dqn
     )
@@ -237,17 +242,20 @@ def make_qvalue_actor(
     return actor
 
 
-def make_exploration(actor: QValueActor, env: EnvBase, cfg: Mapping[str, Any], device):
+def make_exploration(
+    actor: QValueActor, env: EnvBase, cfg: Mapping[str, Any], device, *, action_mask_key=None
+):
     """``actor`` followed by TorchRL's ``EGreedyModule``; returns ``(policy, egreedy)``.
 
     ``eps_init == eps_end`` gives the paper's constant epsilon; otherwise it anneals linearly over
-    ``annealing_frames``.
+    ``annealing_frames``. ``action_mask_key``: random actions only among the ones it allows.
     """
     egreedy = EGreedyModule(
         env.action_spec_unbatched,
         eps_init=cfg["eps_init"],
         eps_end=cfg["eps_end"],
         annealing_num_steps=max(int(cfg["annealing_frames"]), 1),
+        action_mask_key=action_mask_key,
         device=device,
     )
     return TensorDictSequential(actor, egreedy), egreedy

@@ -43,6 +43,7 @@ __all__ = [
     "evaluate_policy",
     "format_table",
     "main",
+    "trained_shield",
     "with_current_schema",
 ]
 
@@ -106,6 +107,13 @@ def evaluate_checkpoint(
         agent.loss, payload, what=f"checkpoint={checkpoint} does not fit env {list(env_overrides)}"
     )
     policy, shielded = agent.actor, ""
+    if shield is None and trained_shield(payload["config"]):
+        log.warning(
+            "checkpoint=%s trained under shield=%s and is evaluated without it (shield=%s "
+            "evaluates it as it trained)",
+            checkpoint,
+            *[trained_shield(payload["config"])] * 2,
+        )
     if shield is not None:
         if guide_dog_env(env) is None:
             raise ValueError("a shield needs gdrl's guide-dog env (its model and maps)")
@@ -138,13 +146,22 @@ def evaluate_policy(cfg: DictConfig, out_dir: str | Path, **options) -> dict[str
 
 def agent_variant(config: dict) -> str:
     """How a report names the agent a run config trained: its algorithm's network, reward and
-    training scenario, e.g. ``D3QN paper (random-trained)``; the run's own ``variant`` if it
-    set one (``variant=NAME`` at training, as ``experiment=corridor`` does)."""
+    training scenario, e.g. ``D3QN paper (random-trained)``, and the shield it trained under
+    (``D3QN paper (random-trained, pair shield)``); the run's own ``variant`` if it set one
+    (``variant=NAME`` at training, as ``experiment=corridor`` does)."""
     if config.get("variant"):
         return str(config["variant"])
     env, reward = config.get("env", {}), config.get("reward", {})
     trained = scenario_label(env) if "scenario" in env else "?"
-    return f"D3QN {reward.get('name', '?')} ({trained}-trained)"
+    shield = trained_shield(config)
+    under = f", {shield} shield" if shield else ""
+    return f"D3QN {reward.get('name', '?')} ({trained}-trained{under})"
+
+
+def trained_shield(config: dict) -> str | None:
+    """The name of the shield a run config trained under (``shield=pair|map``), or ``None``."""
+    shield = config.get("shield") or {}
+    return str(shield.get("name")) if shield.get("build") else None
 
 
 def _held_out_env(cfg: DictConfig, opts: EvalOptions):

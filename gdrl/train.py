@@ -32,6 +32,7 @@ from gdrl.config import validate_train_config
 from gdrl.envs.factory import env_kind, make_env, make_episode_set_env
 from gdrl.envs.resets import RowMergedTransformedEnv
 from gdrl.evaluation import run_episodes, summarize
+from gdrl.shield import ShieldedExploration, shielded
 from gdrl.training import (
     PhaseTimer,
     TrainState,
@@ -123,8 +124,17 @@ class _StopRequests:
 
 
 def evaluate(actor, eval_env, cfg: DictConfig):
-    results = run_episodes(eval_env, actor, max_steps=int(cfg.eval.max_steps))
+    """The greedy ``actor`` on the held-out worlds of ``eval_env``, under the run's shield."""
+    policy = shielded(shield_build(cfg), actor, eval_env)
+    results = run_episodes(eval_env, policy, max_steps=int(cfg.eval.max_steps))
     return results, summarize(results)
+
+
+def shield_build(cfg: DictConfig):
+    """The ``(policy, env) -> policy`` factory of the run's shield (``shield=pair|map``), or
+    ``None``: the run explores, validates and evaluates under it."""
+    shield = cfg.get("shield") or {}
+    return hydra.utils.instantiate(shield["build"]) if shield.get("build") else None
 
 
 def train(cfg: DictConfig, run_dir: str | Path) -> dict[str, Any]:
@@ -140,7 +150,8 @@ def train(cfg: DictConfig, run_dir: str | Path) -> dict[str, Any]:
     device = resolve_device(str(cfg.device))
     env, eval_env = build_envs(cfg, device)
     agent = build_agent(cfg, env, device)
-    state = TrainState(agent, selection=make_selection(cfg, agent.actor, device))
+    selection = make_selection(cfg, agent.actor, device, shield=shield_build(cfg))
+    state = TrainState(agent, selection=selection)
     if resume is not None:
         state.load_state_dict(resume, what=_mismatch(cfg, env))
         log.info(
@@ -274,15 +285,21 @@ def _record(state: TrainState, data, losses, started: float) -> dict[str, float 
 
 
 def _make_collector(cfg: DictConfig, env, state: TrainState) -> Collector:
-    algo, device = cfg.algo, state.agent.device
+    algo, agent, build = cfg.algo, state.agent, shield_build(cfg)
+    policy, random_frames = agent.policy, max(int(algo.init_random_frames) - state.frames, 0)
+    if build is not None:  # the shield's actions, explored; random ones among them at first
+        policy = ShieldedExploration(
+            shielded(build, agent.actor, env), agent.egreedy, random_frames=random_frames
+        )
+        random_frames = 0
     return Collector(
         env,
-        state.agent.policy,
+        policy,
         frames_per_batch=int(algo.frames_per_batch),
         total_frames=int(algo.total_frames) - state.frames,
-        init_random_frames=max(int(algo.init_random_frames) - state.frames, 0),
-        device=device,
-        storing_device=device,
+        init_random_frames=random_frames,
+        device=agent.device,
+        storing_device=agent.device,
         auto_register_policy_transforms=True,
         # n-step targets: TorchRL's MultiStep rewrites reward and next state; the TD(0)
         # estimator discounts by gamma ** steps_to_next_obs
@@ -361,6 +378,7 @@ def _run_facts(cfg: DictConfig, state: TrainState, timer: PhaseTimer) -> dict[st
         "time_share": timer.shares(),
         "reward": str(cfg.reward.get("name", "")) if guide_dog else "env",
         "scenario": str(cfg.env.get("scenario", cfg.env.get("id", ""))),
+        **({"trained_shield": str(cfg.shield.name)} if shield_build(cfg) is not None else {}),
     }
 
 

@@ -13,8 +13,13 @@ takes the best remaining action by the policy's own values (TorchRL's ``QValueMo
   those after which every continuation touches an obstacle (robot, cane or follower).
 
 Its model is the rigid cane without faults. Neither sees pedestrians.
+
+A run can also train under a shield (``python -m gdrl.train shield=pair``):
+:class:`ShieldedExploration` collects with the shield's actions and epsilon-greedy among the
+safe ones, and the run validates and evaluates its agent under the same shield.
 """
 
+from gdrl.shield.exploration import ShieldedExploration, shielded
 from gdrl.shield.shield import SHIELD_KNOWLEDGE, Shield
 
-__all__ = ["SHIELD_KNOWLEDGE", "Shield"]
+__all__ = ["SHIELD_KNOWLEDGE", "Shield", "ShieldedExploration", "shielded"]

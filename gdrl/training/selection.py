@@ -19,6 +19,7 @@ from typing import Any
 
 from gdrl.envs.factory import make_episode_set_env
 from gdrl.evaluation import run_episodes, summarize
+from gdrl.shield import shielded
 
 __all__ = ["SELECTIONS", "BestSnapshot", "make_selection"]
 
@@ -27,10 +28,11 @@ log = logging.getLogger(__name__)
 SELECTIONS = ("last", "best")
 
 
-def make_selection(cfg, actor, device) -> BestSnapshot | None:
+def make_selection(cfg, actor, device, *, shield=None) -> BestSnapshot | None:
     """The run's :class:`BestSnapshot` with ``eval.select=best``, else ``None``:
     ``eval.validation_episodes`` (default ``eval.episodes``) validation episodes of
-    ``eval.validation_seed``, scored by ``optimized_metric``."""
+    ``eval.validation_seed``, scored by ``optimized_metric``; under ``shield`` (a
+    ``(policy, env) -> policy`` factory) if the run trains under one."""
     if cfg.eval.get("select", "last") != "best":
         return None
     env = make_episode_set_env(
@@ -41,9 +43,10 @@ def make_selection(cfg, actor, device) -> BestSnapshot | None:
         device=device,
     )
     metric, max_steps = str(cfg.get("optimized_metric", "success_rate")), int(cfg.eval.max_steps)
+    policy = shielded(shield, actor, env)
 
     def score() -> float:
-        return float(summarize(run_episodes(env, actor, max_steps=max_steps))[metric])
+        return float(summarize(run_episodes(env, policy, max_steps=max_steps))[metric])
 
     return BestSnapshot(actor, score)
 

@@ -1,0 +1,65 @@
+"""Training under a shield: the collection policy that explores among the shield's actions."""
+
+from __future__ import annotations
+
+import torch
+from tensordict import TensorDictBase
+from torchrl.modules import EGreedyModule
+
+from gdrl.envs.factory import guide_dog_env
+
+__all__ = ["ShieldedExploration", "shielded"]
+
+
+class ShieldedExploration(torch.nn.Module):
+    """The collection policy of a run that trains under a shield.
+
+    ``shield`` (a :class:`~gdrl.shield.Shield` over the Q-value actor) takes the best action it
+    finds safe and writes ``action_mask``; ``egreedy`` (TorchRL's ``EGreedyModule``, built with
+    ``action_mask_key="action_mask"``) then swaps it, with probability epsilon, for a random
+    action among the safe ones. The agent thus only ever tries actions the shield allows, as it
+    will act when deployed under the same shield (Alshiekh et al. 2018's preemptive shield).
+    TorchRL's ``Collector`` calls it as any ``td -> td`` policy.
+
+    ``random_frames``: the first frames act uniformly at random among the safe actions, as the
+    collector's own ``init_random_frames`` would among all of them (give the collector 0 then).
+    A module holding the shield's policy, so that the collector finds its weights and device.
+    """
+
+    def __init__(self, shield, egreedy: EGreedyModule, *, random_frames: int = 0) -> None:
+        if getattr(egreedy, "action_mask_key", None) is None:
+            raise ValueError(
+                "a shielded exploration's epsilon-greedy module draws among the shield's "
+                "action_mask: build it with action_mask_key='action_mask'"
+            )
+        super().__init__()
+        self.shield, self.egreedy = shield, egreedy
+        self.policy = shield.policy  # the Q-value actor: a submodule, its weights the agent's
+        self.random_frames = int(random_frames)  # host-side count of the frames still random
+        self.random = EGreedyModule(  # epsilon 1: every action drawn among the mask's
+            egreedy.spec,
+            eps_init=1.0,
+            eps_end=1.0,
+            action_key=egreedy.action_key,
+            action_mask_key=egreedy.action_mask_key,
+            device=egreedy.eps_init.device,
+        )
+
+    def forward(self, td: TensorDictBase) -> TensorDictBase:
+        td = self.shield(td)
+        if self.random_frames > 0:
+            self.random_frames -= td.numel()
+            return self.random(td)
+        return self.egreedy(td)
+
+
+def shielded(build, policy, env):
+    """``policy`` under the shield that ``build`` (``(policy, env) -> policy``, e.g.
+    :meth:`~gdrl.shield.Shield.for_policy`) makes for the guide-dog env inside ``env``;
+    ``policy`` itself when ``build`` is ``None``."""
+    if build is None:
+        return policy
+    base = guide_dog_env(env)
+    if base is None:
+        raise ValueError("a shield needs gdrl's guide-dog env (its model and maps)")
+    return build(policy, base)
