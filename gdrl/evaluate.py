@@ -33,6 +33,7 @@ from gdrl.evaluation import (
     summarize,
 )
 from gdrl.loading import run_config
+from gdrl.shield import trained_shield
 from gdrl.train import resolve_device
 
 __all__ = [
@@ -43,7 +44,6 @@ __all__ = [
     "evaluate_policy",
     "format_table",
     "main",
-    "trained_shield",
     "with_current_schema",
 ]
 
@@ -106,19 +106,21 @@ def evaluate_checkpoint(
     load_loss_state(
         agent.loss, payload, what=f"checkpoint={checkpoint} does not fit env {list(env_overrides)}"
     )
-    policy, shielded = agent.actor, ""
-    if shield is None and trained_shield(payload["config"]):
+    policy, shielded, trained = agent.actor, "", trained_shield(payload["config"])
+    if shield is None and trained:
         log.warning(
             "checkpoint=%s trained under shield=%s and is evaluated without it (shield=%s "
             "evaluates it as it trained)",
             checkpoint,
-            *[trained_shield(payload["config"])] * 2,
+            trained,
+            trained,
         )
     if shield is not None:
         if guide_dog_env(env) is None:
             raise ValueError("a shield needs gdrl's guide-dog env (its model and maps)")
         policy = shield(agent.actor, guide_dog_env(env))
-        shielded = f" + {getattr(policy, 'knows', type(policy).__name__)} shield"
+        knows = getattr(policy, "knows", type(policy).__name__)
+        shielded = f" + {knows} shield" if knows != trained else ""  # the variant names it
     facts = {
         "checkpoint": str(checkpoint),
         "env_overrides": list(env_overrides),
@@ -156,12 +158,6 @@ def agent_variant(config: dict) -> str:
     shield = trained_shield(config)
     under = f", {shield} shield" if shield else ""
     return f"D3QN {reward.get('name', '?')} ({trained}-trained{under})"
-
-
-def trained_shield(config: dict) -> str | None:
-    """The name of the shield a run config trained under (``shield=pair|map``), or ``None``."""
-    shield = config.get("shield") or {}
-    return str(shield.get("name")) if shield.get("build") else None
 
 
 def _held_out_env(cfg: DictConfig, opts: EvalOptions):

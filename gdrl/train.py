@@ -32,7 +32,7 @@ from gdrl.config import validate_train_config
 from gdrl.envs.factory import env_kind, make_env, make_episode_set_env
 from gdrl.envs.resets import RowMergedTransformedEnv
 from gdrl.evaluation import run_episodes, summarize
-from gdrl.shield import ShieldedExploration, shielded
+from gdrl.shield import ShieldedExploration, shielded, trained_shield
 from gdrl.training import (
     PhaseTimer,
     TrainState,
@@ -150,19 +150,13 @@ def train(cfg: DictConfig, run_dir: str | Path) -> dict[str, Any]:
     device = resolve_device(str(cfg.device))
     env, eval_env = build_envs(cfg, device)
     agent = build_agent(cfg, env, device)
+    shielded(shield_build(cfg), agent.actor, env)  # an env the shield cannot model: refused now
     selection = make_selection(cfg, agent.actor, device, shield=shield_build(cfg))
     state = TrainState(agent, selection=selection)
     if resume is not None:
-        state.load_state_dict(resume, what=_mismatch(cfg, env))
-        log.info(
-            "resumed from %s at %d frames, %d updates", cfg.resume, state.frames, state.updates
-        )
-        if state.frames >= int(cfg.algo.total_frames):  # a finished run: nothing to do
-            finished = _finished(cfg, resume)
-            if finished is not None:
-                return finished
-        if trim_scalar_logs(run_dir, state.frames):  # logged after the checkpoint, before a kill
-            log.info("resume: dropped the log rows past %d frames", state.frames)
+        finished = _resume(cfg, state, resume, env, run_dir)
+        if finished is not None:
+            return finished
     logger = _make_logger(cfg, run_dir)
     timer = PhaseTimer(PHASES)
     demos = cfg.algo.get("demonstrations") or {}
@@ -288,16 +282,13 @@ def _make_collector(cfg: DictConfig, env, state: TrainState) -> Collector:
     algo, agent, build = cfg.algo, state.agent, shield_build(cfg)
     policy, random_frames = agent.policy, max(int(algo.init_random_frames) - state.frames, 0)
     if build is not None:  # the shield's actions, explored; random ones among them at first
-        policy = ShieldedExploration(
-            shielded(build, agent.actor, env), agent.egreedy, random_frames=random_frames
-        )
-        random_frames = 0
-    return Collector(
+        policy = ShieldedExploration(shielded(build, agent.actor, env), agent.egreedy)
+    collector = Collector(
         env,
         policy,
         frames_per_batch=int(algo.frames_per_batch),
         total_frames=int(algo.total_frames) - state.frames,
-        init_random_frames=random_frames,
+        init_random_frames=random_frames if build is None else 0,
         device=agent.device,
         storing_device=agent.device,
         auto_register_policy_transforms=True,
@@ -307,6 +298,9 @@ def _make_collector(cfg: DictConfig, env, state: TrainState) -> Collector:
         if algo.n_steps > 1
         else None,
     )
+    if build is not None:  # the collector called it once to find its keys: not a frame
+        policy.restart(random_frames)
+    return collector
 
 
 def _make_logger(cfg: DictConfig, run_dir: Path):
@@ -356,6 +350,27 @@ def _finished(cfg: DictConfig, resume: dict):
         return None
     print(f"{cfg.resume}: the run is finished ({frames} frames); its evaluation is {done}")
     return json.loads(done.read_text())["summary"]
+
+
+def _resume(cfg: DictConfig, state: TrainState, resume: dict, env, run_dir: Path):
+    """Loads the checkpoint ``resume`` into ``state``; returns the summary of a run that had
+    already finished, else ``None``."""
+    state.load_state_dict(resume, what=_mismatch(cfg, env))
+    log.info("resumed from %s at %d frames, %d updates", cfg.resume, state.frames, state.updates)
+    if state.frames >= int(cfg.algo.total_frames):  # a finished run: nothing to do
+        finished = _finished(cfg, resume)
+        if finished is not None:
+            return finished
+    if trained_shield(resume["config"]) != trained_shield(cfg):
+        log.warning(
+            "resume: %s trained under shield=%s, this run trains under shield=%s",
+            cfg.resume,
+            trained_shield(resume["config"]) or "none",
+            trained_shield(cfg) or "none",
+        )
+    if trim_scalar_logs(run_dir, state.frames):  # logged after the checkpoint, before a kill
+        log.info("resume: dropped the log rows past %d frames", state.frames)
+    return None
 
 
 def _mismatch(cfg: DictConfig, env) -> str:

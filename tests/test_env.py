@@ -181,6 +181,10 @@ def test_hitch_margin_term_known_values():
     hitch = torch.tensor([0.99, 1.01, -1.2, 1.4, -0.2])
     ctx = SimpleNamespace(hitch_angle=hitch, max_hitch_angle=1.35, speed=torch.zeros(5))
     assert term(ctx).tolist() == [0.0, 1.0, 1.0, 1.0, 0.0]  # from 1.35 - 0.35 rad on, both sides
+    ctx.max_hitch_angle = 0.2  # a limit below the margin: from 0 rad on, straight excluded
+    assert term(ctx).tolist() == [1.0, 1.0, 1.0, 1.0, 1.0]
+    ctx.hitch_angle = torch.tensor([0.0, 0.01, -0.01, 0.0, 0.0])
+    assert term(ctx).tolist() == [0.0, 1.0, 1.0, 0.0, 0.0]
     ctx.max_hitch_angle = None  # a context without the limit: never
     assert term(ctx).tolist() == [0.0] * 5
 

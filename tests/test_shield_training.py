@@ -4,6 +4,7 @@ actions the shield leaves, greedy or explored, and the run validates and evaluat
 from __future__ import annotations
 
 import logging
+from typing import ClassVar
 
 import pytest
 import torch
@@ -11,6 +12,7 @@ from torchrl.collectors import Collector
 from torchrl.modules import EGreedyModule
 
 from gdrl.agent import build_agent
+from gdrl.baselines.model import model_move, model_state
 from gdrl.checkpoint import load_checkpoint
 from gdrl.evaluate import agent_variant, evaluate_checkpoint
 from gdrl.shield import Shield, ShieldedExploration
@@ -52,21 +54,38 @@ def test_collection_under_the_shield_takes_only_safe_actions_and_explores_them(t
 
 
 def test_random_and_explored_actions_are_drawn_among_the_mask_only(tmp_path):
-    """A stand-in shield that leaves RIGHT alone (and proposes LEFT): the first frames' random
-    actions and epsilon 1's draws are all RIGHT."""
+    """A stand-in shield that proposes LEFT and leaves RIGHT alone: the first frames' random
+    actions are all RIGHT; then, at epsilon 0, the shield's own LEFT."""
     env = room(tmp_path, start=[5.0, 5.0, 0.0], worlds=4)
 
     class OnlyRight:
         policy = torch.nn.Identity()
 
-        def __call__(self, td):
+        def act(self, td, explore):
             td.set("action", torch.full((4,), LEFT))
-            return td.set("action_mask", torch.arange(5).expand(4, 5) == RIGHT)
+            return explore(td.set("action_mask", torch.arange(5).expand(4, 5) == RIGHT))
 
-    policy = ShieldedExploration(OnlyRight(), masked_egreedy(env, 1.0), random_frames=8)
-    for _ in range(4):  # two calls in the random frames, two after
-        assert (policy(env.reset())["action"] == RIGHT).all()
-    assert policy.random_frames <= 0
+    policy = ShieldedExploration(OnlyRight(), masked_egreedy(env, 0.0), random_frames=8)
+    assert [policy(env.reset())["action"].tolist() for _ in range(3)] == [
+        [RIGHT] * 4,  # two calls of 4 worlds in the random frames
+        [RIGHT] * 4,
+        [LEFT] * 4,  # then epsilon 0: the action the shield proposed
+    ]
+
+
+def test_the_shield_keeps_the_plan_of_the_explored_action(tmp_path):
+    """Where exploration swapped the shield's action, the shield's plan starts from where the
+    action taken puts the pair, so that its backup still applies next step."""
+    torch.manual_seed(1)
+    env = room(tmp_path, start=[5.0, 5.0, 0.0], worlds=8)
+    shield = Shield(actor(env, LEFT, SLOWER), env, knows="pair")
+    policy = ShieldedExploration(shield, masked_egreedy(env, 1.0))
+    td = env.reset()
+    now = model_state(td, env)
+    td = policy(td)
+    assert (td["action"] != LEFT).any()  # explored away from the shield's own choice
+    _, _, _, state = model_move(env, now, td["action"])
+    assert torch.equal(shield._plan["state"], state)
 
 
 def test_shielded_exploration_needs_an_epsilon_greedy_that_reads_the_mask(tmp_path):
@@ -76,16 +95,42 @@ def test_shielded_exploration_needs_an_epsilon_greedy_that_reads_the_mask(tmp_pa
         ShieldedExploration(Shield(actor(env, LEFT), env), plain)
 
 
-def test_a_run_under_the_pair_shield_is_evaluated_under_it_and_named_for_it(tmp_path, caplog):
+class Recording(ShieldedExploration):
+    """The collection policy, recording what each call got and gave."""
+
+    calls: ClassVar[list] = []
+
+    def forward(self, td):
+        random = self.random_frames > 0
+        td = super().forward(td)
+        Recording.calls.append((random, td["action_mask"], td["action"]))
+        return td
+
+
+def test_a_run_under_the_pair_shield_collects_and_is_evaluated_under_it(
+    tmp_path, caplog, monkeypatch
+):
+    monkeypatch.setattr("gdrl.train.ShieldedExploration", Recording)
+    Recording.calls = []
     summary = train(composed(*TINY, "shield=pair"), tmp_path)
+    cfg = composed(*TINY)
+    # every collected step (the collector's own first call is forgotten) came from the shield,
+    # within its mask, and the first init_random_frames were its random ones, to the frame
+    steps = Recording.calls[1:]
+    assert len(steps) * cfg.env.batch_size[0] == cfg.algo.total_frames
+    assert all(mask.gather(-1, action[..., None]).all() for _, mask, action in steps)
+    random = sum(r for r, _, _ in steps) * cfg.env.batch_size[0]
+    assert random == cfg.algo.init_random_frames
     assert summary["trained_shield"] == "pair"
-    assert summary["shield_interventions_per_episode"] >= 0  # counted: a shielded evaluation
+    assert "shield_interventions_per_episode" in summary  # a shielded evaluation counts them
     config = load_checkpoint(tmp_path / "checkpoint.pt")["config"]
     assert agent_variant(config) == "D3QN paper (random-trained, pair shield)"
     with caplog.at_level(logging.WARNING, logger="gdrl.evaluate"):
         evaluate_checkpoint(tmp_path / "checkpoint.pt", tmp_path / "eval", episodes=2)
     assert "trained under shield=pair and is evaluated without it" in caplog.text
+    Recording.calls = []
     plain = train(composed(*TINY), tmp_path / "plain")
+    assert not Recording.calls  # without a shield, the agent's own epsilon-greedy collects
     assert "trained_shield" not in plain and "shield_interventions_per_episode" not in plain
     config = load_checkpoint(tmp_path / "plain" / "checkpoint.pt")["config"]
     assert agent_variant(config) == "D3QN paper (random-trained)"

@@ -13,7 +13,7 @@ Built-in terms (all ``(B,)`` float tensors):
  robot_collision      1 when the robot's footprint touches an obstacle          eq. 4, ``a2``
  follower_collision   1 when the follower (and cane, if checked) touches one    eq. 4, ``a3``
  jackknife            1 when the hitch angle exceeds ``robot.max_hitch_angle``
- hitch_in_margin      1 while the hitch angle is within ``HITCH_MARGIN`` of that
+ hitch_in_margin      1 while the hitch angle is past ``HITCH_MARGIN`` below that
                       limit: the jackknife's warning, as the inflated zone is the
                       collision's (unweighted by default)
  heading              ``cos`` of the angle from the heading to the target:      §3.1
@@ -197,12 +197,12 @@ HITCH_MARGIN = 0.35  # [rad] (20 degrees): how far below the jackknife limit hit
 
 @register_reward_term("hitch_in_margin")
 def hitch_in_margin(ctx: RewardContext) -> Tensor:
-    """1 while the hitch angle is within ``HITCH_MARGIN`` of ``robot.max_hitch_angle``: a cost
-    that comes before the jackknife does, as ``robot_in_margin``'s comes before a contact (0 in
-    a context without the limit)."""
+    """1 while the hitch angle is past ``HITCH_MARGIN`` below ``robot.max_hitch_angle`` (and so
+    at a jackknife too): a cost that comes before the jackknife does, as ``robot_in_margin``'s
+    comes before a contact (0 in a context without the limit)."""
     if ctx.max_hitch_angle is None:
         return torch.zeros_like(ctx.speed)
-    return (ctx.hitch_angle.abs() > ctx.max_hitch_angle - HITCH_MARGIN).float()
+    return (ctx.hitch_angle.abs() > max(ctx.max_hitch_angle - HITCH_MARGIN, 0.0)).float()
 
 
 @register_reward_term("heading")

@@ -19,7 +19,7 @@ A run can also train under a shield (``python -m gdrl.train shield=pair``):
 safe ones, and the run validates and evaluates its agent under the same shield.
 """
 
-from gdrl.shield.exploration import ShieldedExploration, shielded
+from gdrl.shield.exploration import ShieldedExploration, shielded, trained_shield
 from gdrl.shield.shield import SHIELD_KNOWLEDGE, Shield
 
-__all__ = ["SHIELD_KNOWLEDGE", "Shield", "ShieldedExploration", "shielded"]
+__all__ = ["SHIELD_KNOWLEDGE", "Shield", "ShieldedExploration", "shielded", "trained_shield"]

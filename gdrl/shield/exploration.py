@@ -8,7 +8,7 @@ from torchrl.modules import EGreedyModule
 
 from gdrl.envs.factory import guide_dog_env
 
-__all__ = ["ShieldedExploration", "shielded"]
+__all__ = ["ShieldedExploration", "shielded", "trained_shield"]
 
 
 class ShieldedExploration(torch.nn.Module):
@@ -17,13 +17,15 @@ class ShieldedExploration(torch.nn.Module):
     ``shield`` (a :class:`~gdrl.shield.Shield` over the Q-value actor) takes the best action it
     finds safe and writes ``action_mask``; ``egreedy`` (TorchRL's ``EGreedyModule``, built with
     ``action_mask_key="action_mask"``) then swaps it, with probability epsilon, for a random
-    action among the safe ones. The agent thus only ever tries actions the shield allows, as it
+    action among the safe ones, before the shield keeps its plan for the action taken. The agent thus only ever tries actions the shield allows, as it
     will act when deployed under the same shield (Alshiekh et al. 2018's preemptive shield).
     TorchRL's ``Collector`` calls it as any ``td -> td`` policy.
 
     ``random_frames``: the first frames act uniformly at random among the safe actions, as the
     collector's own ``init_random_frames`` would among all of them (give the collector 0 then).
     A module holding the shield's policy, so that the collector finds its weights and device.
+    TorchRL's ``Collector`` calls its policy once when it is built, to find its output keys:
+    :meth:`restart` after building one forgets that call.
     """
 
     def __init__(self, shield, egreedy: EGreedyModule, *, random_frames: int = 0) -> None:
@@ -46,11 +48,14 @@ class ShieldedExploration(torch.nn.Module):
         )
 
     def forward(self, td: TensorDictBase) -> TensorDictBase:
-        td = self.shield(td)
-        if self.random_frames > 0:
-            self.random_frames -= td.numel()
-            return self.random(td)
-        return self.egreedy(td)
+        explore = self.random if self.random_frames > 0 else self.egreedy
+        self.random_frames -= td.numel() if self.random_frames > 0 else 0
+        return self.shield.act(td, explore=explore)
+
+    def restart(self, random_frames: int) -> None:
+        """``random_frames`` random frames ahead and no plan in the shield, as if never called."""
+        self.random_frames = int(random_frames)
+        self.shield.forget()
 
 
 def shielded(build, policy, env):
@@ -63,3 +68,9 @@ def shielded(build, policy, env):
     if base is None:
         raise ValueError("a shield needs gdrl's guide-dog env (its model and maps)")
     return build(policy, base)
+
+
+def trained_shield(config) -> str | None:
+    """The name of the shield a run config trained under (``shield=pair|map``), or ``None``."""
+    shield = config.get("shield") or {}
+    return str(shield.get("name")) if shield.get("build") else None

@@ -114,6 +114,14 @@ class Shield:
         return nxt, unsafe(contact)
 
     def __call__(self, td: TensorDictBase) -> TensorDictBase:
+        """The policy's best safe action for each world of ``td`` (TorchRL's rollouts and
+        collectors call a policy with the tensordict alone)."""
+        return self.act(td)
+
+    def act(self, td: TensorDictBase, explore=None) -> TensorDictBase:
+        """:meth:`__call__`, after which ``explore`` (a module such as TorchRL's
+        ``EGreedyModule`` reading ``action_mask``) may swap the action for another allowed one;
+        the plan the shield keeps is the one of the action taken."""
         td = self.policy(td)
         proposed, values = td["action"].clone(), td["action_value"].clone()
         n, rows = self.env.action_set.n, torch.arange(td.batch_size[0], device=self.env.device)
@@ -130,12 +138,18 @@ class Shield:
         td.set("action_mask", mask)
         self.select(td)  # writes the masked values into action_value: the policy's go back
         td.set("action_value", values)
+        replaced = (td["action"] != proposed).reshape(rows.shape[0], -1).any(-1, keepdim=True)
+        td.set("shielded", replaced)  # the shield's own replacements, not exploration's
+        if explore is not None:
+            td = explore(td)
         action = td["action"]
         chosen = action.argmax(-1) if action.shape == values.shape else action.reshape(-1)
         self._remember(now, chosen, found, follow, self.continuations[continuation[rows, chosen]])
-        replaced = (action != proposed).reshape(rows.shape[0], -1).any(-1, keepdim=True)
-        td.set("shielded", replaced)
         return td
+
+    def forget(self) -> None:
+        """Drops the plans kept so far (the next step of every world searches afresh)."""
+        self._plan = None
 
     def _backup(self, now: TensorDictBase) -> Tensor:
         """``(B,)``: the next action of each world's plan, or -1 where there is none: the plan
