@@ -9,7 +9,8 @@ from torchrl.data import Categorical
 from torchrl.modules import QValueActor
 
 from gdrl.agent import make_loss
-from gdrl.models import D3QN, DuelingHead, dueling_mlp, paper_conv_trunk
+from gdrl.models import D3QN, DuelingHead, bf16_is_fast, dueling_mlp, paper_conv_trunk
+from gdrl.models import d3qn as d3qn_module
 
 
 def test_eq7_aggregation_on_known_numbers():
@@ -105,6 +106,22 @@ def test_bf16_trunk_keeps_float32_q_values_close_to_fp32():
     assert bf16.features[0].weight.grad.dtype == torch.float32
     with pytest.raises(ValueError, match="trunk_dtype"):
         D3QN(5, trunk_dtype="float16")
+
+
+@pytest.mark.parametrize("fast", [True, False])
+def test_auto_trunk_runs_bf16_only_where_the_device_has_bf16_kernels(fast, monkeypatch):
+    monkeypatch.setitem(d3qn_module._BF16_FAST, "cpu", fast)
+    net = D3QN(5, frame_stack=4, trunk_dtype="auto")
+    seen = []
+    net.features[0].register_forward_hook(lambda module, args, out: seen.append(out.dtype))
+    q = net(torch.randint(0, 256, (2, 4, 64, 64), dtype=torch.uint8))
+    assert seen == [torch.bfloat16 if fast else torch.float32] and q.dtype == torch.float32
+    assert net.bf16(torch.zeros(1, device="meta")) is False  # no bf16 kernels known there
+
+
+def test_the_cpu_bf16_query_is_onednns(monkeypatch):
+    monkeypatch.delitem(d3qn_module._BF16_FAST, "cpu", raising=False)
+    assert bf16_is_fast("cpu") == torch.ops.mkldnn._is_mkldnn_bf16_supported()
 
 
 def test_dueling_mlp_is_torchrl_and_uses_eq7():

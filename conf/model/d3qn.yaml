@@ -10,5 +10,6 @@ network:
   pool: 2
   value_hidden: 256          # the text says 256; Table 2 lists 512
   advantage_hidden: 256
-  trunk_dtype: float32       # bfloat16: the conv trunk under autocast (CPU AMX / GPU); head fp32
+  trunk_dtype: float32       # bfloat16: the conv trunk under autocast (CPU AMX / GPU); head fp32;
+                             # auto: bfloat16 where the device has bf16 kernels, else float32
   channels_last: true        # NHWC weights and input for the trunk (faster oneDNN convolutions)

@@ -2,13 +2,22 @@
 dueling network. No dependency on the app."""
 
 from gdrl.models.crowd import CrowdAttention, CrowdAttentionDQN
-from gdrl.models.d3qn import D3QN, DuelingHead, dueling_mlp, paper_conv_trunk
+from gdrl.models.d3qn import (
+    D3QN,
+    TRUNK_DTYPES,
+    DuelingHead,
+    bf16_is_fast,
+    dueling_mlp,
+    paper_conv_trunk,
+)
 
 __all__ = [
     "D3QN",
+    "TRUNK_DTYPES",
     "CrowdAttention",
     "CrowdAttentionDQN",
     "DuelingHead",
+    "bf16_is_fast",
     "dueling_mlp",
     "paper_conv_trunk",
 ]

@@ -15,7 +15,25 @@ from torch import Tensor, nn
 from torchrl.modules import MLP
 from torchrl.modules.models.models import DuelingMlpDQNet  # not re-exported by torchrl.modules
 
-__all__ = ["D3QN", "DuelingHead", "dueling_mlp", "paper_conv_trunk"]
+__all__ = ["D3QN", "TRUNK_DTYPES", "DuelingHead", "bf16_is_fast", "dueling_mlp", "paper_conv_trunk"]
+
+TRUNK_DTYPES = ("float32", "bfloat16", "auto")
+_BF16_FAST: dict[str, bool] = {}  # by device type; filled on a first, eager forward
+
+
+def bf16_is_fast(device_type: str) -> bool:
+    """Whether bf16 convolutions run on native kernels on ``device_type``: a CUDA card with bf16,
+    or a CPU on which oneDNN has bf16 kernels (AVX-512 BF16 or AMX). Elsewhere oneDNN emulates
+    bf16, and the D3QN trunk's forward and backward ran 7.5x slower than in float32 (an AVX2
+    EPYC, ``docs/performance.md``). Asked once per device type."""
+    if device_type not in _BF16_FAST:
+        if device_type == "cuda":
+            _BF16_FAST[device_type] = bool(torch.cuda.is_bf16_supported())
+        elif device_type == "cpu":  # torch has no public query; its own tests use this one
+            _BF16_FAST[device_type] = bool(torch.ops.mkldnn._is_mkldnn_bf16_supported())
+        else:
+            _BF16_FAST[device_type] = False
+    return _BF16_FAST[device_type]
 
 
 def paper_conv_trunk(
@@ -87,9 +105,10 @@ class D3QN(nn.Module):
         value_hidden, advantage_hidden: hidden units of each stream (the text says 256, the
             table 512).
         trunk_dtype: ``"float32"``, or ``"bfloat16"`` to run the conv trunk under autocast
-            (oneDNN's bf16 kernels on CPUs with AMX or AVX-512 bf16, tensor cores on GPUs). The
-            features are cast back to float32, so the value and advantage streams, the Q-values
-            and the TD targets keep float32 precision.
+            (oneDNN's bf16 kernels on CPUs with AMX or AVX-512 bf16, tensor cores on GPUs), or
+            ``"auto"``: bfloat16 where the device has those kernels (:func:`bf16_is_fast`),
+            float32 elsewhere. The features are cast back to float32, so the value and
+            advantage streams, the Q-values and the TD targets keep float32 precision.
         channels_last: keep the conv trunk's weights and its input in the channels-last memory
             layout (NHWC), which oneDNN's convolutions run faster on the CPU (1.6x per update,
             ``docs/performance.md``); the same maths in another layout.
@@ -110,14 +129,20 @@ class D3QN(nn.Module):
         super().__init__()
         if frame_stack < 1:
             raise ValueError(f"frame_stack must be >= 1, got {frame_stack}")
-        if trunk_dtype not in ("float32", "bfloat16"):
-            raise ValueError(f"trunk_dtype must be float32 or bfloat16, got {trunk_dtype!r}")
+        if trunk_dtype not in TRUNK_DTYPES:
+            raise ValueError(f"trunk_dtype must be one of {TRUNK_DTYPES}, got {trunk_dtype!r}")
         self.trunk_dtype = trunk_dtype
         self.features = paper_conv_trunk(frame_stack, num_cells, kernel_size, pool)
         self.channels_last = channels_last
         if channels_last:
             self.features.to(memory_format=torch.channels_last)
         self.head = DuelingHead(num_actions, value_hidden, advantage_hidden)
+
+    def bf16(self, frames: Tensor) -> bool:
+        """Whether the trunk runs in bfloat16 on the device of ``frames``."""
+        if self.trunk_dtype == "auto":
+            return bf16_is_fast(frames.device.type)
+        return self.trunk_dtype == "bfloat16"
 
     def forward(self, frames: Tensor, state: Tensor | None = None) -> Tensor:
         batch = frames.shape[:-3]
@@ -126,9 +151,7 @@ class D3QN(nn.Module):
             frames = frames.contiguous(memory_format=torch.channels_last)
         if frames.dtype == torch.uint8:
             frames = frames / 255.0  # to float32 in one pass, in the layout it has
-        with torch.autocast(
-            frames.device.type, dtype=torch.bfloat16, enabled=self.trunk_dtype == "bfloat16"
-        ):
+        with torch.autocast(frames.device.type, dtype=torch.bfloat16, enabled=self.bf16(frames)):
             features = self.features(frames).float()
         if state is not None:
             features = torch.cat((features, state.reshape(features.shape[0], -1).float()), dim=-1)
