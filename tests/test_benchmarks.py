@@ -32,6 +32,7 @@ BENCH = Path(__file__).resolve().parents[1] / "benchmarks"
         ("march.py", ["--compact-every", "0"], "--compact-every must be >= 1"),
         ("floorplans.py", ["--episodes", "0"], "--episodes must be >= 1"),
         ("followers.py", ["--repeats", "0"], "--batch, --steps and --repeats must be >= 1"),
+        ("trunk_dtype.py", ["--batch", "0"], "--rounds and --batch must be >= 1"),
     ],
 )
 def test_nonsense_settings_are_refused(script, args, message):
