@@ -2,7 +2,8 @@
 # The paper's observation and network (4 stacked 64 x 64 situation-assessment frames, the
 # Table 2 D3QN) with settings that learn within an hour of CPU: d3qn_fast's replay ratio,
 # annealed exploration and soft target (instead of Table 3's), the conv trunk in bfloat16 where
-# the device has bf16 kernels, and a 55-minute budget. Each change is measured in docs/frames.md; the paper's own: experiment=paper.
+# the device has bf16 kernels, and a 55-minute budget. Each change is measured in
+# docs/frames.md; the paper's own: experiment=paper.
 defaults:
   - override /model: d3qn
   - override /algo: d3qn_fast
