@@ -14,7 +14,7 @@ model:
   network:
     trunk_dtype: auto        # bfloat16 where the device has bf16 kernels (1.66x the float32
                              # learner on AVX-512 BF16; no worse per frame), else float32 (bf16
-                             # emulated on an AVX2 CPU: 7.5x slower)
+                             # emulated on an AVX2 CPU: 6.4x slower)
 algo:
   n_steps: 1                 # 3-step targets learnt no faster per frame (docs/frames.md)
 time_limit_min: 55           # [min] of the training loop, then select and evaluate

@@ -24,7 +24,7 @@ _BF16_FAST: dict[str, bool] = {}  # by device type; filled on a first, eager for
 def bf16_is_fast(device_type: str) -> bool:
     """Whether bf16 convolutions run on native kernels on ``device_type``: a CUDA card with bf16,
     or a CPU on which oneDNN has bf16 kernels (AVX-512 BF16 or AMX). Elsewhere oneDNN emulates
-    bf16, and the D3QN trunk's forward and backward ran 7.5x slower than in float32 (an AVX2
+    bf16, and the D3QN trunk's forward and backward ran 6.4x slower than in float32 (an AVX2
     EPYC, ``docs/performance.md``). Asked once per device type."""
     if device_type not in _BF16_FAST:
         if device_type == "cuda":
