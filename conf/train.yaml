@@ -22,7 +22,8 @@ time_limit_min: null     # [min] of the training loop: then stop collecting and 
                          # algo.total_frames (select, evaluate), the lr and epsilon schedules
                          # where they are; resume trains on; null: no limit
 optimized_metric: success_rate  # the eval.json summary key that main returns to sweepers
-variant: null            # the agent's name in gdrl.report's tables; null: "D3QN REWARD (SCENARIO-trained)"
+variant: null            # the run's name in gdrl.report (null: its reward, + the shield it trained
+                         # under) and gdrl.evaluate's (null: "D3QN REWARD (SCENARIO-trained)")
 
 eval:
   episodes: 64           # [episodes] of the held-out set (pool episodes 0..N-1)

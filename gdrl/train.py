@@ -394,7 +394,17 @@ def _run_facts(cfg: DictConfig, state: TrainState, timer: PhaseTimer) -> dict[st
         "reward": str(cfg.reward.get("name", "")) if guide_dog else "env",
         "scenario": str(cfg.env.get("scenario", cfg.env.get("id", ""))),
         **({"trained_shield": str(cfg.shield.name)} if shield_build(cfg) is not None else {}),
+        **report_variant(cfg),
     }
+
+
+def report_variant(cfg: DictConfig) -> dict[str, str]:
+    """``{"variant": NAME}`` where ``gdrl.report`` should not name the run by its reward alone:
+    the run's ``variant=NAME``, or its reward and the shield it trained under."""
+    if cfg.get("variant"):
+        return {"variant": str(cfg.variant)}
+    shield = trained_shield(cfg)
+    return {"variant": f"{cfg.reward.get('name', '')} + {shield} shield"} if shield else {}
 
 
 one_line_composition_errors()  # an override Hydra cannot compose: one line, exit 2

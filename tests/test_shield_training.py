@@ -16,7 +16,7 @@ from gdrl.baselines.model import model_move, model_state
 from gdrl.checkpoint import load_checkpoint
 from gdrl.evaluate import agent_variant, evaluate_checkpoint
 from gdrl.shield import Shield, ShieldedExploration
-from gdrl.train import build_envs, train
+from gdrl.train import build_envs, report_variant, train
 from gdrl.training.selection import make_selection
 from tests.conftest import TINY, composed
 from tests.test_shield import LEFT, RIGHT, SLOWER, actor, room
@@ -121,7 +121,7 @@ def test_a_run_under_the_pair_shield_collects_and_is_evaluated_under_it(
     assert all(mask.gather(-1, action[..., None]).all() for _, mask, action in steps)
     random = sum(r for r, _, _ in steps) * cfg.env.batch_size[0]
     assert random == cfg.algo.init_random_frames
-    assert summary["trained_shield"] == "pair"
+    assert summary["trained_shield"] == "pair" and summary["variant"] == "paper + pair shield"
     assert "shield_interventions_per_episode" in summary  # a shielded evaluation counts them
     config = load_checkpoint(tmp_path / "checkpoint.pt")["config"]
     assert agent_variant(config) == "D3QN paper (random-trained, pair shield)"
@@ -132,6 +132,7 @@ def test_a_run_under_the_pair_shield_collects_and_is_evaluated_under_it(
     plain = train(composed(*TINY), tmp_path / "plain")
     assert not Recording.calls  # without a shield, the agent's own epsilon-greedy collects
     assert "trained_shield" not in plain and "shield_interventions_per_episode" not in plain
+    assert "variant" not in plain  # gdrl.report names it by its reward
     config = load_checkpoint(tmp_path / "plain" / "checkpoint.pt")["config"]
     assert agent_variant(config) == "D3QN paper (random-trained)"
 
@@ -152,3 +153,11 @@ def test_validation_runs_under_the_runs_shield():
 
     make_selection(cfg, agent.actor, "cpu", shield=recording).consider(0)
     assert calls and calls[0] == cfg.eval.episodes  # every validation world, each step
+
+
+def test_gdrl_report_names_a_run_by_its_variant_or_its_shield():
+    assert report_variant(composed("variant=mine", "shield=pair")) == {"variant": "mine"}
+    assert report_variant(composed("shield=map", "reward=robot_only")) == {
+        "variant": "robot_only + map shield"
+    }
+    assert report_variant(composed()) == {}

@@ -17,9 +17,10 @@ class ShieldedExploration(torch.nn.Module):
     ``shield`` (a :class:`~gdrl.shield.Shield` over the Q-value actor) takes the best action it
     finds safe and writes ``action_mask``; ``egreedy`` (TorchRL's ``EGreedyModule``, built with
     ``action_mask_key="action_mask"``) then swaps it, with probability epsilon, for a random
-    action among the safe ones, before the shield keeps its plan for the action taken. The agent thus only ever tries actions the shield allows, as it
-    will act when deployed under the same shield (Alshiekh et al. 2018's preemptive shield).
-    TorchRL's ``Collector`` calls it as any ``td -> td`` policy.
+    action among the safe ones, before the shield keeps its plan for the action taken. The agent
+    thus only ever tries actions the shield allows, as it will act when deployed under the same
+    shield (Alshiekh et al. 2018's preemptive shield). TorchRL's ``Collector`` calls it as any
+    ``td -> td`` policy.
 
     ``random_frames``: the first frames act uniformly at random among the safe actions, as the
     collector's own ``init_random_frames`` would among all of them (give the collector 0 then).
