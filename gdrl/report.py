@@ -1,7 +1,8 @@
 """The report of a multirun: ``python -m gdrl.report DIR`` (DIR: a multirun directory).
 
 It finds every run under DIR (a directory with ``.hydra/config.yaml``) and groups the runs by
-variant (the reward config's ``name``). For each variant it writes into ``DIR/report.md``:
+variant (the summary's ``variant``: a training run's ``variant=NAME`` or its reward and the
+shield it trained under; else the reward config's ``name``). For each variant it writes into ``DIR/report.md``:
 
 * the final evaluation metrics (``eval.json``) as mean and 95% bootstrap CI over seeds
   (``scipy.stats.bootstrap``), with the number of seeds;
@@ -116,7 +117,7 @@ def find_runs(root: str | Path) -> list[Run]:
 
 def _identify(run: Run, config: dict) -> None:
     """A run's kind, variant and scenario: a baseline by its policy's name, an evaluated
-    checkpoint by its agent (``variant``), a training run by its reward."""
+    checkpoint by its agent (``variant``), a training run by its ``variant`` or its reward."""
     summary = run.summary
     run.kind = "baseline" if summary.get("policy") else "agent"
     run.variant = str(summary.get("policy") or summary.get("variant") or run.variant)

@@ -7,7 +7,8 @@
 #   python -m gdrl.train experiment=corridor
 #   python -m gdrl.train -m experiment=corridor seed=0,1,2
 # README "Results" has its numbers against the baselines; docs/tuning.md how it was chosen.
-variant: D3QN corridor reference
+variant: D3QN corridor reference  # gdrl.report and gdrl.evaluate's name for it (a reward sweep:
+                                  # variant=null, as experiment=ablation_follower sets)
 optimized_metric: safe_success_rate
 env:
   scenario: corridor
