@@ -16,6 +16,11 @@ an update (``torch.utils.flop_counter``: the online network's forward and backwa
 forward), the rate they are done at, and that rate's share of the machine's GEMM rate measured in
 the same run (a float32 and a bf16 2048 x 2048 matmul): the FLOP bound is the update's FLOPs at
 that rate.
+
+The bf16 variants run only where the CPU has bf16 kernels (``--bf16 auto``, oneDNN's own query,
+:func:`gdrl.models.bf16_is_fast`): elsewhere oneDNN emulates bf16 at several times float32's
+cost (``benchmarks/trunk_dtype.py``), and those variants alone would take most of the run.
+``--bf16 on`` times them anyway, ``off`` never.
 """
 
 from __future__ import annotations
@@ -34,6 +39,7 @@ from torchrl.data.postprocs import MultiStep
 
 from gdrl.agent import build_agent
 from gdrl.envs.factory import make_env
+from gdrl.models import bf16_is_fast
 
 VARIANTS = ("eager", "fused Adam", "compiled loss", "fused Adam + compiled loss")
 FRAME_VARIANTS = (
@@ -54,12 +60,15 @@ def main(argv=None) -> list[dict]:
     parser.add_argument("--rounds", type=int, default=7)
     parser.add_argument("--updates", type=int, default=32, help="updates per timed round")
     parser.add_argument("--observation", choices=["vector", "frames"], default="vector")
+    parser.add_argument(
+        "--bf16", choices=["auto", "on", "off"], default="auto", help="time the bf16 variants"
+    )
     args = parser.parse_args(argv)
     if args.rounds < 1 or args.updates < 1:
         parser.error("--rounds and --updates must be >= 1")
+    names = variant_names(args.observation, args.bf16)
     cfg = train_config(args.observation)
     filler = _filled_agent(cfg)
-    names = VARIANTS if args.observation == "vector" else FRAME_VARIANTS
     steps = {name: _variant(cfg, filler, name) for name in names}
     times = {name: [] for name in names}
     for _ in range(args.rounds):
@@ -69,12 +78,15 @@ def main(argv=None) -> list[dict]:
                 step()
             times[name].append((time.perf_counter() - start) / args.updates * 1000)
     flops = _update_flops(cfg, filler.env)
-    peak = {dtype: _gemm_rate(dtype) for dtype in (torch.float32, torch.bfloat16)}
+    dtypes = (
+        (torch.float32, torch.bfloat16) if any("bf16" in n for n in names) else (torch.float32,)
+    )
+    peak = {dtype: _gemm_rate(dtype) for dtype in dtypes}
     base = statistics.median(times["eager"])
     records = []
+    rates = ", ".join(f"{r / 1e9:.0f} GFLOP/s {str(d)[6:]}" for d, r in peak.items())
     print(
-        f"{args.observation} learner, {flops / 1e9:.2f} GFLOP per update; GEMM rate here: "
-        f"{peak[torch.float32] / 1e9:.0f} GFLOP/s float32, {peak[torch.bfloat16] / 1e9:.0f} bf16"
+        f"{args.observation} learner, {flops / 1e9:.2f} GFLOP per update; GEMM rate here: {rates}"
     )
     print(f"{'learner':<56} {'ms/update':>10} {'speed-up':>9} {'GFLOP/s':>8} {'of GEMM':>8}")
     for name in names:
@@ -100,6 +112,20 @@ def main(argv=None) -> list[dict]:
     if args.json:
         write_records(args.json, records)
     return records
+
+
+def variant_names(observation: str, bf16: str = "auto") -> tuple[str, ...]:
+    """The variants to time: the vector learner's, or the CNN's with the bf16 ones only where
+    ``bf16`` (``auto``: this CPU has bf16 kernels; ``on``; ``off``) says."""
+    if observation == "vector":
+        return VARIANTS
+    if bf16 not in ("auto", "on", "off"):
+        raise ValueError(f"learner benchmark: bf16 must be auto, on or off, got {bf16!r}")
+    if bf16 == "on" or (bf16 == "auto" and bf16_is_fast("cpu")):
+        return FRAME_VARIANTS
+    if bf16 == "auto":
+        print("no bf16 kernels on this CPU (oneDNN): the bf16 variants are skipped (--bf16 on)")
+    return tuple(name for name in FRAME_VARIANTS if "bf16" not in name)
 
 
 def _filled_agent(cfg):

@@ -18,6 +18,7 @@ else:
 
     from gdrl import config as _config  # noqa: F401  (registers the Hydra schemas)
     from gdrl.baselines import feasibility as _feasibility  # noqa: F401  (the pools' oracle)
+    from gdrl.baselines import routes as _routes  # noqa: F401  (env.route=lattice)
     from gdrl.envs.config import GuideDogConfig
     from gdrl.envs.factory import make_env
     from gdrl.envs.guide_dog import GuideDogEnv

@@ -61,3 +61,20 @@ def test_gpu_script_says_so_without_cuda():
         [sys.executable, str(BENCH / "gpu.py")], capture_output=True, text=True, timeout=120
     )
     assert result.returncode == 0 and "no CUDA device" in result.stdout
+
+
+@pytest.mark.parametrize(
+    "fast, bf16, timed",
+    [(True, "auto", True), (False, "auto", False), (False, "on", True), (True, "off", False)],
+)
+def test_learner_times_bf16_only_where_the_cpu_has_kernels(monkeypatch, fast, bf16, timed):
+    monkeypatch.syspath_prepend(str(BENCH))
+    import learner
+
+    monkeypatch.setattr(learner, "bf16_is_fast", lambda device_type: fast)
+    names = learner.variant_names("frames", bf16)
+    assert any("bf16" in name for name in names) is timed
+    assert "eager" in names and "channels_last + fused Adam + compiled loss (the default)" in names
+    assert learner.variant_names("vector", bf16) == learner.VARIANTS
+    with pytest.raises(ValueError, match="bf16 must be auto, on or off"):
+        learner.variant_names("frames", "maybe")

@@ -106,6 +106,11 @@ class GuideDogConfig:
     # which drawn episodes the lattice oracle (gdrl.baselines.feasibility) must find a plan for,
     # the others replaced by new draws: auto (floorplan ones), all, or none
     feasibility: str = "auto"
+    # where the local targets lie: grid (along the global path, the grid's shortest path inflated
+    # by safety_margin) or lattice (along the pair's own route, the lattice oracle's plan, which
+    # swings wide before a door so the person clears the jamb; every episode then needs a plan,
+    # so the oracle checks all drawn ones: gdrl.baselines.routes)
+    route: str = "grid"
     mixture: dict[str, float] = field(default_factory=lambda: {"random": 1.0, "corridor": 1.0})
     # scenario=map: a ROS map_server YAML (PGM/PNG image), or a directory of them to draw from
     map_file: str | None = None
@@ -202,6 +207,13 @@ class GuideDogConfig:
         if self.feasibility not in ("auto", "all", "none"):
             raise ValueError(
                 f"{prefix}.feasibility must be auto, all or none, got {self.feasibility!r}"
+            )
+        if self.route not in ("grid", "lattice"):
+            raise ValueError(f"{prefix}.route must be grid or lattice, got {self.route!r}")
+        if self.route == "lattice" and self.feasibility == "none":
+            raise ValueError(
+                f"{prefix}.route=lattice routes along the lattice oracle's plans: it needs "
+                f"{prefix}.feasibility auto or all, not none"
             )
         if self.backend not in BACKENDS:
             raise ValueError(f"{prefix}.backend must be one of {BACKENDS}, got {self.backend!r}")

@@ -141,6 +141,7 @@ class GuideDogEnv(StepContinuingResets, StateViews, Sensing, ScenarioPools, EnvB
         self.use_pool(self.pool)
         # what the lattice oracle rejected and replaced (env.feasibility; gdrl.envs.pools)
         self.feasibility = None if given else self.check_feasibility(cfg.feasibility)
+        self.routes = self.plan_routes(cfg.route)  # env.route; a given pool's too
         self._make_specs()
         self._init_state()
         self.set_seed(cfg.seed)

@@ -12,10 +12,12 @@ from gdrl.envs.crowd import Crowd
 from gdrl.world.pool import ScenarioPool
 from gdrl.world.scenarios import GENERATED, build_pool
 
-__all__ = ["FEASIBILITY_ORACLES", "ScenarioPools"]
+__all__ = ["FEASIBILITY_ORACLES", "ROUTE_PLANNERS", "ScenarioPools"]
 
 # name -> oracle(env, mode): checks the env's pool, replaces what fails, returns its report
 FEASIBILITY_ORACLES: dict = {}
+# env.route -> planner(env): gives the env's pool local targets along its routes, returns a report
+ROUTE_PLANNERS: dict = {}
 
 
 class ScenarioPools:
@@ -65,6 +67,8 @@ class ScenarioPools:
     def check_feasibility(self, mode: str):
         """Runs the registered oracle on the pool (``env.feasibility`` ``mode``); ``None`` with
         ``none`` or when it checks nothing."""
+        if self.config.route != "grid" and mode == "auto":
+            mode = "all"  # a route along a plan: every episode needs one
         if mode == "none":
             return None
         if "lattice" not in FEASIBILITY_ORACLES:
@@ -73,3 +77,15 @@ class ScenarioPools:
                 "(import gdrl.baselines.feasibility), or set env.feasibility=none"
             )
         return FEASIBILITY_ORACLES["lattice"](self, mode)
+
+    def plan_routes(self, route: str):
+        """Gives the pool local targets along ``route``'s routes (``env.route``) with the
+        registered planner; ``None`` with ``grid``, the targets the pool was built with."""
+        if route == "grid":
+            return None
+        if route not in ROUTE_PLANNERS:
+            raise RuntimeError(
+                f"env.route={route}: no route planner is registered "
+                "(import gdrl.baselines.routes), or set env.route=grid"
+            )
+        return ROUTE_PLANNERS[route](self)

@@ -6,6 +6,7 @@ select and join pools (what replacing infeasible draws needs), maps and all.
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass, field, fields
 
 import numpy as np
@@ -13,6 +14,7 @@ import torch
 from torch import Tensor
 
 from gdrl.sim.grid import GridStack
+from gdrl.world.planning import local_targets
 
 __all__ = ["ScenarioPool", "cat_pools"]
 
@@ -58,6 +60,24 @@ class ScenarioPool:
     @property
     def num_episodes(self) -> int:
         return self.start.shape[0]
+
+    def with_routes(self, routes: list[np.ndarray], spacing: float) -> ScenarioPool:
+        """The same episodes with their local targets every ``spacing`` metres along ``routes``
+        (one ``(P_e, 2)`` array [m] per episode, ending at its goal) instead of along the global
+        path; ``paths`` and ``path_length`` (SPL's shortest path) stay the grid's."""
+        if len(routes) != self.num_episodes:
+            raise ValueError(f"with_routes: {len(routes)} routes for {self.num_episodes} episodes")
+        targets = [local_targets(np.asarray(r, dtype=np.float64), spacing) for r in routes]
+        most = max(len(t) for t in targets)
+        padded = np.stack(
+            [np.concatenate((t, np.repeat(t[-1:], most - len(t), 0))) for t in targets]
+        )
+        device = self.start.device
+        return dataclasses.replace(
+            self,
+            targets=torch.as_tensor(padded, dtype=torch.float32, device=device),
+            num_targets=torch.as_tensor([len(t) for t in targets], device=device),
+        )
 
     def take(self, index: Tensor) -> ScenarioPool:
         """The pool of episodes ``index`` ``(n,)``, in that order, with only their maps."""
