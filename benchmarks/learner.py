@@ -117,10 +117,10 @@ def main(argv=None) -> list[dict]:
 def variant_names(observation: str, bf16: str = "auto") -> tuple[str, ...]:
     """The variants to time: the vector learner's, or the CNN's with the bf16 ones only where
     ``bf16`` (``auto``: this CPU has bf16 kernels; ``on``; ``off``) says."""
-    if observation == "vector":
-        return VARIANTS
     if bf16 not in ("auto", "on", "off"):
         raise ValueError(f"learner benchmark: bf16 must be auto, on or off, got {bf16!r}")
+    if observation == "vector":
+        return VARIANTS
     if bf16 == "on" or (bf16 == "auto" and bf16_is_fast("cpu")):
         return FRAME_VARIANTS
     if bf16 == "auto":

@@ -189,6 +189,8 @@ def evaluate_env(
         summary["by_difficulty"] = by_difficulty(results)
         if base.feasibility is not None:  # the share of drawn episodes the lattice rejected
             summary["feasibility_rejected_share"] = base.feasibility.rejected_share
+        if base.routes is not None:  # env.route: episodes that kept the grid's targets
+            summary["routes_kept"] = base.routes.kept
     if hasattr(policy, "stats"):  # a planner's own counts (plans found, planning time)
         summary.update(policy.stats())
     payload = eval_payload(summary, results, trajectories=opts.plot_episodes)

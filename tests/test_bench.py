@@ -393,3 +393,17 @@ def test_a_ros_map_suite_keeps_the_maps_resolution_and_origin(tmp_path):
     )
     assert grids.resolution == 0.05 and grids.origin == (-2.0, 1.5)
     assert torch.equal(grids.inflated, env.pool.grids.inflated)
+
+
+def test_a_contender_routed_along_the_lattice_takes_a_suite_routed(tiny_suite):
+    """``env.route=lattice`` is the contender's own: the suite's episodes, unchecked, get their
+    targets along the lattice's plans (and those without one keep the suite's)."""
+    from gdrl.bench.run import suite_env
+
+    suite = read_suite(tiny_suite)
+    env = suite_env(compose(["env.lidar.compile=false", "env.route=lattice"]), suite)
+    assert env.feasibility is None and env.routes.planned + env.routes.kept == 8
+    assert env.routes.planned >= 6  # the held-out random maps the lattice plans (8 of 8 at seed 0)
+    frozen = suite.pool()
+    assert torch.equal(env.pool.start, frozen.start) and torch.equal(env.pool.goal, frozen.goal)
+    assert not torch.equal(env.pool.targets[:, :3], frozen.targets[:, :3])

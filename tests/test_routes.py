@@ -35,6 +35,11 @@ def test_with_routes_places_targets_every_spacing_along_each_route_to_its_goal()
     assert torch.allclose(routed.targets[1, :2], torch.tensor([[1.0, 0.0], [2.4, 0.0]]))
     assert torch.equal(routed.targets[1, 2:], routed.targets[1, 1:2].expand(4, 2))  # the goal pads
     assert torch.equal(routed.path_length, pool.path_length) and routed.paths is pool.paths
+    assert routed.num_targets.dtype == torch.long
+    half = pool.with_routes([None, straight], spacing=1.0)  # the first keeps its own targets
+    n = int(pool.num_targets[0])
+    assert int(half.num_targets[0]) == n and torch.equal(half.targets[0, :n], pool.targets[0, :n])
+    assert torch.allclose(half.targets[1, :2], routed.targets[1, :2])
     with pytest.raises(ValueError, match="1 routes for 2 episodes"):
         pool.with_routes([bend], spacing=1.0)
 
@@ -77,7 +82,7 @@ def test_an_episode_without_a_plan_keeps_its_grid_targets(monkeypatch):
     "overrides, message",
     [
         ({"route": "voronoi"}, "env.route must be grid or lattice, got 'voronoi'"),
-        ({"route": "lattice", "feasibility": "none"}, "it needs env.feasibility auto or all"),
+        ({"route": "lattice", "feasibility": "none"}, "needs env.feasibility auto or all"),
     ],
 )
 def test_bad_routes_name_their_key(overrides, message):

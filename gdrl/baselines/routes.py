@@ -10,9 +10,12 @@ positions, so the targets lead the pair along a route it is known to be able to 
 
 The plans use the feasibility oracle's settings (:data:`gdrl.baselines.feasibility.ORACLE`),
 and a drawn pool has been checked by the oracle first (``env.route=lattice`` makes
-``env.feasibility=auto`` check every episode), so every drawn episode has one. A given pool
-(a frozen suite's) is routed too; an episode without a plan keeps its grid targets, and
-:class:`Routes` counts them.
+``env.feasibility=auto`` check every episode), so every drawn episode has had a plan. They are
+planned again here, against the same grid targets; the search is batched, and a second search
+may miss one the first found (1 of a 256-episode floor-plan pool). A given pool (a frozen
+suite's) is routed too. An episode without a plan keeps its targets, and :class:`Routes`
+counts them. Only the targets change: the people of ``env.pedestrians.routes=path`` still walk
+the global path.
 """
 
 from __future__ import annotations
@@ -48,18 +51,18 @@ class Routes:
         )
 
 
-def planned_routes(env) -> tuple[list[np.ndarray], np.ndarray]:
+def planned_routes(env) -> tuple[list[np.ndarray | None], np.ndarray]:
     """The robot's planned positions ``(L_e + 1, 2)`` [m] from start to goal for every episode
     of ``env``'s pool, the goal appended (a plan ends within the reach radius of it), and
-    ``found`` ``(E,)``; an episode without a plan gets its grid path."""
+    ``found`` ``(E,)``; ``None`` for an episode without a plan."""
     pool = env.pool
     plan = LatticePlanner(env, **ORACLE).plan_episodes()
     states = plan.states[..., :2].cpu().numpy()
     length, found = plan.length.cpu().numpy(), plan.found.cpu().numpy()
     goals = pool.goal.cpu().numpy()
     routes = [  # per episode, on the host, once per pool: routes of differing lengths
-        np.concatenate((states[e, : length[e] + 1], goals[e : e + 1])) if found[e] else path
-        for e, path in enumerate(pool.paths)
+        np.concatenate((states[e, : length[e] + 1], goals[e : e + 1])) if found[e] else None
+        for e in range(pool.num_episodes)
     ]
     return routes, found
 
@@ -68,7 +71,9 @@ def lattice_routes(env) -> Routes:
     """Gives ``env``'s pool local targets along the lattice's plans (module docstring)."""
     began = time.perf_counter()
     routes, found = planned_routes(env)
-    env.use_pool(env.pool.with_routes(routes, env.config.target_spacing))
+    # Only the targets change: the starts (and their cached scans) stay, and so do the people's
+    # routes (env.pedestrians.routes=path walks the global path, built from the grid's targets).
+    env.pool = env.pool.with_routes(routes, env.config.target_spacing)
     report = Routes(int(found.sum()), int((~found).sum()), time.perf_counter() - began)
     log.info("%s", report)
     return report

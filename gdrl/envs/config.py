@@ -210,11 +210,6 @@ class GuideDogConfig:
             )
         if self.route not in ("grid", "lattice"):
             raise ValueError(f"{prefix}.route must be grid or lattice, got {self.route!r}")
-        if self.route == "lattice" and self.feasibility == "none":
-            raise ValueError(
-                f"{prefix}.route=lattice routes along the lattice oracle's plans: it needs "
-                f"{prefix}.feasibility auto or all, not none"
-            )
         if self.backend not in BACKENDS:
             raise ValueError(f"{prefix}.backend must be one of {BACKENDS}, got {self.backend!r}")
         for name in ("dt", "target_radius", "max_steps", "substeps", "pool_size", "resolution"):

@@ -113,6 +113,7 @@ class GuideDogEnv(StepContinuingResets, StateViews, Sensing, ScenarioPools, EnvB
         pair = GuidePair(cfg.robot, spacing=cfg.resolution / 2, collide_cane=cfg.collide_cane)
         self._pair_template = pair
         # a given pool (a frozen suite's, gdrl.bench) is used as it is: not drawn, not checked
+        # (env.route still puts its targets along the pair's routes)
         given = pool is not None
         self.pool = pool if given else self.draw_pool(cfg.scenario, cfg.pool_size, self.pool_seed)
         self.pair = pair.to(self.device)

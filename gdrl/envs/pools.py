@@ -67,8 +67,14 @@ class ScenarioPools:
     def check_feasibility(self, mode: str):
         """Runs the registered oracle on the pool (``env.feasibility`` ``mode``); ``None`` with
         ``none`` or when it checks nothing."""
-        if self.config.route != "grid" and mode == "auto":
-            mode = "all"  # a route along a plan: every episode needs one
+        if self.config.route != "grid":  # a route along a plan: every episode needs one
+            self._route_planner(self.config.route)  # fail before the oracle's minutes, not after
+            if mode == "none":
+                raise ValueError(
+                    f"env.route={self.config.route} routes along the lattice oracle's plans: "
+                    "a drawn pool needs env.feasibility auto or all, not none"
+                )
+            mode = "all"
         if mode == "none":
             return None
         if "lattice" not in FEASIBILITY_ORACLES:
@@ -83,9 +89,13 @@ class ScenarioPools:
         registered planner; ``None`` with ``grid``, the targets the pool was built with."""
         if route == "grid":
             return None
+        return self._route_planner(route)(self)
+
+    @staticmethod
+    def _route_planner(route: str):
         if route not in ROUTE_PLANNERS:
             raise RuntimeError(
                 f"env.route={route}: no route planner is registered "
                 "(import gdrl.baselines.routes), or set env.route=grid"
             )
-        return ROUTE_PLANNERS[route](self)
+        return ROUTE_PLANNERS[route]

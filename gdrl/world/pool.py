@@ -61,13 +61,20 @@ class ScenarioPool:
     def num_episodes(self) -> int:
         return self.start.shape[0]
 
-    def with_routes(self, routes: list[np.ndarray], spacing: float) -> ScenarioPool:
+    def with_routes(self, routes: list[np.ndarray | None], spacing: float) -> ScenarioPool:
         """The same episodes with their local targets every ``spacing`` metres along ``routes``
-        (one ``(P_e, 2)`` array [m] per episode, ending at its goal) instead of along the global
-        path; ``paths`` and ``path_length`` (SPL's shortest path) stay the grid's."""
+        (one ``(P_e, 2)`` array [m] per episode, ending at its goal; ``None``: the episode keeps
+        its targets) instead of along the global path; ``paths`` and ``path_length`` (SPL's
+        shortest path) stay the grid's."""
         if len(routes) != self.num_episodes:
             raise ValueError(f"with_routes: {len(routes)} routes for {self.num_episodes} episodes")
-        targets = [local_targets(np.asarray(r, dtype=np.float64), spacing) for r in routes]
+        kept = self.targets.cpu().numpy().astype(np.float64)
+        targets = [
+            kept[e, : int(self.num_targets[e])]
+            if r is None
+            else local_targets(np.asarray(r, dtype=np.float64), spacing)
+            for e, r in enumerate(routes)
+        ]
         most = max(len(t) for t in targets)
         padded = np.stack(
             [np.concatenate((t, np.repeat(t[-1:], most - len(t), 0))) for t in targets]
@@ -76,7 +83,7 @@ class ScenarioPool:
         return dataclasses.replace(
             self,
             targets=torch.as_tensor(padded, dtype=torch.float32, device=device),
-            num_targets=torch.as_tensor([len(t) for t in targets], device=device),
+            num_targets=torch.as_tensor([len(t) for t in targets], dtype=torch.long, device=device),
         )
 
     def take(self, index: Tensor) -> ScenarioPool:
