@@ -4,7 +4,7 @@ The global path the pool is built with is the grid's shortest path, inflated by 
 margin: a robot on it turns round a door jamb as close as the margin lets it, and the person
 1.5 m behind on the cane cuts inside the turn, into the jamb. The hybrid-A* lattice
 (:class:`~gdrl.baselines.lattice.LatticePlanner`) plans the pair's own route with the env's
-model: where a door needs it, the robot swings wide first. With ``env.route=lattice`` the local
+model, so that on it the person clears the jambs as well as the robot. With ``env.route=lattice`` the local
 targets the agent is shown lie every ``env.target_spacing`` metres along the robot's planned
 positions, so the targets lead the pair along a route it is known to be able to drive.
 

@@ -107,9 +107,9 @@ class GuideDogConfig:
     # the others replaced by new draws: auto (floorplan ones), all, or none
     feasibility: str = "auto"
     # where the local targets lie: grid (along the global path, the grid's shortest path inflated
-    # by safety_margin) or lattice (along the pair's own route, the lattice oracle's plan, which
-    # swings wide before a door so the person clears the jamb; every episode then needs a plan,
-    # so the oracle checks all drawn ones: gdrl.baselines.routes)
+    # by safety_margin) or lattice (along the pair's own route, the lattice oracle's plan, on
+    # which by the model the person clears the jambs too; every episode then needs a plan, so
+    # the oracle checks all drawn ones: gdrl.baselines.routes)
     route: str = "grid"
     mixture: dict[str, float] = field(default_factory=lambda: {"random": 1.0, "corridor": 1.0})
     # scenario=map: a ROS map_server YAML (PGM/PNG image), or a directory of them to draw from

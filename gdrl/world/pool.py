@@ -16,7 +16,14 @@ from torch import Tensor
 from gdrl.sim.grid import GridStack
 from gdrl.world.planning import local_targets
 
-__all__ = ["ScenarioPool", "cat_pools"]
+__all__ = ["ScenarioPool", "cat_pools", "pad_targets"]
+
+
+def pad_targets(targets: list[np.ndarray]) -> np.ndarray:
+    """Episodes' local targets ``(T_e, 2)`` as one ``(E, max T_e, 2)`` array, each padded with
+    its last, the goal."""
+    most = max(len(t) for t in targets)
+    return np.stack([np.concatenate((t, np.repeat(t[-1:], most - len(t), 0))) for t in targets])
 
 
 @dataclass
@@ -68,21 +75,17 @@ class ScenarioPool:
         shortest path) stay the grid's."""
         if len(routes) != self.num_episodes:
             raise ValueError(f"with_routes: {len(routes)} routes for {self.num_episodes} episodes")
-        kept = self.targets.cpu().numpy().astype(np.float64)
+        kept, counts = self.targets.cpu().numpy().astype(np.float64), self.num_targets.tolist()
         targets = [
-            kept[e, : int(self.num_targets[e])]
+            kept[e, : counts[e]]
             if r is None
             else local_targets(np.asarray(r, dtype=np.float64), spacing)
             for e, r in enumerate(routes)
         ]
-        most = max(len(t) for t in targets)
-        padded = np.stack(
-            [np.concatenate((t, np.repeat(t[-1:], most - len(t), 0))) for t in targets]
-        )
         device = self.start.device
         return dataclasses.replace(
             self,
-            targets=torch.as_tensor(padded, dtype=torch.float32, device=device),
+            targets=torch.as_tensor(pad_targets(targets), dtype=torch.float32, device=device),
             num_targets=torch.as_tensor([len(t) for t in targets], dtype=torch.long, device=device),
         )
 

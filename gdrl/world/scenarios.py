@@ -44,7 +44,7 @@ from gdrl.world.buildings import FloorplanConfig, building_episode, floorplan_ma
 from gdrl.world.episodes import Episode, MapEpisodes, corridor_episode, fixed_start_random_goal
 from gdrl.world.passages import DoorwayConfig, JunctionConfig, doorway_map, junction_map
 from gdrl.world.planning import NoPathError, local_targets
-from gdrl.world.pool import ScenarioPool
+from gdrl.world.pool import ScenarioPool, pad_targets
 from gdrl.world.ros_map import load_ros_map, map_paths, stack_maps
 
 __all__ = [
@@ -415,10 +415,7 @@ def _as_pool(grids: GridStack, episodes: list[Episode], kinds, robot, target_spa
     """The episodes as device tensors, local targets padded with the goal, with each one's
     scenario and difficulty (:mod:`gdrl.world.difficulty`)."""
     all_targets = [local_targets(e.path, target_spacing) for e in episodes]
-    t_max = max(len(t) for t in all_targets)
-    padded = np.stack(
-        [np.concatenate((t, np.repeat(t[-1:], t_max - len(t), 0))) for t in all_targets]
-    )
+    padded = pad_targets(all_targets)
 
     def as_tensor(values, dtype=torch.float32):
         return torch.as_tensor(np.asarray(values), dtype=dtype, device=device)
