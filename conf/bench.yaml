@@ -1,5 +1,6 @@
 # python -m gdrl.bench checkpoint=PATH suite=standard      (a trained agent)
 # python -m gdrl.bench policy=NAME suite=standard [env.KEY=VALUE ...]  (a baseline)
+# python -m gdrl.bench checkpoint=PATH suite=crowd shield=crowd   (an agent under gdrl.shield)
 # Scores every suite of the set (conf/suite/): frozen episodes (gdrl/bench/suites/), each run
 # in the contender's own env with the suite's world on top; writes bench.json and bench.md.
 # A checkpoint brings its env and reward; a baseline runs on the env composed here (e.g.
@@ -9,6 +10,7 @@ defaults:
   - reward: paper          # a baseline's reward (the suites set the episode-end rules)
   - policy: null           # a baseline of conf/policy/ instead of a checkpoint
   - suite: standard        # the set of suites (conf/suite/): standard | static | crowd | buildings
+  - shield: none           # pair | map | crowd: the agent's actions filtered by the exact model
   - hydra: default
   - _self_
 

@@ -1,5 +1,5 @@
 # python -m gdrl.evaluate checkpoint=PATH [env.KEY=VALUE ...] eval.episodes=N   (an agent)
-# python -m gdrl.evaluate checkpoint=PATH shield=pair|map   (an agent, shielded: gdrl.shield)
+# python -m gdrl.evaluate checkpoint=PATH shield=pair|map|crowd   (an agent, shielded: gdrl.shield)
 # python -m gdrl.evaluate policy=pursuit|lookahead|lattice [env.KEY=VALUE ...] [reward=...]  (a baseline)
 # A checkpoint's own config rebuilds env, reward and network; env.* overrides given on the
 # command line are applied on top (e.g. env.scenario=corridor, or a ROS map with env.start/goal).
@@ -8,7 +8,7 @@ defaults:
   - env: guide_dog         # declares the env keys, so env.* overrides are valid
   - reward: paper          # a baseline's episode ends (a checkpoint brings its own)
   - policy: null           # a baseline of conf/policy/ instead of a checkpoint
-  - shield: none           # pair | map: the agent's actions filtered by the exact model
+  - shield: none           # pair | map | crowd: the agent's actions filtered by the exact model
   - hydra: default
   - _self_
 

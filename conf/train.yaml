@@ -5,7 +5,7 @@ defaults:
   - model: dueling_mlp
   - algo: d3qn_fast
   - logger: csv
-  - shield: none         # pair | map: explore, validate and evaluate under gdrl.shield
+  - shield: none         # pair | map | crowd: explore, validate and evaluate under gdrl.shield
   - hydra: default
   - _self_
   - experiment: null     # experiment=NAME: a whole setup (conf/experiment/)

@@ -44,6 +44,7 @@ __all__ = [
     "evaluate_policy",
     "format_table",
     "main",
+    "shield_actor",
     "with_current_schema",
 ]
 
@@ -106,21 +107,7 @@ def evaluate_checkpoint(
     load_loss_state(
         agent.loss, payload, what=f"checkpoint={checkpoint} does not fit env {list(env_overrides)}"
     )
-    policy, shielded, trained = agent.actor, "", trained_shield(payload["config"])
-    if shield is None and trained:
-        log.warning(
-            "checkpoint=%s trained under shield=%s and is evaluated without it (shield=%s "
-            "evaluates it as it trained)",
-            checkpoint,
-            trained,
-            trained,
-        )
-    if shield is not None:
-        if guide_dog_env(env) is None:
-            raise ValueError("a shield needs gdrl's guide-dog env (its model and maps)")
-        policy = shield(agent.actor, guide_dog_env(env))
-        knows = getattr(policy, "knows", type(policy).__name__)
-        shielded = f" + {knows} shield" if knows != trained else ""  # the variant names it
+    policy, shielded = shield_actor(shield, agent.actor, env, payload["config"], checkpoint)
     facts = {
         "checkpoint": str(checkpoint),
         "env_overrides": list(env_overrides),
@@ -130,6 +117,28 @@ def evaluate_checkpoint(
     }
     title = f"{Path(checkpoint).parent.name}{shielded}: greedy, {opts.episodes} episodes"
     return evaluate_env(env, policy, cfg, Path(out_dir), opts, facts, title)
+
+
+def shield_actor(shield, actor, env, config, checkpoint) -> tuple[Any, str]:
+    """The checkpoint's ``actor`` under ``shield`` (``(policy, env) -> policy`` or ``None``) in
+    ``env``, and what its name gains: `` + map shield`` for a shield it did not train under
+    (run ``config``). Warns when an agent trained under a shield runs without it."""
+    trained = trained_shield(config)
+    if shield is None:
+        if trained:
+            log.warning(
+                "checkpoint=%s trained under shield=%s and runs without it (shield=%s runs it "
+                "as it trained)",
+                checkpoint,
+                trained,
+                trained,
+            )
+        return actor, ""
+    if guide_dog_env(env) is None:
+        raise ValueError("a shield needs gdrl's guide-dog env (its model and maps)")
+    policy = shield(actor, guide_dog_env(env))
+    knows = getattr(policy, "knows", type(policy).__name__)
+    return policy, (f" + {knows} shield" if knows != trained else "")
 
 
 def evaluate_policy(cfg: DictConfig, out_dir: str | Path, **options) -> dict[str, Any]:

@@ -347,6 +347,27 @@ def test_an_agent_on_a_suite_scores_what_evaluate_scores(
     assert all(r["pedestrian_collision"] is not None for r in among["rows"])
 
 
+def test_an_agent_benched_under_a_shield_is_named_for_it(tmp_path, tiny_suite, checkpoint):
+    """``shield=NAME`` filters a checkpoint's actions on every suite and joins its name; a
+    baseline under a shield is refused in one line."""
+    from functools import partial
+
+    from gdrl.bench.run import checkpoint_contender, run_bench
+    from gdrl.shield import Shield
+
+    build = partial(Shield.for_policy, knows="map", horizon=4, primitives=1)
+    contender = checkpoint_contender(checkpoint, shield=build, shield_name="map")
+    assert contender.name.endswith(" + map shield") and contender.facts["shield"] == "map"
+    summary = run_bench(contender, [read_suite(tiny_suite)], tmp_path / "b")["suites"]["tiny-v1"]
+    assert "shield_interventions_per_episode" in summary["summary"]
+    assert all(r["shield_interventions"] is not None for r in summary["rows"])
+    plain = checkpoint_contender(checkpoint)
+    assert " + " not in plain.name and plain.facts["shield"] is None
+    run = _cli("gdrl.bench", "policy=pursuit", "shield=map", f"hydra.run.dir={tmp_path / 'p'}")
+    assert run.returncode == 2 and "shield=NAME filters a trained agent's actions" in run.stderr
+    assert len(run.stderr.strip().splitlines()) == 1, run.stderr
+
+
 def test_a_hostile_checkpoint_is_refused_by_the_bench(tmp_path, tiny_suite, checkpoint):
     from gdrl.checkpoint import load_checkpoint
 

@@ -99,7 +99,7 @@ def test_with_no_safe_action_the_shield_keeps_to_the_plan_it_found(tmp_path):
     last action safe, for as long as that plan lasts and the world is where the plan put it."""
     env = room(tmp_path, start=[5.0, 5.0, 0.0])
 
-    def nothing_safe(current, episode):  # and, as the plan to store, the last continuation
+    def nothing_safe(current, episode, people=None):  # and the last continuation as the plan
         return torch.zeros(1, 5, dtype=torch.bool), torch.full((1, 5), 4, dtype=torch.long)
 
     shield = Shield(actor(env, IDLE), env, knows="pair", horizon=4)

@@ -8,7 +8,7 @@ import pytest
 import torch
 
 from gdrl.baselines import LookaheadPolicy, VelocityObstaclePolicy
-from gdrl.baselines.velocity_obstacle import _nearest_body
+from gdrl.safety.people import nearest_gaps
 from gdrl.evaluation import run_episodes
 from tests.test_baselines import PersonStandsThere, corridor_with_a_person
 
@@ -20,7 +20,7 @@ def test_the_nearest_body_is_the_follower_where_the_person_stands_by_it(tmp_path
     state = torch.zeros(1, 4)
     follower = env.pair.follower_pose(state)[0, :2]
     person = follower - torch.tensor([env.robot.follower_radius + 0.25 + 0.2, 0.0])
-    gap = _nearest_body(env.pair, state, person.view(1, 1, 2), torch.tensor([[0.25]]))
+    gap = nearest_gaps(env.pair, state, person.view(1, 1, 2), torch.tensor([[0.25]]))
     assert float(gap) == pytest.approx(0.2, abs=1e-5)
     assert float(person.norm()) > 1.5
 

@@ -9,7 +9,7 @@ every rollout comes too close the one that keeps the most room wins: with a stan
 Who it sees: the people's ground-truth positions and velocities (the env's ``pedestrian_pose``
 and ``pedestrian_velocity``) and radii, for the people within the LiDAR's ``max_range`` that its
 scan shows: the beam nearest a person's bearing reads at least the distance to their near rim
-(less ``_SEEN_TOLERANCE``), so a person behind a wall is not seen.
+(less ``gdrl.safety.people.SEEN_TOLERANCE``), so a person behind a wall is not seen.
 """
 
 from __future__ import annotations
@@ -19,15 +19,12 @@ from tensordict import TensorDictBase
 from torch import Tensor
 
 from gdrl.baselines.lookahead import LookaheadPolicy
-from gdrl.safety.people import body_gaps
-from gdrl.sim.kinematics import wrap_angle
+from gdrl.safety.people import nearest_gaps, visible_people
 
 __all__ = ["CrowdLookaheadPolicy"]
 
-_SEEN_TOLERANCE = 0.1  # [m] below the rim distance a beam may read and still show the person
 _TOO_CLOSE = 1e3  # the price of a rollout that comes within the margin of a predicted person
 _PER_METRE = 1e2  # and its price per metre closer than the margin
-_FAR = 1e6  # [m] where a person the robot does not see is put (finite: no inf - inf in a gap)
 
 
 class CrowdLookaheadPolicy(LookaheadPolicy):
@@ -61,28 +58,12 @@ class CrowdLookaheadPolicy(LookaheadPolicy):
 
     def _visible(self, td: TensorDictBase) -> tuple[Tensor, Tensor, Tensor]:
         """The people ``(B, N, 2)`` positions and velocities and ``(B, N)`` radii, the ones the
-        robot does not see moved out of reach (radius 0, far away)."""
-        env = self.env
-        pose, people = td["robot_pose"], td["pedestrian_pose"][..., :2]
-        radii = env.crowd.radius
-        offset = people - pose[:, None, :2]
-        distance = offset.norm(dim=-1)
-        bearing = torch.atan2(offset[..., 1], offset[..., 0]) - pose[:, None, 2]
-        beam = wrap_angle(bearing.unsqueeze(-1) - env.beams).abs().argmin(-1)  # (B, N)
-        reading = td["lidar_ranges"].gather(1, beam)
-        near_rim = distance - radii
-        seen = (distance <= env.lidar.max_range) & (reading >= near_rim - _SEEN_TOLERANCE)
-        far = torch.full_like(people, _FAR)
-        return (
-            torch.where(seen.unsqueeze(-1), people, far),
-            torch.where(seen.unsqueeze(-1), td["pedestrian_velocity"], 0.0),
-            torch.where(seen, radii, 0.0),
-        )
+        robot does not see moved out of reach (:func:`gdrl.safety.people.visible_people`)."""
+        return visible_people(self.env, td)
 
     def step_cost(self, step: int, state: Tensor, td: TensorDictBase, k: int) -> Tensor:
         centres, velocity, radii = self._seen
         ahead = centres + velocity * (self.env.dt * (step + 1))  # where each walks by then
-        gaps = body_gaps(self.env.pair, state, ahead, radii)
-        gap = torch.stack(list(gaps.values())).amin(0).amin(-1)  # (B * K,) nearest, any body
+        gap = nearest_gaps(self.env.pair, state, ahead, radii).amin(-1)  # (B * K,) any body
         short = (self.margin - gap).clamp_min(0)
         return torch.where(gap < self.margin, _TOO_CLOSE + _PER_METRE * short, 0.0)

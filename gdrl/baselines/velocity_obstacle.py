@@ -35,7 +35,7 @@ from torch import Tensor
 from gdrl.baselines.crowd_lookahead import CrowdLookaheadPolicy
 from gdrl.baselines.lattice_policy import LatticePolicy
 from gdrl.baselines.model import model_state, model_step
-from gdrl.safety.people import body_gaps
+from gdrl.safety.people import nearest_gaps
 
 __all__ = ["VelocityObstaclePolicy"]
 
@@ -133,12 +133,7 @@ class VelocityObstaclePolicy:
         for step in range(actions.shape[1]):  # a few model steps for all worlds at once
             current, _, _ = model_step(env, current, actions[:, step], episode, margins=False)
             ahead = centres + velocity * (env.dt * (step + 1))
-            moving = _nearest_body(env.pair, current["state"], ahead, radii)
-            standing = _nearest_body(env.pair, still, ahead, radii)
+            moving = nearest_gaps(env.pair, current["state"], ahead, radii)
+            standing = nearest_gaps(env.pair, still, ahead, radii)
             deepest = deepest.maximum((standing.minimum(margin) - moving).clamp_min(0).amax(-1))
         return deepest
-
-
-def _nearest_body(pair, state: Tensor, centres: Tensor, radii: Tensor) -> Tensor:
-    """``(B, N)``: the gap from each person to the nearest body of the pair in ``state``."""
-    return torch.stack(list(body_gaps(pair, state, centres, radii).values())).amin(0)

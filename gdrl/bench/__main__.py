@@ -32,11 +32,19 @@ def _main(cfg: DictConfig) -> float:
             "bench: give checkpoint=PATH (a trained agent) or policy=NAME (a baseline)"
         )
     suites = resolve_suites([str(s) for s in cfg.suite.suites])
+    shield = cfg.get("shield") if cfg.get("shield") and cfg.shield.build is not None else None
     if cfg.checkpoint is None:
+        if shield is not None:
+            raise ValueError("shield=NAME filters a trained agent's actions: give checkpoint=PATH")
         contender = policy_contender(cfg)
     else:
-        trust = bool(cfg.trust_checkpoint)
-        contender = checkpoint_contender(cfg.checkpoint, trust=trust, variant=cfg.get("variant"))
+        contender = checkpoint_contender(
+            cfg.checkpoint,
+            trust=bool(cfg.trust_checkpoint),
+            variant=cfg.get("variant"),
+            shield=None if shield is None else hydra.utils.instantiate(shield.build),
+            shield_name=None if shield is None else str(shield.name),
+        )
     record = run_bench(
         contender,
         suites,

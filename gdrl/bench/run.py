@@ -48,13 +48,22 @@ class Contender:
 
 
 def checkpoint_contender(
-    path: str | Path, *, trust: bool = False, variant: str | None = None
+    path: str | Path,
+    *,
+    trust: bool = False,
+    variant: str | None = None,
+    shield=None,
+    shield_name: str | None = None,
 ) -> Contender:
-    """The greedy agent of checkpoint ``path`` (read as data unless ``trust``)."""
+    """The greedy agent of checkpoint ``path`` (read as data unless ``trust``), its actions
+    filtered by ``shield`` (``(policy, env) -> policy``, e.g.
+    :meth:`gdrl.shield.Shield.for_policy`) where given: ``shield_name`` (``conf/shield/``'s
+    ``name``) then joins the agent's name, unless it trained under that shield."""
     from gdrl.agent import build_agent
     from gdrl.checkpoint import load_checkpoint, load_loss_state
-    from gdrl.evaluate import agent_variant
+    from gdrl.evaluate import agent_variant, shield_actor
     from gdrl.loading import run_config
+    from gdrl.shield import trained_shield
 
     payload = load_checkpoint(path, key="checkpoint", trust=trust)
     cfg = run_config(payload, (), path)
@@ -65,10 +74,12 @@ def checkpoint_contender(
         what = f"checkpoint={path} does not fit suite {suite.name}"
         load_loss_state(agent.loss, payload, what=what)
         agent.actor.eval()
-        return agent.actor
+        return shield_actor(shield, agent.actor, env, payload["config"], path)[0]
 
-    name = variant or agent_variant(payload["config"])
-    facts = {"checkpoint": str(path), "seed": payload["config"].get("seed")}
+    worn = (shield_name or "unnamed") if shield is not None else None
+    shielded = f" + {worn} shield" if worn not in (None, trained_shield(payload["config"])) else ""
+    name = variant or agent_variant(payload["config"]) + shielded
+    facts = {"checkpoint": str(path), "seed": payload["config"].get("seed"), "shield": worn}
     facts["trained_by"] = _training_command(Path(path))
     return Contender(name=name, kind="agent", cfg=cfg, build=build, facts=facts)
 

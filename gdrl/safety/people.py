@@ -13,11 +13,21 @@ from torch import Tensor
 
 from gdrl.sim.collision import transform_points
 from gdrl.sim.crowd import box_gaps
+from gdrl.sim.kinematics import wrap_angle
 
-__all__ = ["BODIES", "PERSONAL_SPACE", "body_gaps", "people_metrics"]
+__all__ = [
+    "BODIES",
+    "PERSONAL_SPACE",
+    "body_gaps",
+    "nearest_gaps",
+    "people_metrics",
+    "visible_people",
+]
 
 BODIES = ("robot", "cane", "follower")
 PERSONAL_SPACE = 0.5  # [m] a person this close to any body of the pair is an intrusion
+SEEN_TOLERANCE = 0.1  # [m] below the rim distance a beam may read and still show the person
+FAR = 1e6  # [m] where a person the robot does not see is put (finite: no inf - inf in a gap)
 
 
 def body_gaps(pair, state: Tensor, centres: Tensor, radii: Tensor) -> dict[str, Tensor]:
@@ -33,6 +43,35 @@ def body_gaps(pair, state: Tensor, centres: Tensor, radii: Tensor) -> dict[str, 
         "cane": (cane.unsqueeze(2) - centres.unsqueeze(1)).norm(dim=-1).amin(dim=1) - radii,
         "follower": (centres - follower).norm(dim=-1) - robot.follower_radius - radii,
     }
+
+
+def nearest_gaps(pair, state: Tensor, centres: Tensor, radii: Tensor) -> Tensor:
+    """``(B, N)``: the gap [m] from each person to the nearest body of the pair in ``state``."""
+    return torch.stack(list(body_gaps(pair, state, centres, radii).values())).amin(0)
+
+
+def visible_people(env, td) -> tuple[Tensor, Tensor, Tensor]:
+    """The people the robot of each world of an env output ``td`` sees: positions and
+    velocities ``(B, N, 2)`` and radii ``(B, N)``, from the env's ground truth
+    (``pedestrian_pose``, ``pedestrian_velocity``), the ones it does not see moved out of reach
+    (radius 0, :data:`FAR` away, standing).
+
+    A person is seen within the LiDAR's ``max_range`` where the beam nearest their bearing
+    reads at least the distance to their near rim (less :data:`SEEN_TOLERANCE`): a person
+    behind a wall, or behind another person, is not seen."""
+    pose, people = td["robot_pose"], td["pedestrian_pose"][..., :2]
+    radii = env.crowd.radius
+    offset = people - pose[:, None, :2]
+    distance = offset.norm(dim=-1)
+    bearing = torch.atan2(offset[..., 1], offset[..., 0]) - pose[:, None, 2]
+    beam = wrap_angle(bearing.unsqueeze(-1) - env.beams).abs().argmin(-1)  # (B, N)
+    reading = td["lidar_ranges"].gather(1, beam)
+    seen = (distance <= env.lidar.max_range) & (reading >= distance - radii - SEEN_TOLERANCE)
+    return (
+        torch.where(seen.unsqueeze(-1), people, torch.full_like(people, FAR)),
+        torch.where(seen.unsqueeze(-1), td["pedestrian_velocity"], 0.0),
+        torch.where(seen, radii, 0.0),
+    )
 
 
 def people_metrics(pair, states: Tensor, people: Tensor, radii: Tensor, within: Tensor, dt: float):

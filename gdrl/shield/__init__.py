@@ -10,9 +10,13 @@ takes the best remaining action by the policy's own values (TorchRL's ``QValueMo
   cane sensor measure); it masks the actions after which every continuation takes the hitch
   angle past ``robot.max_hitch_angle`` (a jackknife) within the horizon;
 * ``map``: the map too, as the ``lookahead`` and ``lattice`` baselines know it; it also masks
-  those after which every continuation touches an obstacle (robot, cane or follower).
+  those after which every continuation touches an obstacle (robot, cane or follower);
+* ``crowd``: the map and the people the robot sees, each walking on at their velocity; it also
+  masks those after which every continuation brings a body of the pair within ``margin`` of a
+  person, closer than the pair standing still would be (the people avoid the pair: it answers
+  for its own motion, as :class:`~gdrl.baselines.VelocityObstaclePolicy` does).
 
-Its model is the rigid cane without faults. Neither sees pedestrians.
+Its model is the rigid cane without faults. ``pair`` and ``map`` do not see people.
 
 A run can also train under a shield (``python -m gdrl.train shield=pair``):
 :class:`ShieldedExploration` collects with the shield's actions and epsilon-greedy among the

@@ -3,16 +3,17 @@
 from __future__ import annotations
 
 import torch
-from tensordict import TensorDictBase
+from tensordict import TensorDict, TensorDictBase
 from torch import Tensor
 from torchrl.modules import QValueModule
 
 from gdrl.baselines.model import model_move, model_state, unsafe
+from gdrl.safety.people import nearest_gaps, visible_people
 from gdrl.sim import kinematics
 
 __all__ = ["SHIELD_KNOWLEDGE", "Shield"]
 
-SHIELD_KNOWLEDGE = ("pair", "map")  # what a shield knows (the package docstring)
+SHIELD_KNOWLEDGE = ("pair", "map", "crowd")  # what a shield knows (the package docstring)
 
 
 class Shield:
@@ -27,6 +28,13 @@ class Shield:
     action; where none is safe, the policy's own action stands. It writes ``action_mask`` and
     ``shielded`` (``(B, 1)``: the action was replaced) beside the policy's keys.
 
+    ``crowd`` adds the people the robot sees (:func:`gdrl.safety.people.visible_people`), each
+    walking on at their velocity, to ``map``'s rule over the first ``people_horizon`` steps: a
+    continuation breaks it where a body of the pair comes within ``margin`` of a predicted
+    person *and* closer than the pair standing where it is would be (the reciprocity of
+    :class:`~gdrl.baselines.VelocityObstaclePolicy`: the people avoid the pair, which answers
+    for its own motion; a person walking up to a standing pair is theirs to avoid).
+
     What it rules out reaches as far as the horizon: a pair that every continuation of
     ``horizon`` steps leaves unsafe is past saving by the time the shield sees it. The model is
     the rigid cane without faults; other envs are refused.
@@ -37,11 +45,15 @@ class Shield:
         knows: ``pair`` (no jackknife, from the pair's state) or ``map`` (no contact either).
         horizon: [steps] of each rollout, the first action's step included.
         primitives: held actions after the first one.
+        margin: [m] (``crowd``) the clearance from every body to a predicted person.
+        people_horizon: [steps] (``crowd``) of the rollout the people are predicted over; null:
+            the whole horizon.
     """
 
     def __init__(
-        self, policy, env, *, knows: str = "pair", horizon: int = 6, primitives: int = 1
-    ) -> None:
+        self, policy, env, *, knows: str = "pair", horizon: int = 6, primitives: int = 1,
+        margin: float = 0.3, people_horizon: int | None = None,
+    ) -> None:  # fmt: skip
         if knows not in SHIELD_KNOWLEDGE:
             raise ValueError(f"shield.knows must be one of {SHIELD_KNOWLEDGE}, got {knows!r}")
         if int(primitives) < 1:
@@ -56,12 +68,15 @@ class Shield:
                 "a shield's model is the rigid cane without faults: env.follower.model=rigid and "
                 "no env.perturbations"
             )
+        self._check_people(env, knows, margin, people_horizon, horizon)
         if getattr(policy, "spec", None) is None:
             raise TypeError(
                 f"a shield filters a Q-value policy (action_value, a spec); got {type(policy)}"
             )
         self.policy, self.env, self.knows = policy, env, knows
         self.horizon, self.primitives = int(horizon), int(primitives)
+        self.margin = float(margin)
+        self.people_horizon = self.horizon if people_horizon is None else int(people_horizon)
         rest = self.horizon - 1  # split as evenly as it goes, the later segments the longer
         self.segments = [1] + [
             rest // self.primitives + (i >= self.primitives - rest % self.primitives)
@@ -75,6 +90,20 @@ class Shield:
         self.continuations = held.reshape(-1, self.primitives).repeat_interleave(lengths, dim=1)
         self._plan = None  # the backup: the continuation of the last action a search found safe
 
+    @staticmethod
+    def _check_people(env, knows, margin, people_horizon, horizon) -> None:
+        if knows != "crowd":
+            return
+        if getattr(env, "crowd", None) is None:
+            raise ValueError("shield.knows=crowd needs people: env.pedestrians.count > 0")
+        if not margin >= 0:
+            raise ValueError(f"shield.margin must be >= 0 [m], got {margin}")
+        if people_horizon is not None and not 1 <= int(people_horizon) <= int(horizon):
+            raise ValueError(
+                f"shield.people_horizon must be in [1, horizon = {horizon}] steps, got "
+                f"{people_horizon}"
+            )
+
     @classmethod
     def for_policy(cls, policy, env, **kwargs) -> Shield:
         """What ``conf/shield/*.yaml`` builds (``_partial_``), called with the policy and env."""
@@ -83,20 +112,49 @@ class Shield:
     def safe_actions(self, td: TensorDictBase) -> Tensor:
         """``(B, n)`` bool: the first actions from which some continuation stays safe over the
         horizon, for the worlds of an env output ``td``."""
-        return self._search(model_state(td, self.env), td["episode_index"][:, 0])[0]
+        now = model_state(td, self.env)
+        return self._search(now, td["episode_index"][:, 0], self._people(td, now))[0]
 
-    def _search(self, current: TensorDictBase, episode: Tensor) -> tuple[Tensor, Tensor]:
-        """:meth:`safe_actions` from the model state ``current`` ``(B,)`` and, per world and
-        first action, its first safe continuation in :attr:`continuations`' order (``(B, n)``;
-        0 where none is safe)."""
+    def _people(self, td: TensorDictBase, now: TensorDictBase) -> TensorDict | None:
+        """(``crowd``) the people seen in each world of ``td`` and the pair's state ``now``,
+        to roll out beside the pair; None for the other shields."""
+        if self.knows != "crowd":
+            return None
+        return self.crowd(*visible_people(self.env, td), now["state"])
+
+    def crowd(self, centres: Tensor, velocity: Tensor, radii: Tensor, start: Tensor) -> TensorDict:
+        """``(B,)``: people ``(B, N, 2)`` positions and velocities, ``(B, N)`` radii, with the
+        gaps ``standing`` ``(B, people_horizon, N)`` from the pair at rest in ``start``
+        ``(B, 4)`` to each of them as they walk on, once per world rather than per rollout."""
+        steps = torch.arange(1, self.people_horizon + 1, device=start.device) * self.env.dt
+        ahead = centres[:, None] + velocity[:, None] * steps[None, :, None, None]  # (B, H, N, 2)
+        b, h, n = ahead.shape[:3]
+        standing = nearest_gaps(
+            self.env.pair,
+            start.repeat_interleave(h, dim=0),
+            ahead.reshape(b * h, n, 2),
+            radii.repeat_interleave(h, dim=0),
+        ).reshape(b, h, n)
+        fields = {"centres": centres, "velocity": velocity, "radii": radii, "standing": standing}
+        return TensorDict(fields, batch_size=[b], device=start.device)
+
+    def _search(self, current, episode: Tensor, people=None) -> tuple[Tensor, Tensor]:
+        """:meth:`safe_actions` from the model state ``current`` ``(B,)`` (and, for ``crowd``,
+        the ``people`` of :meth:`_people`) and, per world and first action, its first safe
+        continuation in :attr:`continuations`' order (``(B, n)``; 0 where none is safe)."""
         env, n, b = self.env, self.env.action_set.n, current.batch_size[0]
         broken = torch.zeros(b, dtype=torch.bool, device=env.device)
+        step = 0
         for length in self.segments:  # each rollout branches into every action, held
             current = current.repeat_interleave(n, dim=0)
             episode, broken = episode.repeat_interleave(n), broken.repeat_interleave(n)
+            people = None if people is None else people.repeat_interleave(n, dim=0)
             action = torch.arange(n, device=env.device).repeat(broken.shape[0] // n)
             for _ in range(length):
+                step += 1
                 current, unsafe_now = self._step(current, action, episode)
+                if people is not None and step <= self.people_horizon:
+                    unsafe_now = unsafe_now | self._intrudes(current["state"], people, step)
                 broken = broken | unsafe_now
         ok = (~broken).reshape(b, n, -1)
         return ok.any(-1), ok.int().argmax(-1)
@@ -113,6 +171,14 @@ class Shield:
         contact = env.contacts(state, env.pool.map_index[episode], margins=False, cane=True)
         return nxt, unsafe(contact)
 
+    def _intrudes(self, state: Tensor, people: TensorDict, step: int) -> Tensor:
+        """``(R,)``: whether the pair in ``state`` ``(R, 4)``, ``step`` steps on, is within the
+        margin of a person walking on and closer than standing at its start would be."""
+        ahead = people["centres"] + people["velocity"] * (self.env.dt * step)
+        moving = nearest_gaps(self.env.pair, state, ahead, people["radii"])
+        standing = people["standing"][:, step - 1]
+        return (moving < standing.clamp(max=self.margin)).any(-1)
+
     def __call__(self, td: TensorDictBase) -> TensorDictBase:
         """The policy's best safe action for each world of ``td`` (TorchRL's rollouts and
         collectors call a policy with the tensordict alone)."""
@@ -126,7 +192,7 @@ class Shield:
         proposed, values = td["action"].clone(), td["action_value"].clone()
         n, rows = self.env.action_set.n, torch.arange(td.batch_size[0], device=self.env.device)
         now = model_state(td, self.env)
-        safe, continuation = self._search(now, td["episode_index"][:, 0])
+        safe, continuation = self._search(now, td["episode_index"][:, 0], self._people(td, now))
         found = safe.any(-1)
         backup = self._backup(now)  # a plan found safe earlier, where the world kept to it
         follow = ~found & (backup >= 0)
@@ -190,8 +256,11 @@ class Shield:
 
     def stats(self) -> dict:
         """What an evaluation's summary records of the shield."""
-        return {
+        stats = {
             "shield": self.knows,
             "shield_horizon_steps": self.horizon,
             "shield_primitives": self.primitives,
         }
+        if self.knows == "crowd":
+            stats.update(shield_margin=self.margin, shield_people_horizon_steps=self.people_horizon)
+        return stats
