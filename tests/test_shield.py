@@ -100,7 +100,8 @@ def test_with_no_safe_action_the_shield_keeps_to_the_plan_it_found(tmp_path):
     env = room(tmp_path, start=[5.0, 5.0, 0.0])
 
     def nothing_safe(current, episode, people=None):  # and the last continuation as the plan
-        return torch.zeros(1, 5, dtype=torch.bool), torch.full((1, 5), 4, dtype=torch.long)
+        none, last = torch.zeros(1, 5, dtype=torch.bool), torch.full((1, 5), 4, dtype=torch.long)
+        return none, last, torch.zeros(1, 5, dtype=torch.long)
 
     shield = Shield(actor(env, IDLE), env, knows="pair", horizon=4)
     td = shield(env.reset())

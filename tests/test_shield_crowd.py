@@ -9,10 +9,11 @@ import pytest
 import torch
 from tensordict import TensorDict
 
+from gdrl.baselines.model import model_state
 from gdrl.evaluation import run_episodes
 from gdrl.shield import Shield
 from tests.test_baselines import PersonStandsThere, corridor_with_a_person
-from tests.test_shield import FASTER, IDLE, RIGHT, actor, room
+from tests.test_shield import FASTER, IDLE, LEFT, RIGHT, actor, room
 
 
 @pytest.mark.parametrize("knows", ["map", "crowd"])
@@ -120,3 +121,37 @@ def test_crowd_shield_settings_are_checked(tmp_path):
     with pytest.raises(ValueError, match="shield.knows=crowd needs people"):
         Shield(actor(env, IDLE), env, knows="crowd")
     Shield(actor(env, IDLE), env, knows="map", margin=-1.0)  # only the crowd shield reads it
+
+
+def test_the_steps_each_first_action_keeps_the_rule_are_counted(tmp_path):
+    """Every rollout breaks the rule at step 4 (and keeps it after): each first action lasts 3
+    steps, none is safe; with nothing broken, each lasts the whole horizon."""
+    env, _ = corridor_with_a_person(tmp_path, actions="stop")
+    shield = Shield(actor(env, IDLE), env, knows="crowd", horizon=12, primitives=2)
+    td = env.reset()
+    now = model_state(td, env)
+    safe, _, lasting = shield._search(now, td["episode_index"][:, 0], shield._people(td, now))
+    assert safe.all() and (lasting == 12).all()
+    shield._intrudes = lambda state, crowd, step: torch.full((state.shape[0],), step == 4)
+    safe, _, lasting = shield._search(now, td["episode_index"][:, 0], shield._people(td, now))
+    assert not safe.any() and (lasting == 3).all()
+
+
+@pytest.mark.parametrize("fallback, expected", [("policy", FASTER), ("longest", IDLE)])
+def test_with_nothing_safe_the_longest_fallback_takes_what_lasts_longest(
+    tmp_path, fallback, expected
+):
+    """No action safe, no plan: ``policy`` leaves the agent's FASTER; ``longest`` takes its best
+    of the two first actions that keep the rule 7 steps (IDLE, LEFT), not FASTER's 3."""
+    env, _ = corridor_with_a_person(tmp_path, actions="stop")
+    shield = Shield(actor(env, FASTER, IDLE, LEFT), env, knows="crowd", fallback=fallback)
+
+    def nothing_safe(current, episode, people=None):
+        lasting = torch.tensor([[7, 7, 2, 3, 0]])  # LEFT, IDLE, RIGHT, FASTER, SLOWER
+        return torch.zeros(1, 5, dtype=torch.bool), torch.zeros(1, 5, dtype=torch.long), lasting
+
+    shield._search = nothing_safe
+    out = shield(env.reset())
+    assert out["action"].item() == expected and out["shielded"].item() == (expected != FASTER)
+    with pytest.raises(ValueError, match="shield.fallback must be one of"):
+        Shield(actor(env, IDLE), env, fallback="brake")

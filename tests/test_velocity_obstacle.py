@@ -8,8 +8,8 @@ import pytest
 import torch
 
 from gdrl.baselines import LookaheadPolicy, VelocityObstaclePolicy
-from gdrl.safety.people import nearest_gaps
 from gdrl.evaluation import run_episodes
+from gdrl.safety.people import nearest_gaps
 from tests.test_baselines import PersonStandsThere, corridor_with_a_person
 
 

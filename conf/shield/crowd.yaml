@@ -11,4 +11,5 @@ build:
   horizon: 12              # [steps] 6 s at dt = 0.5 s, the first action's step included
   primitives: 2            # after the first action: one held, then another (turn, then straighten)
   margin: 0.3              # [m] as policy=velocity_obstacle's: CrowdNav's 0.2 m discomfort distance and a step's error
+  fallback: policy         # no action safe, no plan left: policy (its own) | longest (its best of those kept safe longest)
   people_horizon: 6        # [steps] 3 s: velocity_obstacle's horizon (people turn; a constant velocity holds a few s)

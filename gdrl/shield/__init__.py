@@ -24,6 +24,13 @@ safe ones, and the run validates and evaluates its agent under the same shield.
 """
 
 from gdrl.shield.exploration import ShieldedExploration, shielded, trained_shield
-from gdrl.shield.shield import SHIELD_KNOWLEDGE, Shield
+from gdrl.shield.shield import SHIELD_FALLBACKS, SHIELD_KNOWLEDGE, Shield
 
-__all__ = ["SHIELD_KNOWLEDGE", "Shield", "ShieldedExploration", "shielded", "trained_shield"]
+__all__ = [
+    "SHIELD_FALLBACKS",
+    "SHIELD_KNOWLEDGE",
+    "Shield",
+    "ShieldedExploration",
+    "shielded",
+    "trained_shield",
+]

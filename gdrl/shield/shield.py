@@ -11,9 +11,10 @@ from gdrl.baselines.model import model_move, model_state, unsafe
 from gdrl.safety.people import nearest_gaps, visible_people
 from gdrl.sim import kinematics
 
-__all__ = ["SHIELD_KNOWLEDGE", "Shield"]
+__all__ = ["SHIELD_FALLBACKS", "SHIELD_KNOWLEDGE", "Shield"]
 
 SHIELD_KNOWLEDGE = ("pair", "map", "crowd")  # what a shield knows (the package docstring)
+SHIELD_FALLBACKS = ("policy", "longest")  # what it does where no action is safe and no plan left
 
 
 class Shield:
@@ -48,11 +49,13 @@ class Shield:
         margin: [m] (``crowd``) the clearance from every body to a predicted person.
         people_horizon: [steps] (``crowd``) of the rollout the people are predicted over; null:
             the whole horizon.
+        fallback: where no action is safe and no plan is left, ``policy`` (its own action) or
+            ``longest`` (its best among the first actions a continuation keeps safe longest).
     """
 
     def __init__(
         self, policy, env, *, knows: str = "pair", horizon: int = 6, primitives: int = 1,
-        margin: float = 0.3, people_horizon: int | None = None,
+        margin: float = 0.3, people_horizon: int | None = None, fallback: str = "policy",
     ) -> None:  # fmt: skip
         if knows not in SHIELD_KNOWLEDGE:
             raise ValueError(f"shield.knows must be one of {SHIELD_KNOWLEDGE}, got {knows!r}")
@@ -69,13 +72,15 @@ class Shield:
                 "no env.perturbations"
             )
         self._check_people(env, knows, margin, people_horizon, horizon)
+        if fallback not in SHIELD_FALLBACKS:
+            raise ValueError(f"shield.fallback must be one of {SHIELD_FALLBACKS}, got {fallback!r}")
         if getattr(policy, "spec", None) is None:
             raise TypeError(
                 f"a shield filters a Q-value policy (action_value, a spec); got {type(policy)}"
             )
         self.policy, self.env, self.knows = policy, env, knows
         self.horizon, self.primitives = int(horizon), int(primitives)
-        self.margin = float(margin)
+        self.margin, self.fallback = float(margin), fallback
         self.people_horizon = self.horizon if people_horizon is None else int(people_horizon)
         rest = self.horizon - 1  # split as evenly as it goes, the later segments the longer
         self.segments = [1] + [
@@ -138,16 +143,19 @@ class Shield:
         fields = {"centres": centres, "velocity": velocity, "radii": radii, "standing": standing}
         return TensorDict(fields, batch_size=[b], device=start.device)
 
-    def _search(self, current, episode: Tensor, people=None) -> tuple[Tensor, Tensor]:
+    def _search(self, current, episode: Tensor, people=None) -> tuple[Tensor, Tensor, Tensor]:
         """:meth:`safe_actions` from the model state ``current`` ``(B,)`` (and, for ``crowd``,
-        the ``people`` of :meth:`_people`) and, per world and first action, its first safe
-        continuation in :attr:`continuations`' order (``(B, n)``; 0 where none is safe)."""
+        the ``people`` of :meth:`_people`); per world and first action, its first safe
+        continuation in :attr:`continuations`' order (``(B, n)``; 0 where none is safe); and
+        the most steps one of its continuations keeps the rule (``(B, n)``; ``horizon``: safe)."""
         env, n, b = self.env, self.env.action_set.n, current.batch_size[0]
         broken = torch.zeros(b, dtype=torch.bool, device=env.device)
+        lasted = torch.zeros(b, dtype=torch.long, device=env.device)
         step = 0
         for length in self.segments:  # each rollout branches into every action, held
             current = current.repeat_interleave(n, dim=0)
             episode, broken = episode.repeat_interleave(n), broken.repeat_interleave(n)
+            lasted = lasted.repeat_interleave(n)
             people = None if people is None else people.repeat_interleave(n, dim=0)
             action = torch.arange(n, device=env.device).repeat(broken.shape[0] // n)
             for _ in range(length):
@@ -156,8 +164,9 @@ class Shield:
                 if people is not None and step <= self.people_horizon:
                     unsafe_now = unsafe_now | self._intrudes(current["state"], people, step)
                 broken = broken | unsafe_now
+                lasted = lasted + (~broken).long()
         ok = (~broken).reshape(b, n, -1)
-        return ok.any(-1), ok.int().argmax(-1)
+        return ok.any(-1), ok.int().argmax(-1), lasted.reshape(b, n, -1).amax(-1)
 
     def _step(self, current, action, episode) -> tuple[TensorDictBase, Tensor]:
         """One model step of the rollouts and whether each broke the rule guarded."""
@@ -192,14 +201,19 @@ class Shield:
         proposed, values = td["action"].clone(), td["action_value"].clone()
         n, rows = self.env.action_set.n, torch.arange(td.batch_size[0], device=self.env.device)
         now = model_state(td, self.env)
-        safe, continuation = self._search(now, td["episode_index"][:, 0], self._people(td, now))
+        episode = td["episode_index"][:, 0]
+        safe, continuation, lasting = self._search(now, episode, self._people(td, now))
         found = safe.any(-1)
         backup = self._backup(now)  # a plan found safe earlier, where the world kept to it
         follow = ~found & (backup >= 0)
+        if self.fallback == "longest":  # no action safe, no plan: those that keep it longest
+            last_resort = lasting == lasting.amax(-1, keepdim=True)
+        else:  # the policy's own argmax stands
+            last_resort = torch.ones_like(safe)
         mask = torch.where(
             follow[:, None],
             torch.nn.functional.one_hot(backup.clamp(min=0), n).bool(),
-            safe | ~found[:, None],  # no action safe, no plan: the policy's own argmax stands
+            torch.where(found[:, None], safe, last_resort),
         )
         td.set("action_mask", mask)
         self.select(td)  # writes the masked values into action_value: the policy's go back
@@ -260,6 +274,7 @@ class Shield:
             "shield": self.knows,
             "shield_horizon_steps": self.horizon,
             "shield_primitives": self.primitives,
+            "shield_fallback": self.fallback,
         }
         if self.knows == "crowd":
             stats.update(shield_margin=self.margin, shield_people_horizon_steps=self.people_horizon)
