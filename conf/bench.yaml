@@ -10,7 +10,7 @@ defaults:
   - reward: paper          # a baseline's reward (the suites set the episode-end rules)
   - policy: null           # a baseline of conf/policy/ instead of a checkpoint
   - suite: standard        # the set of suites (conf/suite/): standard | static | crowd | buildings
-  - shield: none           # pair | map | crowd: the agent's actions filtered by the exact model
+  - shield: none           # pair | map | crowd (people: suite=crowd): the agent's actions filtered by the exact model
   - hydra: default
   - _self_
 

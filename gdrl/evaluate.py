@@ -122,18 +122,19 @@ def evaluate_checkpoint(
 def shield_actor(shield, actor, env, config, checkpoint) -> tuple[Any, str]:
     """The checkpoint's ``actor`` under ``shield`` (``(policy, env) -> policy`` or ``None``) in
     ``env``, and what its name gains: `` + map shield`` for a shield it did not train under
-    (run ``config``). Warns when an agent trained under a shield runs without it."""
+    (run ``config``), `` + no shield`` where it trained under one and runs without it (and a
+    warning says so), so that a report never pools the two."""
     trained = trained_shield(config)
     if shield is None:
         if trained:
             log.warning(
-                "checkpoint=%s trained under shield=%s and runs without it (shield=%s runs it "
-                "as it trained)",
+                "checkpoint=%s trained under shield=%s and is evaluated without it (shield=%s "
+                "evaluates it as it trained)",
                 checkpoint,
                 trained,
                 trained,
             )
-        return actor, ""
+        return actor, (" + no shield" if trained else "")
     if guide_dog_env(env) is None:
         raise ValueError("a shield needs gdrl's guide-dog env (its model and maps)")
     policy = shield(actor, guide_dog_env(env))

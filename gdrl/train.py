@@ -131,7 +131,7 @@ def evaluate(actor, eval_env, cfg: DictConfig):
 
 
 def shield_build(cfg: DictConfig):
-    """The ``(policy, env) -> policy`` factory of the run's shield (``shield=pair|map``), or
+    """The ``(policy, env) -> policy`` factory of the run's shield (``shield=pair|map|crowd``), or
     ``None``: the run explores, validates and evaluates under it."""
     shield = cfg.get("shield") or {}
     return hydra.utils.instantiate(shield["build"]) if shield.get("build") else None

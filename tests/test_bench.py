@@ -348,8 +348,8 @@ def test_an_agent_on_a_suite_scores_what_evaluate_scores(
 
 
 def test_an_agent_benched_under_a_shield_is_named_for_it(tmp_path, tiny_suite, checkpoint):
-    """``shield=NAME`` filters a checkpoint's actions on every suite and joins its name; a
-    baseline under a shield is refused in one line."""
+    """``shield=NAME`` filters a checkpoint's actions on a suite and joins its name; a baseline
+    under a shield is refused in one line."""
     from functools import partial
 
     from gdrl.bench.run import checkpoint_contender, run_bench

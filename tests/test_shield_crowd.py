@@ -20,7 +20,7 @@ from tests.test_shield import FASTER, IDLE, LEFT, RIGHT, actor, room
 def test_the_crowd_shield_stops_short_of_a_person_the_map_shield_drives_into(tmp_path, knows):
     """A 2.4 m corridor, a person standing on its centre line 3.5 m ahead, an agent that only
     wants to go faster: the map shield, blind to people, lets it drive into them; the crowd
-    shield keeps every body of the pair more than its margin's worth of a step away."""
+    shield keeps every body of the pair more than 0.1 m off them."""
     env, place = corridor_with_a_person(tmp_path, actions="stop")
     shield = Shield(actor(env, FASTER, IDLE), env, knows=knows, horizon=12, primitives=2)
     (result,) = run_episodes(env, PersonStandsThere(shield, env, place), max_steps=40)
@@ -64,7 +64,7 @@ def test_the_rule_is_the_velocity_obstacles(tmp_path):
     * standing with their centre at 1.3 m: 0.2 m from the moved robot, inside the 0.3 m margin,
       and closer than the 0.7 m a standing pair keeps: the rollout breaks the rule;
     * at 1.8 m: 0.7 m away, outside the margin;
-    * walking into the path from 1 m aside at 2 m/s: at 1.3 m by then; not walking, 1 m aside;
+    * walking into the path from 1 m aside at 1 m/s: at 1.3 m by then; not walking, 1 m aside;
     * walking at a pair that stands, to 0.1 m off: as close as standing, so theirs to avoid."""
     env, _ = corridor_with_a_person(tmp_path, actions="stop")
     assert env.dt == 0.5 and env.robot.length / 2 == pytest.approx(0.35)

@@ -57,8 +57,10 @@ def checkpoint_contender(
 ) -> Contender:
     """The greedy agent of checkpoint ``path`` (read as data unless ``trust``), its actions
     filtered by ``shield`` (``(policy, env) -> policy``, e.g.
-    :meth:`gdrl.shield.Shield.for_policy`) where given: ``shield_name`` (``conf/shield/``'s
-    ``name``) then joins the agent's name, unless it trained under that shield."""
+    :meth:`gdrl.shield.Shield.for_policy`) where given. Unless ``variant`` names it, the agent
+    is named as :func:`gdrl.evaluate.shield_actor` names it: ``shield_name`` (``conf/shield/``'s
+    ``name``, its ``knows`` for the shipped ones) joins the name unless it trained under that
+    shield, and `` + no shield`` does where it trained under one and runs without it."""
     from gdrl.agent import build_agent
     from gdrl.checkpoint import load_checkpoint, load_loss_state
     from gdrl.evaluate import agent_variant, shield_actor
@@ -77,7 +79,9 @@ def checkpoint_contender(
         return shield_actor(shield, agent.actor, env, payload["config"], path)[0]
 
     worn = (shield_name or "unnamed") if shield is not None else None
-    shielded = f" + {worn} shield" if worn not in (None, trained_shield(payload["config"])) else ""
+    trained = trained_shield(payload["config"])
+    shielded = f" + {worn} shield" if worn not in (None, trained) else ""
+    shielded = " + no shield" if worn is None and trained else shielded
     name = variant or agent_variant(payload["config"]) + shielded
     facts = {"checkpoint": str(path), "seed": payload["config"].get("seed"), "shield": worn}
     facts["trained_by"] = _training_command(Path(path))

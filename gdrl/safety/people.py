@@ -17,7 +17,9 @@ from gdrl.sim.kinematics import wrap_angle
 
 __all__ = [
     "BODIES",
+    "FAR",
     "PERSONAL_SPACE",
+    "SEEN_TOLERANCE",
     "body_gaps",
     "nearest_gaps",
     "people_metrics",

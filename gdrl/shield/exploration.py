@@ -72,6 +72,6 @@ def shielded(build, policy, env):
 
 
 def trained_shield(config) -> str | None:
-    """The name of the shield a run config trained under (``shield=pair|map``), or ``None``."""
+    """The name of the shield a run config trained under (``shield=pair|map|crowd``), or ``None``."""
     shield = config.get("shield") or {}
     return str(shield.get("name")) if shield.get("build") else None

@@ -26,15 +26,19 @@ class Shield:
     sequences, rolled out as a tree: sequences that share a start share its steps). A first
     action is safe if one of its continuations never breaks the rule ``knows`` guards
     (:data:`SHIELD_KNOWLEDGE`). TorchRL's ``QValueModule`` then takes the policy's best safe
-    action; where none is safe, the policy's own action stands. It writes ``action_mask`` and
-    ``shielded`` (``(B, 1)``: the action was replaced) beside the policy's keys.
+    action. Where none is safe, it follows the continuation that made its last action safe,
+    while that lasts and the pair is where the plan put it; with no plan either, ``fallback``
+    decides. It writes ``action_mask`` and ``shielded`` (``(B, 1)``: the action was replaced)
+    beside the policy's keys.
 
     ``crowd`` adds the people the robot sees (:func:`gdrl.safety.people.visible_people`), each
     walking on at their velocity, to ``map``'s rule over the first ``people_horizon`` steps: a
     continuation breaks it where a body of the pair comes within ``margin`` of a predicted
     person *and* closer than the pair standing where it is would be (the reciprocity of
     :class:`~gdrl.baselines.VelocityObstaclePolicy`: the people avoid the pair, which answers
-    for its own motion; a person walking up to a standing pair is theirs to avoid).
+    for its own motion; a person walking up to a standing pair is theirs to avoid). Its plan
+    was found safe against the people as they were predicted then, and is followed without
+    asking whether they walked as predicted.
 
     What it rules out reaches as far as the horizon: a pair that every continuation of
     ``horizon`` steps leaves unsafe is past saving by the time the shield sees it. The model is
@@ -43,7 +47,8 @@ class Shield:
     Args:
         policy: a module writing ``action_value`` and ``action`` (a ``QValueActor``).
         env: the :class:`~gdrl.envs.guide_dog.GuideDogEnv` it acts in (its pair, actions, maps).
-        knows: ``pair`` (no jackknife, from the pair's state) or ``map`` (no contact either).
+        knows: ``pair`` (no jackknife, from the pair's state), ``map`` (no contact either) or
+            ``crowd`` (nor coming too near a person who walks on).
         horizon: [steps] of each rollout, the first action's step included.
         primitives: held actions after the first one.
         margin: [m] (``crowd``) the clearance from every body to a predicted person.
