@@ -176,9 +176,9 @@ def test_the_model_counts_what_only_the_cane_touches(tmp_path):
     assert any(cane) and not any(bodies) and rejected == cane
 
 
-def corridor_with_a_person(tmp_path, actions="meta"):
+def corridor_with_a_person(tmp_path, actions="meta", worlds=1):
     """The straight corridor with one person standing on its centre line at x = 6 m, 3.5 m ahead
-    of the pair (they barely move: a preferred speed of 0.01 m/s)."""
+    of the pair (they barely move: a preferred speed of 0.01 m/s), in each of ``worlds``."""
     corridor = np.zeros((24, 130), dtype=bool)
     corridor[[0, -1], :] = True
     corridor[:, [0, -1]] = True
@@ -186,7 +186,7 @@ def corridor_with_a_person(tmp_path, actions="meta"):
     path = write_ros_map(tmp_path, corridor, resolution=0.1)
     stop = {"target_speeds": [0.0, 0.12, 0.24, 0.36], "initial_speed_level": 1}
     env = gdrl.GuideDogEnv(
-        batch_size=[1], scenario="map", map_file=path, start=[2.5, 1.2, 0.0], goal=[11.5, 1.2],
+        batch_size=[worlds], scenario="map", map_file=path, start=[2.5, 1.2, 0.0], goal=[11.5, 1.2],
         lidar={"compile": False}, pedestrians={"count": 1, "speed": [0.01, 0.01]},
         actions={**stop, "turn_at_rest": False} if actions == "stop" else {},
     )  # fmt: skip

@@ -123,6 +123,30 @@ def test_crowd_shield_settings_are_checked(tmp_path):
     Shield(actor(env, IDLE), env, knows="map", margin=-1.0)  # only the crowd shield reads it
 
 
+def test_each_world_is_shielded_from_its_own_people(tmp_path):
+    """Two worlds, the pairs at 0.12 m/s, one 1 m further on than the other: in world 0 a person stands 0.35 m off the
+    robot's front, so any step forward breaks the rule and only braking to a standstill is
+    safe; world 1's person is 5 m off, and its shield masks what the map one does."""
+    env, _ = corridor_with_a_person(tmp_path, actions="stop", worlds=2)
+    td = env.reset()
+    for pose in ("robot_pose", "follower_pose"):  # world 1's pair 1 m further on
+        td[pose][1, 0] += 1.0
+    front = td["robot_pose"][:, :2] + torch.tensor([env.robot.length / 2, 0.0])
+    td["pedestrian_pose"][..., :2] = (front + torch.tensor([[0.6, 0.0], [5.25, 0.0]]))[:, None]
+    td["pedestrian_velocity"].zero_()
+    env.crowd.radius[:] = 0.25
+    crowd = Shield(actor(env, IDLE), env, knows="crowd", horizon=12, primitives=2)
+    plain = Shield(actor(env, IDLE), env, knows="map", horizon=12, primitives=2)
+    now = model_state(td, env)
+    standing = crowd._people(td, now)["standing"]  # (2, 12, 1): each world's rim, as it stands
+    assert standing.shape == (2, 12, 1)
+    assert torch.allclose(standing[0], torch.tensor(0.35), atol=1e-4)
+    assert torch.allclose(standing[1], torch.tensor(5.0), atol=1e-4)
+    safe, walls = crowd.safe_actions(td), plain.safe_actions(td)
+    assert safe[0].tolist() == [False, False, False, False, True]  # SLOWER alone
+    assert torch.equal(safe[1], walls[1]) and walls[1, IDLE]
+
+
 def test_the_steps_each_first_action_keeps_the_rule_are_counted(tmp_path):
     """Every rollout breaks the rule at step 4 (and keeps it after): each first action lasts 3
     steps, none is safe; with nothing broken, each lasts the whole horizon."""
