@@ -33,7 +33,7 @@ from gdrl.evaluation import (
     summarize,
 )
 from gdrl.loading import run_config
-from gdrl.shield import trained_shield
+from gdrl.shield import shield_suffix, trained_shield
 from gdrl.train import resolve_device
 
 __all__ = [
@@ -121,9 +121,8 @@ def evaluate_checkpoint(
 
 def shield_actor(shield, actor, env, config, checkpoint) -> tuple[Any, str]:
     """The checkpoint's ``actor`` under ``shield`` (``(policy, env) -> policy`` or ``None``) in
-    ``env``, and what its name gains: `` + map shield`` for a shield it did not train under
-    (run ``config``), `` + no shield`` where it trained under one and runs without it (and a
-    warning says so), so that a report never pools the two."""
+    ``env``, and what its name gains (:func:`gdrl.shield.shield_suffix`, beside the shield the
+    run ``config`` trained under); a warning where it trained under one and runs without it."""
     trained = trained_shield(config)
     if shield is None:
         if trained:
@@ -134,12 +133,12 @@ def shield_actor(shield, actor, env, config, checkpoint) -> tuple[Any, str]:
                 trained,
                 trained,
             )
-        return actor, (" + no shield" if trained else "")
+        return actor, shield_suffix(None, trained)
     if guide_dog_env(env) is None:
         raise ValueError("a shield needs gdrl's guide-dog env (its model and maps)")
     policy = shield(actor, guide_dog_env(env))
     knows = getattr(policy, "knows", type(policy).__name__)
-    return policy, (f" + {knows} shield" if knows != trained else "")
+    return policy, shield_suffix(knows, trained)
 
 
 def evaluate_policy(cfg: DictConfig, out_dir: str | Path, **options) -> dict[str, Any]:

@@ -126,8 +126,9 @@ def test_a_run_under_the_pair_shield_collects_and_is_evaluated_under_it(
     config = load_checkpoint(tmp_path / "checkpoint.pt")["config"]
     assert agent_variant(config) == "D3QN paper (random-trained, pair shield)"
     with caplog.at_level(logging.WARNING, logger="gdrl.evaluate"):
-        evaluate_checkpoint(tmp_path / "checkpoint.pt", tmp_path / "eval", episodes=2)
+        bare = evaluate_checkpoint(tmp_path / "checkpoint.pt", tmp_path / "eval", episodes=2)
     assert "trained under shield=pair and is evaluated without it" in caplog.text
+    assert bare["variant"] == "D3QN paper (random-trained, pair shield) + no shield"
     Recording.calls = []
     plain = train(composed(*TINY), tmp_path / "plain")
     assert not Recording.calls  # without a shield, the agent's own epsilon-greedy collects
@@ -153,6 +154,15 @@ def test_validation_runs_under_the_runs_shield():
 
     make_selection(cfg, agent.actor, "cpu", shield=recording).consider(0)
     assert calls and calls[0] == cfg.eval.episodes  # every validation world, each step
+
+
+def test_an_agent_is_named_for_the_shield_it_runs_under_beside_the_one_it_trained_under():
+    from gdrl.shield import shield_suffix
+
+    assert shield_suffix(None, None) == "" and shield_suffix("pair", "pair") == ""
+    assert shield_suffix("crowd", None) == " + crowd shield"
+    assert shield_suffix("map", "pair") == " + map shield"
+    assert shield_suffix(None, "pair") == " + no shield"
 
 
 def test_gdrl_report_names_a_run_by_its_variant_or_its_shield():

@@ -58,14 +58,13 @@ def checkpoint_contender(
     """The greedy agent of checkpoint ``path`` (read as data unless ``trust``), its actions
     filtered by ``shield`` (``(policy, env) -> policy``, e.g.
     :meth:`gdrl.shield.Shield.for_policy`) where given. Unless ``variant`` names it, the agent
-    is named as :func:`gdrl.evaluate.shield_actor` names it: ``shield_name`` (``conf/shield/``'s
-    ``name``, its ``knows`` for the shipped ones) joins the name unless it trained under that
-    shield, and `` + no shield`` does where it trained under one and runs without it."""
+    gains :func:`gdrl.shield.shield_suffix` for ``shield_name`` (``conf/shield/``'s ``name``,
+    its ``knows`` for the shipped ones)."""
     from gdrl.agent import build_agent
     from gdrl.checkpoint import load_checkpoint, load_loss_state
     from gdrl.evaluate import agent_variant, shield_actor
     from gdrl.loading import run_config
-    from gdrl.shield import trained_shield
+    from gdrl.shield import shield_suffix, trained_shield
 
     payload = load_checkpoint(path, key="checkpoint", trust=trust)
     cfg = run_config(payload, (), path)
@@ -79,9 +78,7 @@ def checkpoint_contender(
         return shield_actor(shield, agent.actor, env, payload["config"], path)[0]
 
     worn = (shield_name or "unnamed") if shield is not None else None
-    trained = trained_shield(payload["config"])
-    shielded = f" + {worn} shield" if worn not in (None, trained) else ""
-    shielded = " + no shield" if worn is None and trained else shielded
+    shielded = shield_suffix(worn, trained_shield(payload["config"]))
     name = variant or agent_variant(payload["config"]) + shielded
     facts = {"checkpoint": str(path), "seed": payload["config"].get("seed"), "shield": worn}
     facts["trained_by"] = _training_command(Path(path))

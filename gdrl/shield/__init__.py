@@ -23,7 +23,7 @@ A run can also train under a shield (``python -m gdrl.train shield=pair``):
 safe ones, and the run validates and evaluates its agent under the same shield.
 """
 
-from gdrl.shield.exploration import ShieldedExploration, shielded, trained_shield
+from gdrl.shield.exploration import ShieldedExploration, shield_suffix, shielded, trained_shield
 from gdrl.shield.shield import SHIELD_FALLBACKS, SHIELD_KNOWLEDGE, Shield
 
 __all__ = [
@@ -31,6 +31,7 @@ __all__ = [
     "SHIELD_KNOWLEDGE",
     "Shield",
     "ShieldedExploration",
+    "shield_suffix",
     "shielded",
     "trained_shield",
 ]

@@ -71,6 +71,15 @@ def shielded(build, policy, env):
     return build(policy, base)
 
 
+def shield_suffix(worn: str | None, trained: str | None) -> str:
+    """What an agent's name gains for the shield it runs under (``worn``) beside the one it
+    trained under (``trained``), so that a report never pools the two: `` + map shield`` for
+    one it did not train under, `` + no shield`` where it trained under one and runs without."""
+    if worn is None:
+        return " + no shield" if trained else ""
+    return f" + {worn} shield" if worn != trained else ""
+
+
 def trained_shield(config) -> str | None:
     """The name of the shield a run config trained under (``shield=pair|map|crowd``), or ``None``."""
     shield = config.get("shield") or {}
