@@ -34,7 +34,7 @@ from gdrl.evaluation import (
 )
 from gdrl.loading import run_config
 from gdrl.shield import shield_suffix, trained_shield
-from gdrl.train import resolve_device
+from gdrl.train import resolve_device, shield_build
 
 __all__ = [
     "EvalOptions",
@@ -280,11 +280,9 @@ def _main(cfg: DictConfig) -> float:
         "animation_format": str(cfg.eval.animation_format),
         "fps": int(cfg.eval.fps),
     }
-    shield = None
-    if cfg.get("shield") is not None and cfg.shield.build is not None:
-        if cfg.checkpoint is None:
-            raise ValueError("shield=NAME filters a trained agent's actions: give checkpoint=PATH")
-        shield = hydra.utils.instantiate(cfg.shield.build)
+    shield = shield_build(cfg)
+    if shield is not None and cfg.checkpoint is None:
+        raise ValueError("shield=NAME filters a trained agent's actions: give checkpoint=PATH")
     if cfg.checkpoint is None:
         summary = evaluate_policy(cfg, out_dir, **common)
     else:

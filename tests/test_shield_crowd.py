@@ -87,7 +87,7 @@ def test_the_rule_is_the_velocity_obstacles(tmp_path):
 @pytest.mark.parametrize("people_horizon, steps", [(None, list(range(1, 13))), (3, [1, 2, 3])])
 def test_the_people_are_predicted_over_the_people_horizon_only(tmp_path, people_horizon, steps):
     """Every step of the rollout up to ``people_horizon`` (the whole horizon by default) is
-    checked against the people, each rollout with its own world's people."""
+    checked against the people, repeated to match the rollouts of that step."""
     env, _ = corridor_with_a_person(tmp_path, actions="stop")
     shield = Shield(
         actor(env, IDLE),
@@ -124,9 +124,10 @@ def test_crowd_shield_settings_are_checked(tmp_path):
 
 
 def test_each_world_is_shielded_from_its_own_people(tmp_path):
-    """Two worlds, the pairs at 0.12 m/s, one 1 m further on than the other: in world 0 a person stands 0.35 m off the
-    robot's front, so any step forward breaks the rule and only braking to a standstill is
-    safe; world 1's person is 5 m off, and its shield masks what the map one does."""
+    """Two worlds, the pairs at 0.12 m/s, one 1 m further on than the other: in world 0 a
+    person stands 0.35 m off the robot's front, so any step forward breaks the rule and only
+    braking to a standstill is safe; world 1's person is 5 m off, and its shield masks what the
+    map one does."""
     env, _ = corridor_with_a_person(tmp_path, actions="stop", worlds=2)
     td = env.reset()
     for pose in ("robot_pose", "follower_pose"):  # world 1's pair 1 m further on

@@ -24,7 +24,7 @@ def main(cfg: DictConfig) -> float:
 
 
 def _main(cfg: DictConfig) -> float:
-    from gdrl.train import resolve_device
+    from gdrl.train import resolve_device, shield_build
 
     out_dir = Path(hydra.core.hydra_config.HydraConfig.get().runtime.output_dir)
     if (cfg.checkpoint is None) == (cfg.get("policy") is None):
@@ -32,7 +32,7 @@ def _main(cfg: DictConfig) -> float:
             "bench: give checkpoint=PATH (a trained agent) or policy=NAME (a baseline)"
         )
     suites = resolve_suites([str(s) for s in cfg.suite.suites])
-    shield = cfg.get("shield") if cfg.get("shield") and cfg.shield.build is not None else None
+    shield = shield_build(cfg)
     if cfg.checkpoint is None:
         if shield is not None:
             raise ValueError("shield=NAME filters a trained agent's actions: give checkpoint=PATH")
@@ -42,8 +42,8 @@ def _main(cfg: DictConfig) -> float:
             cfg.checkpoint,
             trust=bool(cfg.trust_checkpoint),
             variant=cfg.get("variant"),
-            shield=None if shield is None else hydra.utils.instantiate(shield.build),
-            shield_name=None if shield is None else str(shield.name),
+            shield=shield,
+            shield_name=None if shield is None else str(cfg.shield.name),
         )
     record = run_bench(
         contender,
