@@ -159,6 +159,13 @@ def test_body_contacts_match_on_random_poses(collide_cane):
         assert torch.equal(kernel[key], reference[key]), key
     assert 0.1 < reference["robot"].float().mean() < 0.9  # both outcomes are covered
     assert (reference["follower_in_margin"] & ~reference["follower"]).any()
+    for inflated in (False, True):  # collisions (the rollouts' question) take the same kernel
+        fast = pair.collisions(grids, map_index, state, inflated=inflated)
+        slow = pair.collisions(grids, map_index, state, inflated=inflated, backend="torch")
+        for a, b, name in zip(fast, slow, ("robot", "follower")):
+            assert torch.equal(a, b), (name, inflated)
+            key = f"{name}_in_margin" if inflated else name
+            assert torch.equal(a, reference[key]), (name, inflated)
 
 
 def test_frames_are_identical_with_pedestrians_at_the_border():

@@ -398,7 +398,9 @@ class GuideDogEnv(StepContinuingResets, StateViews, Sensing, ScenarioPools, EnvB
         if margins:
             contact = pair.contacts(self.pool.grids, map_index, state, backend=self.config.backend)
         else:
-            robot, follower = pair.collisions(self.pool.grids, map_index, state)
+            robot, follower = pair.collisions(
+                self.pool.grids, map_index, state, backend=self.config.backend
+            )
             contact = {"robot": robot, "follower": follower}
         contact["jackknife"] = kinematics.hitch_angle(state).abs() > self.robot.max_hitch_angle
         return contact

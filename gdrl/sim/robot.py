@@ -130,14 +130,23 @@ class GuidePair:
         return torch.cat((xy, state[..., 3:4]), dim=-1)
 
     def collisions(
-        self, grids: GridStack, map_index: Tensor, state: Tensor, *, inflated: bool = False
-    ) -> tuple[Tensor, Tensor]:
+        self, grids: GridStack, map_index: Tensor, state: Tensor, *, inflated: bool = False,
+        backend: str = "auto",
+    ) -> tuple[Tensor, Tensor]:  # fmt: skip
         """``(robot, follower)`` collision flags ``(B,)`` for states ``(B, 4)``.
 
         The cane, when checked, counts as part of the follower: a person whose cane sweeps a
         wall is being led into it. With ``inflated``, the bodies are tested against the inflated
-        zone instead: whether each comes within ``safety_margin`` of an obstacle.
+        zone instead: whether each comes within ``safety_margin`` of an obstacle. ``backend``
+        as :meth:`contacts`, whose kernel answers both on the CPU (the shield's and the
+        lookahead's rollouts ask this of every step of every branch).
         """
+        if kernels.on_cpu(backend, state.device):
+            # one numba pass reads both grids ~10x faster than the tensor code reads one
+            # (benchmarks/shield.py); the margin flags are the inflated grid's hits
+            hits = kernels.body_contacts(grids, map_index, self._poses(state))
+            margin = "_in_margin" if inflated else ""
+            return hits[f"robot{margin}"], hits[f"follower{margin}"]
         robot_world, follower_world = self.body_points(state)
         robot = collides(grids, map_index, robot_world, inflated=inflated)
         follower = collides(grids, map_index, follower_world, inflated=inflated)
