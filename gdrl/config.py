@@ -111,6 +111,7 @@ def validate_train_config(cfg: DictConfig) -> None:
         )
     _validate_schedules(cfg)
     _validate_demonstrations(cfg)
+    _validate_punishment(cfg)
     metric = cfg.get("optimized_metric", "success_rate")
     if metric not in SUMMARY_METRICS:
         raise ConfigError(
@@ -172,4 +173,21 @@ def _validate_demonstrations(cfg: DictConfig) -> None:
             "algo.demonstrations: the expert drives the guide-dog world with vector observations "
             f"only, got env.kind={cfg.env.get('kind', 'guide_dog')}, "
             f"env.observation={cfg.env.get('observation')}"
+        )
+
+
+def _validate_punishment(cfg: DictConfig) -> None:
+    """``shield.punish``: a finite reward, under a shield, with a buffer of loose transitions."""
+    shield = cfg.get("shield") or {}
+    punish = shield.get("punish")
+    if punish is None:
+        return
+    if isinstance(punish, bool) or not isinstance(punish, (int, float)) or not math.isfinite(punish):
+        raise ConfigError(f"shield.punish must be a finite reward or null, got {punish!r}")
+    if not shield.get("build"):
+        raise ConfigError("shield.punish needs a shield to rule actions out: shield=pair|map|crowd")
+    if cfg.env.get("observation", "vector") == "frames":
+        raise ConfigError(
+            "shield.punish stores single transitions, which a frames buffer (each world's time "
+            "axis) cannot hold: vector observations only"
         )

@@ -32,7 +32,7 @@ from gdrl.config import validate_train_config
 from gdrl.envs.factory import env_kind, make_env, make_episode_set_env
 from gdrl.envs.resets import RowMergedTransformedEnv
 from gdrl.evaluation import run_episodes, summarize
-from gdrl.shield import ShieldedExploration, shielded, trained_shield
+from gdrl.shield import ShieldedExploration, punishments, shielded, trained_shield
 from gdrl.training import (
     PhaseTimer,
     TrainState,
@@ -208,6 +208,7 @@ def fit(cfg: DictConfig, env, eval_env, state: TrainState, *, timer, logger, run
     select_every = int(cfg.eval.get("select_every_frames") or total + 1)
     next_select = state.frames + select_every
     collector = _make_collector(cfg, env, state)
+    punish = (cfg.get("shield") or {}).get("punish")
     interactive = cfg.progress_bar and sys.stderr.isatty()
     bar = tqdm(total=total, initial=state.frames, unit="frames", disable=not interactive)
     started = time.perf_counter()
@@ -219,6 +220,8 @@ def fit(cfg: DictConfig, env, eval_env, state: TrainState, *, timer, logger, run
             with timer("replay"):
                 state.frames += data.numel()
                 agent.buffer.extend(agent.to_store(data))
+                if punish is not None:  # the actions the shield ruled out, ended as punished
+                    _extend(agent, punishments(data, punish))
             losses = (
                 _learn(agent, algo, state, timer) if state.frames >= algo.init_random_frames else []
             )
@@ -247,6 +250,12 @@ def fit(cfg: DictConfig, env, eval_env, state: TrainState, *, timer, logger, run
     collector.shutdown()
     bar.close()
     return stop.signum
+
+
+def _extend(agent: Agent, transitions) -> None:
+    """Stores ``transitions`` ``(K,)`` in the replay buffer, if there are any."""
+    if transitions.batch_size[0]:  # (TensorDict.numel() of an empty batch is 1)
+        agent.buffer.extend(agent.to_store(transitions))
 
 
 def _learn(agent: Agent, algo, state: TrainState, timer: PhaseTimer) -> list[torch.Tensor]:

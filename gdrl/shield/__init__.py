@@ -20,10 +20,18 @@ Its model is the rigid cane without faults. ``pair`` and ``map`` do not see peop
 
 A run can also train under a shield (``python -m gdrl.train shield=pair``):
 :class:`ShieldedExploration` collects with the shield's actions and epsilon-greedy among the
-safe ones, and the run validates and evaluates its agent under the same shield.
+safe ones, and the run validates and evaluates its agent under the same shield. With
+``shield.punish``, each action the shield ruled out is also stored as a transition that ends
+with that reward (:func:`punishments`).
 """
 
-from gdrl.shield.exploration import ShieldedExploration, shield_suffix, shielded, trained_shield
+from gdrl.shield.exploration import (
+    ShieldedExploration,
+    punishments,
+    shield_suffix,
+    shielded,
+    trained_shield,
+)
 from gdrl.shield.shield import SHIELD_FALLBACKS, SHIELD_KNOWLEDGE, Shield
 
 __all__ = [
@@ -31,6 +39,7 @@ __all__ = [
     "SHIELD_KNOWLEDGE",
     "Shield",
     "ShieldedExploration",
+    "punishments",
     "shield_suffix",
     "shielded",
     "trained_shield",

@@ -8,7 +8,7 @@ from torchrl.modules import EGreedyModule
 
 from gdrl.envs.factory import guide_dog_env
 
-__all__ = ["ShieldedExploration", "shielded", "trained_shield"]
+__all__ = ["ShieldedExploration", "punishments", "shielded", "trained_shield"]
 
 
 class ShieldedExploration(torch.nn.Module):
@@ -57,6 +57,27 @@ class ShieldedExploration(torch.nn.Module):
         """``random_frames`` random frames ahead and no plan in the shield, as if never called."""
         self.random_frames = int(random_frames)
         self.shield.forget()
+
+
+def punishments(data: TensorDictBase, reward: float) -> TensorDictBase:
+    """The transitions a run under a shield learns from beside those it took (``shield.punish``):
+    for each step of the collector batch ``data`` where the shield ruled out the policy's own
+    action while another was safe (``shield_unsafe_proposal``, :meth:`Shield.act`), that action
+    (``shield_proposal``) from the same observation, earning ``reward`` and ending there, as
+    the contact or jackknife the model foresaw would. Alshiekh et al. (2018) punish the unsafe
+    action so: without it the agent never learns the value of the actions it is kept from, and
+    keeps proposing them. ``(K,)``, one per marked step; the next observation is the step's own,
+    never read by a terminal target."""
+    flat = data.reshape(-1)
+    # boolean indexing waits for the mask: once per collector batch, in the training loop
+    out = flat[flat["shield_unsafe_proposal"].reshape(-1)].clone()
+    out.set("action", out["shield_proposal"])
+    out.set(("next", "reward"), torch.full_like(out["next", "reward"], float(reward)))
+    for key in ("done", "terminated"):
+        out.set(("next", key), torch.ones_like(out["next", key]))
+    if ("next", "truncated") in out.keys(include_nested=True):
+        out.set(("next", "truncated"), torch.zeros_like(out["next", "truncated"]))
+    return out
 
 
 def shielded(build, policy, env):

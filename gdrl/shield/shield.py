@@ -29,7 +29,9 @@ class Shield:
     action. Where none is safe, it follows the continuation that made its last action safe,
     while that lasts and the pair is where the plan put it; with no plan either, ``fallback``
     decides. It writes ``action_mask`` and ``shielded`` (``(B, 1)``: the action was replaced)
-    beside the policy's keys.
+    beside the policy's keys, and ``shield_proposal`` (the policy's own action) with
+    ``shield_unsafe_proposal`` (``(B, 1)``: the search ruled it out and found another safe),
+    what :func:`gdrl.shield.punishments` learns from.
 
     ``crowd`` adds the people the robot sees (:func:`gdrl.safety.people.visible_people`), each
     walking on at their velocity, to ``map``'s rule over the first ``people_horizon`` steps: a
@@ -225,6 +227,10 @@ class Shield:
         td.set("action_value", values)
         replaced = (td["action"] != proposed).reshape(rows.shape[0], -1).any(-1, keepdim=True)
         td.set("shielded", replaced)  # the shield's own replacements, not exploration's
+        own = proposed.argmax(-1) if proposed.shape == values.shape else proposed.reshape(-1)
+        # the policy's own action ruled out where another was safe: a punishment's transition
+        td.set("shield_proposal", proposed)
+        td.set("shield_unsafe_proposal", (found & ~safe[rows, own])[:, None])
         if explore is not None:
             td = explore(td)
         action = td["action"]
