@@ -68,6 +68,7 @@ bench: $(BENCH_STAMP)
 	$(PY) benchmarks/train_throughput.py --json $(BENCH)/train_throughput.json
 	$(PY) benchmarks/learner.py --json $(BENCH)/learner.json
 	$(PY) benchmarks/baselines.py --json $(BENCH)/baselines.json
+	$(PY) benchmarks/shield.py --json $(BENCH)/shield.json
 	$(PY) benchmarks/deploy.py --json $(BENCH)/deploy.json
 	$(PY) benchmarks/gpu.py --json $(BENCH)/gpu.json
 

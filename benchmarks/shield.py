@@ -8,7 +8,7 @@ code) it builds the suite's env (one world per episode) as ``gdrl.bench`` does f
 ``experiment=crowd``, drives an untrained agent ``--warmup`` steps in, and times, in interleaved
 rounds (``--rounds``), the median of one batched decision of:
 
-* the agent under ``shield=map`` and ``shield=crowd`` (their searches roll out
+* the agent alone, and under ``shield=map`` and ``shield=crowd`` (their searches roll out
   ``n ** (1 + primitives)`` continuations over 12 steps, a map contact check at every step);
 * ``policy=lookahead`` and ``policy=crowd_lookahead``.
 
@@ -32,6 +32,7 @@ from gdrl.agent import build_agent
 from gdrl.bench.freeze import compose
 from gdrl.bench.run import resolve_suites, suite_env
 from gdrl.envs.factory import guide_dog_env
+from gdrl.shield import shielded
 
 BACKENDS = ("auto", "torch")
 SHIELDS = ("map", "crowd")
@@ -50,10 +51,10 @@ def _deciders(backend: str, suite_name: str, warmup: int):
     with torch.no_grad():
         for _ in range(warmup):
             td = env.step(actor(td.clone()))["next"]
-    deciders = {}
+    deciders = {"agent": actor}
     for name in SHIELDS:
         shield_cfg = compose([f"shield={name}"], "train").shield
-        shield = hydra.utils.instantiate(shield_cfg.build)(actor, env)
+        shield = shielded(hydra.utils.instantiate(shield_cfg.build), actor, env)
 
         def decide(td, shield=shield):
             shield.forget()
@@ -74,9 +75,10 @@ def _timed_ms(decide, td) -> float:
 
 
 def measure(suite: str, rounds: int, warmup: int) -> list[dict]:
+    """One record per contender and backend: the median decision and its speed-up."""
     built = {backend: _deciders(backend, suite, warmup) for backend in BACKENDS}
     times = {(b, name): [] for b, (_, deciders) in built.items() for name in deciders}
-    for b, (td, deciders) in built.items():  # the first call compiles numba's kernels
+    for td, deciders in built.values():  # the first call compiles numba's kernels
         for decide in deciders.values():
             decide(td.clone())
     for _ in range(rounds):  # interleaved, so a busy spell of the machine hits every row
@@ -90,7 +92,8 @@ def measure(suite: str, rounds: int, warmup: int) -> list[dict]:
         reference = statistics.median(times[("torch", name)])
         records.append(
             {"suite": suite, "worlds": worlds, "contender": name, "backend": backend,
-             "ms_per_decision": median, "speedup_over_torch": reference / median}
+             "rounds": rounds, "warmup_steps": warmup, "ms_per_decision": median,
+             "speedup_over_torch": reference / median}
         )  # fmt: skip
     return records
 

@@ -182,7 +182,11 @@ def _validate_punishment(cfg: DictConfig) -> None:
     punish = shield.get("punish")
     if punish is None:
         return
-    if isinstance(punish, bool) or not isinstance(punish, (int, float)) or not math.isfinite(punish):
+    if (
+        isinstance(punish, bool)
+        or not isinstance(punish, (int, float))
+        or not math.isfinite(punish)
+    ):
         raise ConfigError(f"shield.punish must be a finite reward or null, got {punish!r}")
     if not shield.get("build"):
         raise ConfigError("shield.punish needs a shield to rule actions out: shield=pair|map|crowd")

@@ -33,7 +33,7 @@ from gdrl.evaluation import (
     summarize,
 )
 from gdrl.loading import run_config
-from gdrl.shield import shield_suffix, trained_shield
+from gdrl.shield import shield_label, shield_suffix, trained_shield
 from gdrl.train import resolve_device, shield_build
 
 __all__ = [
@@ -164,8 +164,8 @@ def agent_variant(config: dict) -> str:
         return str(config["variant"])
     env, reward = config.get("env", {}), config.get("reward", {})
     trained = scenario_label(env) if "scenario" in env else "?"
-    shield = trained_shield(config)
-    under = f", {shield} shield" if shield else ""
+    shield = shield_label(config)
+    under = f", {shield}" if shield else ""
     return f"D3QN {reward.get('name', '?')} ({trained}-trained{under})"
 
 

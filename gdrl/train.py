@@ -32,7 +32,7 @@ from gdrl.config import validate_train_config
 from gdrl.envs.factory import env_kind, make_env, make_episode_set_env
 from gdrl.envs.resets import RowMergedTransformedEnv
 from gdrl.evaluation import run_episodes, summarize
-from gdrl.shield import ShieldedExploration, punishments, shielded, trained_shield
+from gdrl.shield import ShieldedExploration, punishments, shield_label, shielded
 from gdrl.training import (
     PhaseTimer,
     TrainState,
@@ -370,12 +370,12 @@ def _resume(cfg: DictConfig, state: TrainState, resume: dict, env, run_dir: Path
         finished = _finished(cfg, resume)
         if finished is not None:
             return finished
-    if trained_shield(resume["config"]) != trained_shield(cfg):
+    if shield_label(resume["config"]) != shield_label(cfg):  # its buffer is the old run's
         log.warning(
-            "resume: %s trained under shield=%s, this run trains under shield=%s",
+            "resume: %s trained under %s, this run trains under %s",
             cfg.resume,
-            trained_shield(resume["config"]) or "none",
-            trained_shield(cfg) or "none",
+            shield_label(resume["config"]) or "no shield",
+            shield_label(cfg) or "no shield",
         )
     if trim_scalar_logs(run_dir, state.frames):  # logged after the checkpoint, before a kill
         log.info("resume: dropped the log rows past %d frames", state.frames)
@@ -393,6 +393,7 @@ def _run_facts(cfg: DictConfig, state: TrainState, timer: PhaseTimer) -> dict[st
     """What the summary says of the run itself: its size, its time and what it trained."""
     guide_dog = env_kind(cfg) == "guide_dog"
     limited = cfg.get("time_limit_min") is not None
+    punish = (cfg.get("shield") or {}).get("punish")
     return {
         **({"time_limit_reached": state.frames < int(cfg.algo.total_frames)} if limited else {}),
         "frames": state.frames,
@@ -403,6 +404,7 @@ def _run_facts(cfg: DictConfig, state: TrainState, timer: PhaseTimer) -> dict[st
         "reward": str(cfg.reward.get("name", "")) if guide_dog else "env",
         "scenario": str(cfg.env.get("scenario", cfg.env.get("id", ""))),
         **({"trained_shield": str(cfg.shield.name)} if shield_build(cfg) is not None else {}),
+        **({"shield_punish": float(punish)} if punish is not None else {}),
         **report_variant(cfg),
     }
 
@@ -412,8 +414,8 @@ def report_variant(cfg: DictConfig) -> dict[str, str]:
     the run's ``variant=NAME``, or its reward and the shield it trained under."""
     if cfg.get("variant"):
         return {"variant": str(cfg.variant)}
-    shield = trained_shield(cfg)
-    return {"variant": f"{cfg.reward.get('name', '')} + {shield} shield"} if shield else {}
+    shield = shield_label(cfg)
+    return {"variant": f"{cfg.reward.get('name', '')} + {shield}"} if shield else {}
 
 
 one_line_composition_errors()  # an override Hydra cannot compose: one line, exit 2

@@ -25,6 +25,7 @@ BENCH = Path(__file__).resolve().parents[1] / "benchmarks"
         ("train_throughput.py", ["--repeats", "0"], "--repeats must be >= 1"),
         ("learner.py", ["--rounds", "0"], "--rounds and --updates must be >= 1"),
         ("baselines.py", ["--worlds", "0"], "--worlds and --rounds must be >= 1"),
+        ("shield.py", ["--rounds", "0"], "--rounds must be >= 1 and --warmup >= 0"),
         ("deploy.py", ["--repeats", "0"], "--rounds and --repeats must be >= 1"),
         ("kinematics.py", ["--batch-sizes", "0"], "--batch-sizes must all be >= 1"),
         ("kinematics.py", ["--calls", "0"], "--calls and --repeats must be >= 1"),

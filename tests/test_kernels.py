@@ -162,7 +162,7 @@ def test_body_contacts_match_on_random_poses(collide_cane):
     for inflated in (False, True):  # collisions (the rollouts' question) take the same kernel
         fast = pair.collisions(grids, map_index, state, inflated=inflated)
         slow = pair.collisions(grids, map_index, state, inflated=inflated, backend="torch")
-        for a, b, name in zip(fast, slow, ("robot", "follower")):
+        for a, b, name in zip(fast, slow, ("robot", "follower"), strict=True):
             assert torch.equal(a, b), (name, inflated)
             key = f"{name}_in_margin" if inflated else name
             assert torch.equal(a, reference[key]), (name, inflated)

@@ -7,13 +7,17 @@ from __future__ import annotations
 import pytest
 import torch
 from tensordict import TensorDict
+from torchrl.data import OneHot
+from torchrl.modules import EGreedyModule, QValueActor
 
+from gdrl.agent import build_agent, loss_keys
 from gdrl.checkpoint import load_checkpoint
 from gdrl.config import ConfigError, validate_train_config
+from gdrl.evaluate import agent_variant
 from gdrl.shield import Shield, punishments
-from gdrl.train import train
+from gdrl.train import build_envs, report_variant, train
 from tests.conftest import TINY, composed
-from tests.test_shield import FASTER, IDLE, RIGHT, actor, room
+from tests.test_shield import FASTER, IDLE, RIGHT, Preference, actor, room
 
 
 def drive(env, shield, steps: int) -> list:
@@ -35,13 +39,29 @@ def test_a_ruled_out_proposal_is_marked_where_another_action_was_safe(tmp_path):
     shield = Shield(actor(env, RIGHT, FASTER, IDLE), env, knows="map", horizon=12, primitives=2)
     steps = drive(env, shield, 12)
     marked = 0
+    one_hot = one_hot_shield(env)
     for td, safe in steps:
         assert td["shield_proposal"].reshape(-1).tolist() == [RIGHT]  # a categorical action
         expected = bool(safe.any() and not safe[0, RIGHT])
         assert td["shield_unsafe_proposal"].tolist() == [[expected]]
-        assert not expected or td["shielded"].item()
         marked += expected
+        # a one-hot actor, its action swapped at random among the safe ones: the proposal is
+        # still the policy's own, and marked alike
+        out = one_hot.act(
+            td.clone(),
+            explore=EGreedyModule(
+                OneHot(5), eps_init=1.0, eps_end=1.0, action_mask_key="action_mask"
+            ),
+        )
+        assert out["shield_proposal"].tolist() == [[i == RIGHT for i in range(5)]]
+        assert out["shield_unsafe_proposal"].tolist() == [[expected]]
     assert marked >= 3  # the scene rules RIGHT out on several steps
+
+
+def one_hot_shield(env) -> Shield:
+    """The map shield over a one-hot Q-value actor that prefers RIGHT, FASTER, IDLE."""
+    prefer = QValueActor(Preference(RIGHT, FASTER, IDLE), in_keys=["observation"], spec=OneHot(5))
+    return Shield(prefer, env, knows="map", horizon=12, primitives=2)
 
 
 def test_nothing_is_marked_where_no_action_is_safe(tmp_path):
@@ -78,7 +98,11 @@ def test_punishments_are_the_marked_proposals_ended_with_the_reward():
     out = punishments(data, -1.0)
     assert out.batch_size == torch.Size([3])
     assert out["observation"][:, 0].tolist() == [1.0, 3.0, 5.0]  # the marked steps, in order
-    assert out["action"].long().argmax(-1).tolist() == [1, 1, 1]  # the proposal, not the action taken
+    assert out["action"].long().argmax(-1).tolist() == [
+        1,
+        1,
+        1,
+    ]  # the proposal, not the action taken
     assert out["next", "reward"].tolist() == [[-1.0]] * 3
     assert out["next", "done"].all() and out["next", "terminated"].all()
     assert not out["next", "truncated"].any()
@@ -96,14 +120,28 @@ def test_a_run_with_punish_stores_each_marked_step_once_more(tmp_path, monkeypat
         return made[-1]
 
     monkeypatch.setattr("gdrl.train.punishments", recording)
-    train(composed(*TINY, "shield=map", "shield.punish=-1"), tmp_path)
+    cfg = composed(*TINY, "shield=map", "shield.punish=-1")
+    summary = train(cfg, tmp_path)
     extra = torch.cat(made) if made else None
-    assert extra is not None and extra.batch_size[0] > 0  # the untrained agent proposes unsafe moves
+    assert (
+        extra is not None and extra.batch_size[0] > 0
+    )  # the untrained agent proposes unsafe moves
     assert (extra["next", "reward"] == -1).all() and extra["next", "terminated"].all()
     stored = load_checkpoint(tmp_path / "checkpoint.pt")["buffer"]["filled"]
     frames = composed(*TINY).algo.total_frames
     assert stored.batch_size[0] == frames + extra.batch_size[0]
     assert int((stored["next", "reward"] == -1).sum()) >= extra.batch_size[0]
+    # TorchRL's n-step TD target of a punished transition is its reward alone
+    env, _ = build_envs(cfg, torch.device("cpu"))
+    loss = build_agent(cfg, env, "cpu").loss
+    assert float(cfg.algo.n_steps) > 1 and (extra["steps_to_next_obs"] > 1).any()
+    target = loss.value_estimator.value_estimate(extra.select(*loss_keys(loss), strict=False))
+    assert torch.allclose(target, torch.full_like(target, -1.0))
+    # named apart from a run under the same shield without the punishment
+    assert summary["variant"] == "paper + map shield, punish -1" and summary["shield_punish"] == -1
+    config = load_checkpoint(tmp_path / "checkpoint.pt")["config"]
+    assert agent_variant(config) == "D3QN paper (random-trained, map shield, punish -1)"
+    assert report_variant(composed(*TINY, "shield=map")) == {"variant": "paper + map shield"}
 
 
 @pytest.mark.parametrize(
@@ -112,7 +150,10 @@ def test_a_run_with_punish_stores_each_marked_step_once_more(tmp_path, monkeypat
         (["shield.punish=-1"], "needs a shield"),
         (["shield=map", "shield.punish=nan"], "finite reward"),
         (["shield=map", "shield.punish=oops"], "finite reward"),
-        (["shield=map", "shield.punish=-1", "env.observation=frames", "model=d3qn"], "frames"),
+        (
+            ["shield=map", "shield.punish=-1", "env.observation=frames", "model=d3qn"],
+            "single transitions",
+        ),
     ],
 )
 def test_punish_settings_are_checked(overrides, message):

@@ -13,5 +13,5 @@ build:
   margin: 0.3              # [m] as policy=velocity_obstacle's: CrowdNav's 0.2 m discomfort distance and a step's error
   fallback: policy         # no action safe, no plan left: policy (its own) | longest (its best of those kept safe longest)
   people_horizon: 6        # [steps] 3 s: velocity_obstacle's horizon (people turn; a constant velocity holds a few s)
-punish: null             # [reward] (training) each action the shield rules out, stored as a transition
-                         # ending with this reward (Alshiekh et al. 2018), e.g. -1; null: off
+punish: null             # [reward] (training) the agent's own action where the shield ruled it out and
+                         # another was safe, also stored as a transition ending with this reward, e.g. -1

@@ -8,5 +8,5 @@ build:
   knows: pair
   horizon: 6               # [steps] 3 s at dt = 0.5 s, the first action's step included
   primitives: 1            # after the first action, one action held
-punish: null             # [reward] (training) each action the shield rules out, stored as a transition
-                         # ending with this reward (Alshiekh et al. 2018), e.g. -1; null: off
+punish: null             # [reward] (training) the agent's own action where the shield ruled it out and
+                         # another was safe, also stored as a transition ending with this reward, e.g. -1

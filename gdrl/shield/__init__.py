@@ -21,13 +21,14 @@ Its model is the rigid cane without faults. ``pair`` and ``map`` do not see peop
 A run can also train under a shield (``python -m gdrl.train shield=pair``):
 :class:`ShieldedExploration` collects with the shield's actions and epsilon-greedy among the
 safe ones, and the run validates and evaluates its agent under the same shield. With
-``shield.punish``, each action the shield ruled out is also stored as a transition that ends
-with that reward (:func:`punishments`).
+``shield.punish``, the agent's own action, where the shield ruled it out and another was safe,
+is also stored as a transition that ends with that reward (:func:`punishments`).
 """
 
 from gdrl.shield.exploration import (
     ShieldedExploration,
     punishments,
+    shield_label,
     shield_suffix,
     shielded,
     trained_shield,
@@ -40,6 +41,7 @@ __all__ = [
     "Shield",
     "ShieldedExploration",
     "punishments",
+    "shield_label",
     "shield_suffix",
     "shielded",
     "trained_shield",

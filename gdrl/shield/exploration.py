@@ -8,7 +8,7 @@ from torchrl.modules import EGreedyModule
 
 from gdrl.envs.factory import guide_dog_env
 
-__all__ = ["ShieldedExploration", "punishments", "shielded", "trained_shield"]
+__all__ = ["ShieldedExploration", "punishments", "shield_label", "shielded", "trained_shield"]
 
 
 class ShieldedExploration(torch.nn.Module):
@@ -65,9 +65,9 @@ def punishments(data: TensorDictBase, reward: float) -> TensorDictBase:
     action while another was safe (``shield_unsafe_proposal``, :meth:`Shield.act`), that action
     (``shield_proposal``) from the same observation, earning ``reward`` and ending there, as
     the contact or jackknife the model foresaw would. Alshiekh et al. (2018) punish the unsafe
-    action so: without it the agent never learns the value of the actions it is kept from, and
-    keeps proposing them. ``(K,)``, one per marked step; the next observation is the step's own,
-    never read by a terminal target."""
+    action (with the state that follows): without it the agent never learns the value of the
+    actions it is kept from. ``(K,)``, one per marked step; the next observation is the step's
+    own, whose value a terminal target multiplies by 0."""
     flat = data.reshape(-1)
     # boolean indexing waits for the mask: once per collector batch, in the training loop
     out = flat[flat["shield_unsafe_proposal"].reshape(-1)].clone()
@@ -105,3 +105,14 @@ def trained_shield(config) -> str | None:
     """The name of the shield a run config trained under (``shield=pair|map|crowd``), or ``None``."""
     shield = config.get("shield") or {}
     return str(shield.get("name")) if shield.get("build") else None
+
+
+def shield_label(config) -> str | None:
+    """How a run's name shows the shield it trained under (``crowd shield``; ``crowd shield,
+    punish -1`` where ``shield.punish`` stored the actions it ruled out), or ``None``: so that a
+    report never pools runs with and without the punishment."""
+    shield = trained_shield(config)
+    if shield is None:
+        return None
+    punish = (config.get("shield") or {}).get("punish")
+    return f"{shield} shield" + (f", punish {float(punish):g}" if punish is not None else "")

@@ -142,8 +142,13 @@ class GuidePair:
         lookahead's rollouts ask this of every step of every branch).
         """
         if kernels.on_cpu(backend, state.device):
-            # one numba pass reads both grids ~10x faster than the tensor code reads one
-            # (benchmarks/shield.py); the margin flags are the inflated grid's hits
+            # one numba pass reads both grids faster than the tensor code reads one
+            # (benchmarks/shield.py); the margin flags are the inflated grid's hits. The kernel
+            # takes one map per state: it broadcasts nothing
+            if map_index.shape != state.shape[:1]:
+                raise ValueError(
+                    f"map_index {tuple(map_index.shape)} for states {tuple(state.shape)}"
+                )
             hits = kernels.body_contacts(grids, map_index, self._poses(state))
             margin = "_in_margin" if inflated else ""
             return hits[f"robot{margin}"], hits[f"follower{margin}"]
