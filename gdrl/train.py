@@ -32,7 +32,7 @@ from gdrl.config import validate_train_config
 from gdrl.envs.factory import env_kind, make_env, make_episode_set_env
 from gdrl.envs.resets import RowMergedTransformedEnv
 from gdrl.evaluation import run_episodes, summarize
-from gdrl.shield import ShieldedExploration, punishments, shield_label, shielded
+from gdrl.shield import ShieldedExploration, punishments, shield_label, shield_punish, shielded
 from gdrl.training import (
     PhaseTimer,
     TrainState,
@@ -208,7 +208,7 @@ def fit(cfg: DictConfig, env, eval_env, state: TrainState, *, timer, logger, run
     select_every = int(cfg.eval.get("select_every_frames") or total + 1)
     next_select = state.frames + select_every
     collector = _make_collector(cfg, env, state)
-    punish = (cfg.get("shield") or {}).get("punish")
+    punish = shield_punish(cfg)
     interactive = cfg.progress_bar and sys.stderr.isatty()
     bar = tqdm(total=total, initial=state.frames, unit="frames", disable=not interactive)
     started = time.perf_counter()
@@ -393,7 +393,7 @@ def _run_facts(cfg: DictConfig, state: TrainState, timer: PhaseTimer) -> dict[st
     """What the summary says of the run itself: its size, its time and what it trained."""
     guide_dog = env_kind(cfg) == "guide_dog"
     limited = cfg.get("time_limit_min") is not None
-    punish = (cfg.get("shield") or {}).get("punish")
+    punish = shield_punish(cfg)
     return {
         **({"time_limit_reached": state.frames < int(cfg.algo.total_frames)} if limited else {}),
         "frames": state.frames,
@@ -404,7 +404,7 @@ def _run_facts(cfg: DictConfig, state: TrainState, timer: PhaseTimer) -> dict[st
         "reward": str(cfg.reward.get("name", "")) if guide_dog else "env",
         "scenario": str(cfg.env.get("scenario", cfg.env.get("id", ""))),
         **({"trained_shield": str(cfg.shield.name)} if shield_build(cfg) is not None else {}),
-        **({"shield_punish": float(punish)} if punish is not None else {}),
+        **({"shield_punish": punish} if punish is not None else {}),
         **report_variant(cfg),
     }
 

@@ -8,7 +8,14 @@ from torchrl.modules import EGreedyModule
 
 from gdrl.envs.factory import guide_dog_env
 
-__all__ = ["ShieldedExploration", "punishments", "shield_label", "shielded", "trained_shield"]
+__all__ = [
+    "ShieldedExploration",
+    "punishments",
+    "shield_label",
+    "shield_punish",
+    "shielded",
+    "trained_shield",
+]
 
 
 class ShieldedExploration(torch.nn.Module):
@@ -107,12 +114,18 @@ def trained_shield(config) -> str | None:
     return str(shield.get("name")) if shield.get("build") else None
 
 
+def shield_punish(config) -> float | None:
+    """A run config's ``shield.punish`` (:func:`punishments`' reward), or ``None``: off."""
+    punish = (config.get("shield") or {}).get("punish")
+    return None if punish is None else float(punish)
+
+
 def shield_label(config) -> str | None:
     """How a run's name shows the shield it trained under (``crowd shield``; ``crowd shield,
-    punish -1`` where ``shield.punish`` stored the actions it ruled out), or ``None``: so that a
-    report never pools runs with and without the punishment."""
+    punish -1`` where ``shield.punish`` also stored the agent's ruled-out actions), or ``None``:
+    so that a report never pools runs with and without the punishment."""
     shield = trained_shield(config)
     if shield is None:
         return None
-    punish = (config.get("shield") or {}).get("punish")
-    return f"{shield} shield" + (f", punish {float(punish):g}" if punish is not None else "")
+    punish = shield_punish(config)
+    return f"{shield} shield" + (f", punish {punish:g}" if punish is not None else "")
