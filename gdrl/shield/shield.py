@@ -227,14 +227,14 @@ class Shield:
         td.set("action_value", values)
         replaced = (td["action"] != proposed).reshape(rows.shape[0], -1).any(-1, keepdim=True)
         td.set("shielded", replaced)  # the shield's own replacements, not exploration's
-        own = proposed.argmax(-1) if proposed.shape == values.shape else proposed.reshape(-1)
+        own = _indices(proposed, values)
         # the policy's own action ruled out where another was safe: a punishment's transition
         td.set("shield_proposal", proposed)
         td.set("shield_unsafe_proposal", (found & ~safe[rows, own])[:, None])
         if explore is not None:
             td = explore(td)
         action = td["action"]
-        chosen = action.argmax(-1) if action.shape == values.shape else action.reshape(-1)
+        chosen = _indices(action, values)
         self._remember(now, chosen, found, follow, self.continuations[continuation[rows, chosen]])
         return td
 
@@ -290,3 +290,8 @@ class Shield:
         if self.knows == "crowd":
             stats.update(shield_margin=self.margin, shield_people_horizon_steps=self.people_horizon)
         return stats
+
+
+def _indices(action: Tensor, values: Tensor) -> Tensor:
+    """``(B,)``: the index of each world's ``action``, one-hot (shaped as the ``values``) or not."""
+    return action.argmax(-1) if action.shape == values.shape else action.reshape(-1)
